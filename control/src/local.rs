@@ -1,0 +1,72 @@
+//! Local (backstepping) law, eqs. 4-9 of the paper.
+//!
+//! Coordinates: z1 = x1 − x1*, z2 = x2 + k·z1, z3 = x3 − φ(x1, x2) where
+//! φ = V(x1)/A · (fl(x1) − D·k·z1 + A·P0 − M·k·z2) is the air that would make the
+//! (z1, z2) subsystem z2' = −k²·z1 − (D/M)·z2 (reading I8). The law drives z3 to zero
+//! with the only inputs the valves allow, w = −Umax·sgn(z3).
+//!
+//! Note (design note, "Numbers that follow"): with the appendix numbers the (z1, z2)
+//! part of dV1/dt is not negative definite (α1 − β1·k² is far from zero), so the paper's
+//! local exponential stability proof does not follow exactly. The law converges in
+//! simulation (see the closed-loop tests); nothing more is claimed here.
+#![allow(non_snake_case)]
+
+use crate::model::{fl, fl_prime, volume};
+use crate::params::Params;
+
+/// Backstepping coordinates (z1 [m], z2 [m/s], z3 [J]) of eq. 5.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Z {
+    /// Position error z1 = x1 − x1* [m].
+    pub z1: f64,
+    /// z2 = x2 + k·z1 [m/s].
+    pub z2: f64,
+    /// z3 = x3 − φ(x1, x2) [J].
+    pub z3: f64,
+}
+
+/// The bracket g = fl(x1) − D·k·z1 + A·P0 − M·k·z2 [N] of eqs. 5 and 9.
+fn bracket(p: &Params, x1: f64, z1: f64, z2: f64) -> f64 {
+    fl(p, x1) - p.D * p.k * z1 + p.A * p.P0 - p.M * p.k * z2
+}
+
+/// z(x) of eq. 5 for the absolute state (x1, x2, x3) and reference x1*.
+pub fn z(p: &Params, x1: f64, x2: f64, x3: f64, x1_ref: f64) -> Z {
+    let z1 = x1 - x1_ref;
+    let z2 = x2 + p.k * z1;
+    let z3 = x3 - volume(p, x1) / p.A * bracket(p, x1, z1, z2);
+    Z { z1, z2, z3 }
+}
+
+/// Lyapunov function V1(z) = α1/2·z1² + β1/2·z2² + λ1/2·z3² (eq. 6).
+pub fn V1(p: &Params, z: &Z) -> f64 {
+    0.5 * (p.alpha1 * z.z1 * z.z1 + p.beta1 * z.z2 * z.z2 + p.lambda1 * z.z3 * z.z3)
+}
+
+/// a(z) of eq. 9 [J/s], with x1 = x1* + z1 and x2 = z2 − k·z1.
+///
+/// a = −b·z3 − β1·A·z2/(λ1·M·V) + φ', where φ' is the time derivative of the
+/// stabilising air φ along eq. 2; hence z3' = R·T0·w − a(z) − b·z3 − β1·A·z2/(λ1·M·V)
+/// (reading I8). Ω̄1 = {|a| ≤ R·T0·Umax·δ} is where the valves can out-run φ'.
+/// Returns +Inf if V(x1) ≤ 0 (no physical state), so such points count as outside Ω̄1.
+pub fn a(p: &Params, x1_ref: f64, z: &Z) -> f64 {
+    let Z { z1, z2, z3 } = *z;
+    let x1 = x1_ref + z1;
+    let v = volume(p, x1);
+    if v <= 0.0 {
+        return f64::INFINITY;
+    }
+    let x2 = z2 - p.k * z1;
+    let g = bracket(p, x1, z1, z2);
+    // z2' = A·z3/(M·V) − k²·z1 − (D/M)·z2 (reading I8).
+    let z2dot = p.A * z3 / (p.M * v) - p.k * p.k * z1 - p.D / p.M * z2;
+    -p.b * z3 - p.beta1 * p.A * z2 / (p.lambda1 * p.M * v)
+        + x2 * g
+        + v / p.A * x2 * (fl_prime(p, x1) - p.D * p.k)
+        - p.M * p.k * v / p.A * z2dot
+}
+
+/// Local law w1 = −Umax·sgn(z3), with sgn(0) = 0 (eq. 4, reading I5) [kg/s].
+pub fn w1(p: &Params, z3: f64) -> f64 {
+    crate::sgn_flow(p.Umax, z3)
+}
