@@ -27,9 +27,19 @@
 //! communication points) split the sub-steps exactly. State events (reaching an end stop,
 //! velocity reversal under Coulomb friction, the net force reversing at a stop or exceeding
 //! stiction) are located by bisection on re-integrated RK4 steps to 1e-12 s and the integration
-//! restarts in the new contact mode. Measured convergence: see the crate tests
-//! (`convergence_substep_halving`), max |Δx1| between 10 µs and 5 µs sub-steps over a 3 s clutch
-//! sequence with end-stop hits is far below 1e-7 m.
+//! restarts in the new contact mode. Tolerance: |Δx1| < 1e-7 m when the sub-step is halved over a
+//! 3 s clutch sequence with end-stop contact. Measured (test `convergence_substep_halving`,
+//! sequence `sequence::reference_with_stops`): 20 µs vs 10 µs max |Δx1| = 4.6e-14 m (orifice),
+//! 5.2e-14 m (ideal); even 100 µs vs 10 µs gives 3.4e-13 m / 1.3e-12 m. Chopping the same 3 s
+//! into 7 ms, 1 ms or 0.1 ms communication steps changes x1 by < 3e-14 m.
+//!
+//! # End stops
+//! Inelastic: on reaching 0 or `stroke` the position is set to the stop, x2 = 0, and the piston is
+//! held (x1' = x2' = 0, x3 still evolves) until the net force −fl(x1) + A·(p − P0) points away from
+//! the stop by more than `static_friction`. Note that fl(0) = 0, so the rest pressure at x1 = 0 is
+//! exactly P0: with the orifice law the venting flow vanishes there and a venting piston approaches
+//! x1 = 0 asymptotically (it touches the lower stop only with momentum, or with the ideal law,
+//! whose −Umax drives p below P0).
 //!
 //! # Determinism
 //! All transcendental functions come from `libm` (exp, sqrt, pow, ln, cos, floor, ceil, round) so
@@ -449,26 +459,12 @@ impl Valve {
             if open_time <= 0.0 {
                 1.0
             } else {
-                let u = self.frac0 + (t - self.t0) / open_time;
-                if u >= 1.0 {
-                    1.0
-                } else if u <= 0.0 {
-                    0.0
-                } else {
-                    u
-                }
+                (self.frac0 + (t - self.t0) / open_time).clamp(0.0, 1.0)
             }
         } else if close_time <= 0.0 {
             0.0
         } else {
-            let u = self.frac0 - (t - self.t0) / close_time;
-            if u <= 0.0 {
-                0.0
-            } else if u >= 1.0 {
-                1.0
-            } else {
-                u
-            }
+            (self.frac0 - (t - self.t0) / close_time).clamp(0.0, 1.0)
         }
     }
 
@@ -712,7 +708,7 @@ impl Plant {
             return Err(PlantError::InvalidStep { h });
         }
         let t_end = self.t + h;
-        if !(t_end > self.t) {
+        if t_end <= self.t || !t_end.is_finite() {
             return Err(PlantError::InvalidStep { h });
         }
         let backup = (self.t, self.y, self.contact, self.dir, self.supply, self.exhaust, self.pending.clone());
@@ -752,7 +748,7 @@ impl Plant {
             let (t_next, hs) = if n <= 1.0 { (tb, rem) } else { let tn = self.t + rem / n; (tn, tn - self.t) };
             let y0 = self.y;
             let y1 = self.rk4(self.t, &y0, hs);
-            if let Some(_) = self.crossed(&y1) {
+            if self.crossed(&y1).is_some() {
                 *events += 1;
                 if *events > MAX_EVENTS_PER_ADVANCE {
                     return Err(PlantError::TooManyEvents);

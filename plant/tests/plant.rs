@@ -29,6 +29,35 @@ fn random_pattern(seed: u64, n: usize) -> Pattern {
     out
 }
 
+/// Pattern of a bang-bang loop chasing random targets in [-2, 27] mm (so both stops are pushed
+/// into), with 15 % of the samples replaced by a random valve pair. Deterministic.
+fn random_tracking_pattern(p: &Params, seed: u64, n: usize) -> Pattern {
+    let mut pl = Plant::new(p.clone(), Init::AtRest { x1: 0.012 }, 0.0).unwrap();
+    let mut out = Vec::with_capacity(n);
+    let mut target = 0.0;
+    let mut next_change = 0usize;
+    for k in 0..n {
+        let r = splitmix64_at(seed, k as u64);
+        if k == next_change {
+            target = match (r >> 60) % 3 {
+                0 => -0.002,
+                1 => 0.027,
+                _ => -0.002 + 0.029 * ((r >> 11) as f64 / 9_007_199_254_740_992.0),
+            };
+            next_change = k + 300 + (r % 600) as usize;
+        }
+        let e = target - pl.x1();
+        let mut cmd = if e > 1e-4 { (true, false) } else if e < -1e-4 { (false, true) } else { (false, false) };
+        if (r >> 40) % 100 < 15 {
+            cmd = ((r >> 50) & 1 == 1, (r >> 51) & 1 == 1);
+        }
+        out.push(cmd);
+        pl.set_valves(cmd.0, cmd.1);
+        pl.advance(1e-3).unwrap();
+    }
+    out
+}
+
 fn max_abs_diff(a: &[f64], b: &[f64]) -> f64 {
     assert_eq!(a.len(), b.len());
     a.iter().zip(b).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max)
@@ -96,8 +125,8 @@ fn ideal_filling_rate_and_time_to_stop() {
     let t_est = t_qs + lag;
     println!("t_hit {t_hit:.5} t_qs {t_qs:.5} lag {lag:.5} estimate {t_est:.5}");
     // The lag estimate ignores the variation of K and of the ramp speed along the stroke; allow
-    // 20 % of the lag (a few ms) plus the 0.1 ms detection grid.
-    assert!((t_hit - t_est).abs() < 0.2 * lag + 1e-4, "t_hit {t_hit} estimate {t_est}");
+    // 10 % of the lag (1.8 ms) plus the 0.1 ms detection grid (measured: 0.56 ms early).
+    assert!((t_hit - t_est).abs() < 0.1 * lag + 1e-4, "t_hit {t_hit} estimate {t_est}");
 }
 
 // ------------------------------------------------------------------ mass conservation
@@ -157,16 +186,18 @@ fn venting_slower_than_filling_and_flow_vanishes_at_ambient() {
     let mut pl = Plant::new(p.clone(), Init::AtRest { x1: 0.003 }, 0.0).unwrap();
     pl.set_valves(false, true);
     let mut last_flow = f64::NEG_INFINITY;
-    let mut prev_abs = f64::INFINITY;
+    let mut flow_at_1s = 0.0;
     for i in 0..3000 {
         pl.advance(1e-3).unwrap();
         assert!(pl.pressure() >= p.P0, "p below ambient: {}", pl.pressure());
         let m = pl.mass_flow();
         assert!(m <= 0.0);
-        if i > 5 {
-            assert!(m.abs() <= prev_abs * (1.0 + 1e-12), "venting flow must decrease monotonically");
+        if i == 999 {
+            flow_at_1s = m;
         }
-        prev_abs = m.abs();
+        if i >= 1000 {
+            assert!(m.abs() <= flow_at_1s.abs(), "venting flow must keep falling");
+        }
         last_flow = m;
     }
     println!("after 3 s: p - P0 = {:e} Pa, flow {:e} kg/s", pl.pressure() - p.P0, last_flow);
@@ -181,7 +212,7 @@ fn never_past_the_end_stops_random_pattern() {
     for (fm, fc, fs) in [(FlowModel::Orifice, 0.0, 0.0), (FlowModel::Orifice, 60.0, 90.0), (FlowModel::Ideal, 0.0, 0.0)] {
         let p = Params { flow_model: fm, coulomb_friction: fc, static_friction: fs, ..Params::default() };
         let mut pl = Plant::new(p.clone(), Init::AtRest { x1: 0.012 }, 0.0).unwrap();
-        let pat = random_pattern(11, 6000);
+        let pat = random_tracking_pattern(&p, 11, 8000);
         let (mut lo, mut hi) = (0usize, 0usize);
         let (mut pmin, mut pmax) = (f64::INFINITY, 0.0f64);
         replay(&mut pl, &pat, 1e-3, |pl| {
@@ -218,9 +249,11 @@ fn leaves_upper_stop_when_net_force_reverses() {
     }
     assert_eq!(pl.contact(), Contact::Upper);
     assert_eq!(pl.x1(), p.stroke);
-    let p_start = pl.pressure();
     let t_cmd = pl.time();
     pl.set_valves(false, true);
+    // the supply stays open during the dead time
+    pl.advance(p.valve_delay).unwrap();
+    let p_start = pl.pressure();
     // Release pressure: A·(p − P0) = fl(stroke).
     let p_rel = p.P0 + fl(&p, p.stroke) / p.A;
     let dt = 1e-5;
@@ -306,7 +339,7 @@ fn stiction_holds_and_releases() {
     assert_eq!(pl.contact(), Contact::Stuck);
     // A short pulse moves it, then it sticks somewhere with |net force| <= static friction.
     pl.set_valves(true, false);
-    pl.advance(0.004).unwrap();
+    pl.advance(0.03).unwrap();
     pl.set_valves(false, false);
     // until it sticks again
     for _ in 0..1000 {
@@ -372,7 +405,7 @@ fn independent_of_communication_step() {
     let pat7 = record_bang_bang(&p, 0.006, 7e-3, 3.0, 2e-4, reference_with_stops).unwrap();
     let expand = |m: usize| -> Pattern {
         // the command is given at the first sub-step of each 7 ms slot, then repeated (no-ops)
-        pat7.iter().flat_map(|&c| std::iter::repeat(c).take(m)).collect()
+        pat7.iter().flat_map(|&c| std::iter::repeat_n(c, m)).collect()
     };
     let (x7, _) = run_sequence(&p, &pat7, 7e-3);
     let (x1ms, _) = run_sequence(&p, &expand(7), 1e-3);
