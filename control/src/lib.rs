@@ -381,7 +381,8 @@ impl Controller {
             dwell_samples: samples(cfg.min_dwell, p.Ts),
             dead_samples: samples(cfg.valve_dead_time, p.Ts),
             filter: VelocityFilter::new(cfg.velocity_pole, p.Ts),
-            driver: ValveDriver::default(),
+            // Closed "since forever": the first command is not delayed by the dwell.
+            driver: ValveDriver { held: u32::MAX, ..ValveDriver::default() },
             deact_latched: false,
             fault: None,
             good_count: 0,
