@@ -661,3 +661,43 @@ fn time_advances_by_exactly_h() {
         assert_eq!(pl.time().to_bits(), t.to_bits());
     }
 }
+
+#[test]
+fn orifice_flow_factor_shape() {
+    let rc = critical_ratio();
+    assert!((rc - 0.528_281_8).abs() < 1e-6);
+    assert_eq!(orifice_flow_factor(0.0), 1.0);
+    assert_eq!(orifice_flow_factor(rc), 1.0);
+    assert_eq!(orifice_flow_factor(1.0), 0.0);
+    // continuous at the critical ratio and at the laminar transition, monotone in between
+    assert!((orifice_flow_factor(rc + 1e-9) - 1.0).abs() < 1e-6);
+    let a = orifice_flow_factor(LAMINAR_RATIO - 1e-12);
+    let b = orifice_flow_factor(LAMINAR_RATIO + 1e-12);
+    assert!((a - b).abs() < 1e-9);
+    let mut prev = 1.0;
+    for i in 1..=1000 {
+        let r = rc + (1.0 - rc) * i as f64 / 1000.0;
+        let f = orifice_flow_factor(r);
+        assert!(f <= prev);
+        prev = f;
+    }
+}
+
+#[test]
+fn orifice_piston_hitting_lower_stop_with_momentum() {
+    // Moving down fast at 1 mm: it hits x1 = 0 (inelastic), then the net force there decides.
+    let p = Params::default();
+    let x3 = x3_at_rest(&p, 0.001);
+    let mut pl = Plant::new(p.clone(), Init::Explicit { x1: 0.001, x2: -2.0, x3 }, 0.0).unwrap();
+    let mut xmin = f64::INFINITY;
+    for _ in 0..2000 {
+        pl.advance(1e-5).unwrap();
+        assert!(pl.x1() >= 0.0);
+        xmin = xmin.min(pl.x1());
+    }
+    // inelastic contact, then pushed off at once (a ≈ 200 m/s² gives < 2e-8 m in one 10 µs step)
+    assert!(xmin < 2e-8, "must reach the lower stop, min x1 = {xmin}");
+    // with air above P0 at x1 = 0 the net force pushes it back off the stop: it rests at 1 mm
+    pl.advance(0.5).unwrap();
+    assert!((pl.x1() - 0.001).abs() < 1e-6, "x1 = {}", pl.x1());
+}
