@@ -47,6 +47,8 @@
 //! sensor noise is counter based (splitmix64 of (seed, sample index)), so it needs no RNG state.
 
 #![forbid(unsafe_code)]
+// Units are written in brackets, e.g. [m], [J]; they are not links.
+#![allow(rustdoc::broken_intra_doc_links)]
 
 use std::fmt;
 
