@@ -53,8 +53,8 @@ fn z_of_y(p: &Params, y: [f64; 3]) -> Z {
 /// True if r·u is outside Ω̄1 (or a is not finite there).
 fn outside(p: &Params, x1_ref: f64, bound: f64, u: [f64; 3], r: f64) -> bool {
     let av = a(p, x1_ref, &z_of_y(p, [r * u[0], r * u[1], r * u[2]]));
-    // NaN compares false, so `!(|a| <= bound)` treats NaN as outside.
-    !(libm::fabs(av) <= bound)
+    // A NaN a (no physical state) counts as outside.
+    av.is_nan() || libm::fabs(av) > bound
 }
 
 /// First radius along the unit direction u where |a| exceeds `bound`, searched on
@@ -192,9 +192,11 @@ impl EpsTable {
 
     /// eps at x1* by linear interpolation; x1* is clamped to [0, stroke]; NaN gives the
     /// value at 0.
+    // max/min instead of f64::clamp: clamp carries an assert (panic path) for min > max.
+    #[allow(clippy::manual_clamp)]
     pub fn eval(&self, x1_ref: f64) -> f64 {
         let t = if x1_ref.is_finite() && self.stroke > 0.0 {
-            (x1_ref / self.stroke).clamp(0.0, 1.0) * (TABLE_LEN - 1) as f64
+            (x1_ref / self.stroke).max(0.0).min(1.0) * (TABLE_LEN - 1) as f64
         } else {
             0.0
         };

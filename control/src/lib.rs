@@ -18,6 +18,8 @@
 //! IV.A), [`filter`] (measurement processing), [`valve`] (valve driver).
 #![no_std]
 #![allow(non_snake_case)]
+// Units are written in brackets ("[m]", "[J]"), not intra-doc links.
+#![allow(rustdoc::broken_intra_doc_links)]
 #![deny(clippy::unwrap_used, clippy::expect_used, clippy::indexing_slicing, clippy::panic)]
 
 pub mod deactivation;
@@ -482,10 +484,12 @@ impl Controller {
     /// x1* outside [0, stroke] is clamped (a reference beyond the end stops is read as
     /// "go to the end stop"); a NaN/Inf x1* is a fault. Constant time, no allocation,
     /// no panic on any input.
+    // max/min instead of f64::clamp: clamp carries an assert (panic path) for min > max.
+    #[allow(clippy::manual_clamp)]
     pub fn step(&mut self, m: Measurement, x1_ref: f64) -> Output {
         let fault = self.check(&m, x1_ref);
         let p = self.cfg.params;
-        let xr = if x1_ref.is_finite() { x1_ref.clamp(0.0, p.stroke) } else { 0.0 };
+        let xr = if x1_ref.is_finite() { x1_ref.max(0.0).min(p.stroke) } else { 0.0 };
         let eps = self.eps.eval(xr);
         let x3_meas = filter::x3_from_measurement(&p, m.position, m.pressure);
         let x3_est = if x3_meas.is_finite() { x3_meas } else { 0.0 };

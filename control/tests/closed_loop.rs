@@ -1,3 +1,4 @@
+#![allow(clippy::field_reassign_with_default, clippy::type_complexity, clippy::neg_cmp_op_on_partial_ord, clippy::needless_range_loop)]
 //! Closed loop: eq. 2 with RK4 at 50 µs, ZOH at Ts, 1 ms valve dead time; the
 //! controller sees only sampled position and pressure (its filter estimates velocity).
 

@@ -1,3 +1,4 @@
+#![allow(clippy::field_reassign_with_default, clippy::type_complexity, clippy::neg_cmp_op_on_partial_ord, clippy::needless_range_loop)]
 //! Valve interlock, dwell, switch counting, sensor faults and recovery, state
 //! save/restore, configuration validation.
 

@@ -1,3 +1,4 @@
+#![allow(clippy::field_reassign_with_default, clippy::type_complexity, clippy::neg_cmp_op_on_partial_ord, clippy::needless_range_loop)]
 //! Law math against independently written formulas, finite-difference identities and
 //! eps against brute force.
 #![allow(non_snake_case)]
