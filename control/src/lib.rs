@@ -192,9 +192,9 @@ pub struct Config {
     pub p_min: f64,
     /// Highest plausible absolute pressure [Pa]. Default 12e5 (supply 9.5e5 plus margin).
     pub p_max: f64,
-    /// Stale limit [samples]: fault if `Measurement::age > max_age`. Default 5.
+    /// Stale limit (samples): fault if `Measurement::age > max_age`. Default 5.
     pub max_age: u32,
-    /// Stuck-pressure detector [samples], 0 = off. Default 20. Fault if the pressure is
+    /// Stuck-pressure detector (samples), 0 = off. Default 20. Fault if the pressure is
     /// bit-identical for this many consecutive samples while the same valve has been
     /// commanded open for longer than `valve_dead_time` and the pressure is between
     /// 1.05·P0 and 0.95·PS. An open valve moves the pressure by about 1 kPa per sample
