@@ -1,1 +1,395 @@
-fn main() {}
+//! Reads `modelDescription/*.xml` (the single source of truth for each FMU's variables), checks it
+//! against the FMI 2.0 rules we rely on, derives the GUID from its content and generates:
+//! - `$OUT_DIR/<modelIdentifier>.xml`: the shipped modelDescription.xml (GUID and version filled in);
+//! - `$OUT_DIR/variables.rs`: per FMU, one enum per type (`Real`, `Integer`, `Boolean`) naming every
+//!   variable, one enum of the settable ones (`RealIn`, ...), value-reference lookup, metadata and
+//!   start values. The bindings in `src/models/` match exhaustively on these enums, so a variable in
+//!   the XML without a binding, or a binding for a variable the XML lacks, fails to compile.
+
+use quick_xml::events::{BytesStart, Event};
+use quick_xml::Reader;
+use std::collections::{BTreeMap, BTreeSet};
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+/// Fixed namespace for the name-based (v5) GUIDs: the GUID is a pure function of the XML text.
+const GUID_NAMESPACE: uuid::Uuid = uuid::Uuid::from_u128(0x6c1f_2b9e_8f3a_4c57_9d0e_5a4b_3c2d_1e0f);
+const MODELS: &[(&str, &str)] = &[("controller", "ClutchController"), ("actuator", "ClutchActuator")];
+
+#[derive(Debug, Clone)]
+struct Var {
+    name: String,
+    vr: u32,
+    description: String,
+    causality: String,
+    variability: String,
+    initial: Option<String>,
+    ty: String,
+    start: Option<String>,
+    min: Option<String>,
+    max: Option<String>,
+    unit: Option<String>,
+}
+
+struct Description {
+    model_identifier: String,
+    categories: Vec<String>,
+    units: BTreeSet<String>,
+    vars: Vec<Var>,
+    outputs: Vec<(usize, Option<String>)>,
+    initial_unknowns: Vec<usize>,
+    has_default_experiment: bool,
+}
+
+fn attrs(e: &BytesStart) -> BTreeMap<String, String> {
+    e.attributes()
+        .map(|a| {
+            let a = a.expect("malformed attribute");
+            let key = String::from_utf8_lossy(a.key.as_ref()).into_owned();
+            let value = a.unescape_value().expect("bad attribute value").into_owned();
+            (key, value)
+        })
+        .collect()
+}
+
+fn parse(path: &Path, text: &str) -> Description {
+    let mut reader = Reader::from_str(text);
+    let mut d = Description {
+        model_identifier: String::new(),
+        categories: vec![],
+        units: BTreeSet::new(),
+        vars: vec![],
+        outputs: vec![],
+        initial_unknowns: vec![],
+        has_default_experiment: false,
+    };
+    let mut section = String::new();
+    let mut current: Option<Var> = None;
+    loop {
+        let ev = reader.read_event().unwrap_or_else(|e| panic!("{}: XML error: {e}", path.display()));
+        let (e, is_empty) = match &ev {
+            Event::Start(e) => (e.clone(), false),
+            Event::Empty(e) => (e.clone(), true),
+            Event::End(e) => {
+                let name = String::from_utf8_lossy(e.name().as_ref()).into_owned();
+                if name == "ScalarVariable" {
+                    d.vars.push(current.take().expect("unbalanced ScalarVariable"));
+                }
+                if ["ModelVariables", "Outputs", "InitialUnknowns", "UnitDefinitions", "LogCategories"]
+                    .contains(&name.as_str())
+                {
+                    section.clear();
+                }
+                continue;
+            }
+            Event::Eof => break,
+            _ => continue,
+        };
+        let name = String::from_utf8_lossy(e.name().as_ref()).into_owned();
+        let a = attrs(&e);
+        match name.as_str() {
+            "CoSimulation" => d.model_identifier = a["modelIdentifier"].clone(),
+            "DefaultExperiment" => d.has_default_experiment = true,
+            "Category" => d.categories.push(a["name"].clone()),
+            "Unit" => {
+                d.units.insert(a["name"].clone());
+            }
+            "ModelVariables" | "Outputs" | "InitialUnknowns" | "UnitDefinitions" | "LogCategories" => {
+                if !is_empty {
+                    section = name.clone();
+                }
+            }
+            "ScalarVariable" => {
+                let get = |k: &str| a.get(k).cloned();
+                current = Some(Var {
+                    name: a["name"].clone(),
+                    vr: a["valueReference"].parse().expect("valueReference must be an unsigned integer"),
+                    description: get("description").unwrap_or_default(),
+                    causality: get("causality").unwrap_or_else(|| "local".into()),
+                    variability: get("variability").unwrap_or_else(|| "continuous".into()),
+                    initial: get("initial"),
+                    ty: String::new(),
+                    start: None,
+                    min: None,
+                    max: None,
+                    unit: None,
+                });
+                assert!(!is_empty, "ScalarVariable {} has no type element", a["name"]);
+            }
+            "Real" | "Integer" | "Boolean" | "String" | "Enumeration" => {
+                if let Some(v) = current.as_mut() {
+                    v.ty = name.clone();
+                    v.start = a.get("start").cloned();
+                    v.min = a.get("min").cloned();
+                    v.max = a.get("max").cloned();
+                    v.unit = a.get("unit").cloned();
+                }
+            }
+            "Unknown" => {
+                let index: usize = a["index"].parse().expect("Unknown index must be an integer");
+                match section.as_str() {
+                    "Outputs" => d.outputs.push((index, a.get("dependencies").cloned())),
+                    "InitialUnknowns" => d.initial_unknowns.push(index),
+                    other => panic!("{}: Unknown element in unexpected section {other:?}", path.display()),
+                }
+            }
+            _ => {}
+        }
+    }
+    d
+}
+
+/// The checks that keep the description honest (fmpy's validator runs on the archive as well).
+fn check(path: &Path, d: &Description, identifier: &str) {
+    let fail = |msg: String| -> ! { panic!("{}: {msg}", path.display()) };
+    if d.model_identifier != identifier {
+        fail(format!("modelIdentifier {} != {identifier}", d.model_identifier));
+    }
+    if !d.has_default_experiment {
+        fail("DefaultExperiment missing".into());
+    }
+    let mut names = BTreeSet::new();
+    let mut vrs = BTreeSet::new();
+    for v in &d.vars {
+        if !names.insert(v.name.clone()) {
+            fail(format!("duplicate variable name {}", v.name));
+        }
+        if !vrs.insert((v.ty.clone(), v.vr)) {
+            fail(format!("duplicate {} value reference {} ({})", v.ty, v.vr, v.name));
+        }
+        if !["Real", "Integer", "Boolean"].contains(&v.ty.as_str()) {
+            fail(format!("{}: type {} is not supported by the FMI layer", v.name, v.ty));
+        }
+        if v.description.trim().is_empty() {
+            fail(format!("{} has no description", v.name));
+        }
+        if v.ty == "Real" {
+            match &v.unit {
+                None => fail(format!("Real variable {} has no unit", v.name)),
+                Some(u) if !d.units.contains(u) => fail(format!("{}: unit {u} is not in UnitDefinitions", v.name)),
+                _ => {}
+            }
+        }
+        if v.ty != "Real" && v.variability == "continuous" {
+            fail(format!("{}: only Real variables may be continuous", v.name));
+        }
+        match v.causality.as_str() {
+            "input" | "parameter" => {
+                if v.start.is_none() {
+                    fail(format!("{} ({}) needs a start value", v.name, v.causality));
+                }
+                if v.causality == "parameter" && v.initial.as_deref().unwrap_or("exact") != "exact" {
+                    fail(format!("parameter {} must have initial=\"exact\"", v.name));
+                }
+            }
+            "output" => {
+                if v.start.is_some() && v.initial.as_deref() == Some("calculated") {
+                    fail(format!("calculated output {} must not have a start value", v.name));
+                }
+            }
+            other => fail(format!("{}: causality {other} is not supported by the FMI layer", v.name)),
+        }
+    }
+    // ModelStructure: Outputs lists exactly the outputs, in index order; InitialUnknowns the outputs
+    // whose initial is approx or calculated (FMI 2.0, section 2.2.8; no calculated parameters here).
+    let output_indices: Vec<usize> =
+        d.vars.iter().enumerate().filter(|(_, v)| v.causality == "output").map(|(i, _)| i + 1).collect();
+    let listed: Vec<usize> = d.outputs.iter().map(|(i, _)| *i).collect();
+    if listed != output_indices {
+        fail(format!("ModelStructure/Outputs {listed:?} must list the outputs {output_indices:?} in order"));
+    }
+    let initial_expected: Vec<usize> = d
+        .vars
+        .iter()
+        .enumerate()
+        .filter(|(_, v)| v.causality == "output" && v.initial.as_deref().unwrap_or("calculated") != "exact")
+        .map(|(i, _)| i + 1)
+        .collect();
+    if d.initial_unknowns != initial_expected {
+        fail(format!("ModelStructure/InitialUnknowns {:?} must be {initial_expected:?}", d.initial_unknowns));
+    }
+    let inputs: BTreeSet<usize> =
+        d.vars.iter().enumerate().filter(|(_, v)| v.causality == "input").map(|(i, _)| i + 1).collect();
+    for (index, deps) in &d.outputs {
+        for dep in deps.as_deref().unwrap_or("").split_whitespace() {
+            let dep: usize = dep.parse().unwrap_or_else(|_| fail(format!("output {index}: bad dependency {dep}")));
+            if !inputs.contains(&dep) {
+                fail(format!("output {index} depends on {dep}, which is not an input"));
+            }
+        }
+    }
+    for required in ["logStatusError", "logStatusFatal"] {
+        if !d.categories.iter().any(|c| c == required) {
+            fail(format!("LogCategories must declare {required}"));
+        }
+    }
+}
+
+fn rust_f64(s: &str) -> String {
+    let v: f64 = s.parse().unwrap_or_else(|_| panic!("not a number: {s}"));
+    format!("{v:?}_f64")
+}
+
+fn opt_f64(s: &Option<String>) -> String {
+    match s {
+        Some(s) => format!("Some({})", rust_f64(s)),
+        None => "None".into(),
+    }
+}
+
+fn generate(module: &str, guid: &str, d: &Description, out: &mut String) {
+    let ident = &d.model_identifier;
+    writeln!(out, "/// Generated from modelDescription/{ident}.xml by build.rs.").unwrap();
+    writeln!(out, "pub mod {module} {{").unwrap();
+    writeln!(out, "    #![allow(non_camel_case_types, clippy::all)]").unwrap();
+    writeln!(out, "    use crate::vars::{{Causality, Var, VarMeta, Variability}};").unwrap();
+    writeln!(out, "    pub const MODEL_IDENTIFIER: &str = {ident:?};").unwrap();
+    writeln!(out, "    pub const GUID: &str = {guid:?};").unwrap();
+    writeln!(
+        out,
+        "    pub const MODEL_DESCRIPTION: &str = include_str!(concat!(env!(\"OUT_DIR\"), \"/{ident}.xml\"));"
+    )
+    .unwrap();
+    writeln!(out, "    pub const LOG_CATEGORIES: &[&str] = &{:?};", d.categories).unwrap();
+    for (ty, enum_name, in_name, rust_ty) in [
+        ("Real", "Real", "RealIn", "f64"),
+        ("Integer", "Integer", "IntegerIn", "i32"),
+        ("Boolean", "Boolean", "BooleanIn", "bool"),
+    ] {
+        let vars: Vec<&Var> = d.vars.iter().filter(|v| v.ty == ty).collect();
+        let settable: Vec<&Var> =
+            vars.iter().copied().filter(|v| v.causality == "input" || v.causality == "parameter").collect();
+        writeln!(out, "    /// Every {ty} variable of {ident}, named as in the XML.").unwrap();
+        writeln!(out, "    #[derive(Clone, Copy, Debug, PartialEq, Eq)]").unwrap();
+        writeln!(out, "    pub enum {enum_name} {{").unwrap();
+        for v in &vars {
+            writeln!(out, "        /// {}", v.description).unwrap();
+            writeln!(out, "        {},", v.name).unwrap();
+        }
+        writeln!(out, "    }}").unwrap();
+        writeln!(out, "    /// The {ty} variables a caller may set (inputs and parameters).").unwrap();
+        writeln!(out, "    #[derive(Clone, Copy, Debug, PartialEq, Eq)]").unwrap();
+        writeln!(out, "    pub enum {in_name} {{").unwrap();
+        for v in &settable {
+            writeln!(out, "        {},", v.name).unwrap();
+        }
+        writeln!(out, "    }}").unwrap();
+        writeln!(out, "    static {}_META: [VarMeta; {}] = [", ty.to_uppercase(), vars.len()).unwrap();
+        for v in &vars {
+            let causality = match v.causality.as_str() {
+                "input" => "Input",
+                "output" => "Output",
+                _ => "Parameter",
+            };
+            let variability = match v.variability.as_str() {
+                "fixed" => "Fixed",
+                "tunable" => "Tunable",
+                "discrete" => "Discrete",
+                _ => "Continuous",
+            };
+            let (min, max) = if ty == "Boolean" { (None, None) } else { (v.min.clone(), v.max.clone()) };
+            writeln!(
+                out,
+                "        VarMeta {{ name: {:?}, vr: {}, causality: Causality::{causality}, variability: Variability::{variability}, min: {}, max: {}, unit: {:?} }},",
+                v.name,
+                v.vr,
+                opt_f64(&min),
+                opt_f64(&max),
+                v.unit.clone().unwrap_or_default()
+            )
+            .unwrap();
+        }
+        writeln!(out, "    ];").unwrap();
+        writeln!(out, "    impl Var for {enum_name} {{").unwrap();
+        writeln!(out, "        type In = {in_name};").unwrap();
+        writeln!(out, "        const KIND: &'static str = {ty:?};").unwrap();
+        write!(out, "        const ALL: &'static [Self] = &[").unwrap();
+        for v in &vars {
+            write!(out, "Self::{}, ", v.name).unwrap();
+        }
+        writeln!(out, "];").unwrap();
+        write!(out, "        const SETTABLE: &'static [{in_name}] = &[").unwrap();
+        for v in &settable {
+            write!(out, "{in_name}::{}, ", v.name).unwrap();
+        }
+        writeln!(out, "];").unwrap();
+        writeln!(out, "        fn of(v: {in_name}) -> Self {{").unwrap();
+        writeln!(out, "            match v {{").unwrap();
+        for v in &settable {
+            writeln!(out, "                {in_name}::{0} => Self::{0},", v.name).unwrap();
+        }
+        writeln!(out, "            }}").unwrap();
+        writeln!(out, "        }}").unwrap();
+        writeln!(out, "        fn from_vr(vr: u32) -> Option<Self> {{").unwrap();
+        writeln!(out, "            match vr {{").unwrap();
+        for v in &vars {
+            writeln!(out, "                {} => Some(Self::{}),", v.vr, v.name).unwrap();
+        }
+        writeln!(out, "                _ => None,").unwrap();
+        writeln!(out, "            }}").unwrap();
+        writeln!(out, "        }}").unwrap();
+        writeln!(out, "        fn meta(self) -> &'static VarMeta {{").unwrap();
+        writeln!(out, "            match self {{").unwrap();
+        for (i, v) in vars.iter().enumerate() {
+            writeln!(out, "                Self::{} => &{}_META[{i}],", v.name, ty.to_uppercase()).unwrap();
+        }
+        writeln!(out, "            }}").unwrap();
+        writeln!(out, "        }}").unwrap();
+        writeln!(out, "        fn settable(self) -> Option<{in_name}> {{").unwrap();
+        writeln!(out, "            match self {{").unwrap();
+        for v in &vars {
+            if settable.iter().any(|s| s.name == v.name) {
+                writeln!(out, "                Self::{0} => Some({in_name}::{0}),", v.name).unwrap();
+            } else {
+                writeln!(out, "                Self::{} => None,", v.name).unwrap();
+            }
+        }
+        writeln!(out, "            }}").unwrap();
+        writeln!(out, "        }}").unwrap();
+        writeln!(out, "    }}").unwrap();
+        writeln!(out, "    impl {in_name} {{").unwrap();
+        writeln!(out, "        /// The start value from the XML.").unwrap();
+        writeln!(out, "        pub fn start(self) -> {rust_ty} {{").unwrap();
+        writeln!(out, "            match self {{").unwrap();
+        for v in &settable {
+            let s = v.start.as_deref().unwrap_or_default();
+            let lit = match ty {
+                "Real" => rust_f64(s),
+                "Integer" => format!("{}_i32", s.parse::<i32>().expect("Integer start")),
+                _ => match s {
+                    "true" | "1" => "true".into(),
+                    "false" | "0" => "false".into(),
+                    other => panic!("{}: bad Boolean start {other}", v.name),
+                },
+            };
+            writeln!(out, "                Self::{} => {lit},", v.name).unwrap();
+        }
+        writeln!(out, "            }}").unwrap();
+        writeln!(out, "        }}").unwrap();
+        writeln!(out, "    }}").unwrap();
+    }
+    writeln!(out, "}}").unwrap();
+}
+
+fn main() {
+    let root = PathBuf::from(std::env::var("CARGO_MANIFEST_DIR").unwrap());
+    let out_dir = PathBuf::from(std::env::var("OUT_DIR").unwrap());
+    let version = std::env::var("CARGO_PKG_VERSION").unwrap();
+    println!("cargo:rerun-if-changed=modelDescription");
+    let mut code = String::new();
+    for (module, identifier) in MODELS {
+        let path = root.join("modelDescription").join(format!("{identifier}.xml"));
+        println!("cargo:rerun-if-changed={}", path.display());
+        let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+        assert!(text.contains("guid=\"@GUID@\""), "{}: guid must be the placeholder @GUID@", path.display());
+        let text = text.replace("@VERSION@", &version);
+        let d = parse(&path, &text);
+        check(&path, &d, identifier);
+        // The GUID is a function of the whole interface text, so any change gives a new GUID.
+        let guid = format!("{{{}}}", uuid::Uuid::new_v5(&GUID_NAMESPACE, text.as_bytes()));
+        let shipped = text.replace("@GUID@", &guid);
+        std::fs::write(out_dir.join(format!("{identifier}.xml")), shipped).unwrap();
+        generate(module, &guid, &d, &mut code);
+    }
+    std::fs::write(out_dir.join("variables.rs"), code).unwrap();
+}

@@ -1,1 +1,254 @@
-fn main() {}
+//! Project tasks: `cargo xtask package | demo | test | bench`.
+//!
+//! - `package`: release build of both FMU crates, one deterministic `.fmu` archive each in
+//!   `target/fmu/`, checked with `ldd` (C runtime only) and fmpy's `validate_fmu`.
+//! - `demo`: package, then co-simulate the clutch sequence through fmpy and write `results/`.
+//! - `test`: every test of the project (cargo tests, the packaged FMUs through the `fmi` importer,
+//!   the fmpy suite, the thumbv7em build and its panic-freedom check).
+//! - `bench`: the benchmarks of the control and plant crates.
+
+use clap::{Parser, Subcommand};
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+#[derive(Parser)]
+#[command(about = "clutch-fmu project tasks")]
+struct Cli {
+    #[command(subcommand)]
+    cmd: Cmd,
+}
+
+#[derive(Subcommand)]
+enum Cmd {
+    /// Build both FMUs in release mode and write target/fmu/*.fmu
+    Package {
+        /// Skip fmpy's validate_fmu (it needs the Python venv)
+        #[arg(long)]
+        no_validate: bool,
+    },
+    /// Package, then co-simulate the clutch sequence with fmpy and write results/ (CSV, PNG, table)
+    Demo {
+        /// Extra arguments for tests/python/demo.py (e.g. --law local --deactivation position --load-error 0.25)
+        #[arg(trailing_var_arg = true, allow_hyphen_values = true)]
+        args: Vec<String>,
+    },
+    /// Run every test: cargo test, the packaged FMUs through the fmi crate, pytest, the MCU build
+    Test,
+    /// Run the benchmarks (ns per controller step; simulated s per wall s of the plant)
+    Bench,
+}
+
+/// (cargo package, modelIdentifier, modelDescription.xml, documentation prose)
+struct Fmu {
+    package: &'static str,
+    identifier: &'static str,
+    xml: &'static str,
+}
+
+const FMUS: &[Fmu] = &[
+    Fmu {
+        package: "fmu-controller",
+        identifier: "ClutchController",
+        xml: clutch_fmu::generated::controller::MODEL_DESCRIPTION,
+    },
+    Fmu {
+        package: "fmu-actuator",
+        identifier: "ClutchActuator",
+        xml: clutch_fmu::generated::actuator::MODEL_DESCRIPTION,
+    },
+];
+
+type Res<T = ()> = Result<T, String>;
+
+fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).parent().expect("xtask lives in the workspace").to_path_buf()
+}
+
+fn run(cmd: &mut Command) -> Res {
+    eprintln!("+ {cmd:?}");
+    let status = cmd.status().map_err(|e| format!("cannot start {cmd:?}: {e}"))?;
+    if status.success() {
+        Ok(())
+    } else {
+        Err(format!("{cmd:?} failed with {status}"))
+    }
+}
+
+fn cargo() -> Command {
+    let mut c = Command::new(std::env::var("CARGO").unwrap_or_else(|_| "cargo".into()));
+    c.current_dir(root());
+    c
+}
+
+/// The repo's Python venv, created from the pinned requirements when missing or outdated.
+fn python() -> Res<PathBuf> {
+    let root = root();
+    let venv = root.join(".venv");
+    let py = venv.join("bin/python");
+    let req_path = root.join("tests/python/requirements.txt");
+    let req = std::fs::read_to_string(&req_path).map_err(|e| format!("{}: {e}", req_path.display()))?;
+    let stamp = venv.join("requirements.stamp");
+    if py.exists() && std::fs::read_to_string(&stamp).ok().as_deref() == Some(req.as_str()) {
+        return Ok(py);
+    }
+    let system_python = std::env::var("PYTHON").unwrap_or_else(|_| "python3".into());
+    run(Command::new(&system_python).args(["-m", "venv"]).arg(&venv))?;
+    run(Command::new(&py).args(["-m", "pip", "install", "--quiet", "--disable-pip-version-check", "-r"]).arg(&req_path))?;
+    std::fs::write(&stamp, req).map_err(|e| e.to_string())?;
+    Ok(py)
+}
+
+/// A self-contained HTML page: what the FMU is, the paper, our readings, every variable.
+fn documentation(fmu: &Fmu) -> Res<String> {
+    let prose_path = root().join("modelDescription").join(format!("{}.html", fmu.identifier));
+    let prose = std::fs::read_to_string(&prose_path).map_err(|e| format!("{}: {e}", prose_path.display()))?;
+    let mut rows = String::new();
+    let mut reader = quick_xml::Reader::from_str(fmu.xml);
+    let mut current: Vec<(String, String)> = vec![];
+    loop {
+        match reader.read_event().map_err(|e| e.to_string())? {
+            quick_xml::events::Event::Start(e) | quick_xml::events::Event::Empty(e) => {
+                let name = String::from_utf8_lossy(e.name().as_ref()).into_owned();
+                let attrs: Vec<(String, String)> = e
+                    .attributes()
+                    .filter_map(|a| a.ok())
+                    .map(|a| {
+                        let k = String::from_utf8_lossy(a.key.as_ref()).into_owned();
+                        let v = a.unescape_value().map(|v| v.into_owned()).unwrap_or_default();
+                        (k, v)
+                    })
+                    .collect();
+                if name == "ScalarVariable" {
+                    current = attrs;
+                } else if ["Real", "Integer", "Boolean"].contains(&name.as_str()) && !current.is_empty() {
+                    let get = |list: &[(String, String)], k: &str| {
+                        list.iter().find(|(a, _)| a == k).map(|(_, v)| html_escape(v)).unwrap_or_default()
+                    };
+                    rows.push_str(&format!(
+                        "<tr><td><code>{}</code></td><td>{}</td><td>{}</td><td>{name}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td></tr>\n",
+                        get(&current, "name"),
+                        get(&current, "valueReference"),
+                        get(&current, "causality"),
+                        get(&attrs, "unit"),
+                        get(&attrs, "start"),
+                        get(&attrs, "min"),
+                        get(&attrs, "max"),
+                        get(&current, "description"),
+                    ));
+                    current.clear();
+                }
+            }
+            quick_xml::events::Event::Eof => break,
+            _ => {}
+        }
+    }
+    Ok(format!(
+        "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\"><title>{id}</title>\n<style>body{{font-family:sans-serif;max-width:70em;margin:2em auto;line-height:1.4}}table{{border-collapse:collapse}}td,th{{border:1px solid #bbb;padding:2px 6px;font-size:90%;vertical-align:top}}</style></head><body>\n<h1>{id}</h1>\n{prose}\n<h2>Variables</h2>\n<table><tr><th>name</th><th>vr</th><th>causality</th><th>type</th><th>unit</th><th>start</th><th>min</th><th>max</th><th>meaning</th></tr>\n{rows}</table>\n</body></html>\n",
+        id = fmu.identifier
+    ))
+}
+
+fn html_escape(s: &str) -> String {
+    s.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;").replace('"', "&quot;")
+}
+
+/// Only the C runtime may be needed: the FMU must load in any host on any Linux.
+fn check_ldd(so: &Path) -> Res {
+    let out = Command::new("ldd").arg(so).output().map_err(|e| format!("ldd: {e}"))?;
+    let text = String::from_utf8_lossy(&out.stdout);
+    let allowed = ["linux-vdso", "libc.so", "libm.so", "libpthread.so", "libdl.so", "libgcc_s.so", "ld-linux", "librt.so"];
+    for line in text.lines().map(str::trim).filter(|l| !l.is_empty()) {
+        if !allowed.iter().any(|a| line.starts_with(a) || line.contains(&format!("/{a}"))) {
+            return Err(format!("{} needs {line}, which is not part of the C runtime", so.display()));
+        }
+    }
+    Ok(())
+}
+
+fn zip_fmu(path: &Path, entries: &[(String, Vec<u8>, u32)]) -> Res {
+    use zip::write::SimpleFileOptions;
+    let file = std::fs::File::create(path).map_err(|e| format!("{}: {e}", path.display()))?;
+    let mut zip = zip::ZipWriter::new(file);
+    for (name, data, mode) in entries {
+        // Fixed time stamp and permissions, fixed order: the same input gives the same bytes.
+        let options = SimpleFileOptions::default()
+            .compression_method(zip::CompressionMethod::Deflated)
+            .compression_level(Some(9))
+            .last_modified_time(zip::DateTime::default())
+            .unix_permissions(*mode);
+        zip.start_file(name.as_str(), options).map_err(|e| e.to_string())?;
+        zip.write_all(data).map_err(|e| e.to_string())?;
+    }
+    zip.finish().map_err(|e| e.to_string())?;
+    Ok(())
+}
+
+fn package(validate: bool) -> Res {
+    let root = root();
+    let mut build = cargo();
+    build.args(["build", "--release"]);
+    for f in FMUS {
+        build.args(["-p", f.package]);
+    }
+    run(&mut build)?;
+    let target = std::env::var("CARGO_TARGET_DIR").map(PathBuf::from).unwrap_or_else(|_| root.join("target"));
+    let out_dir = target.join("fmu");
+    std::fs::create_dir_all(&out_dir).map_err(|e| e.to_string())?;
+    let py = if validate { Some(python()?) } else { None };
+    for f in FMUS {
+        let so = target.join("release").join(format!("lib{}.so", f.identifier));
+        check_ldd(&so)?;
+        let binary = std::fs::read(&so).map_err(|e| format!("{}: {e}", so.display()))?;
+        let entries = vec![
+            ("modelDescription.xml".to_string(), f.xml.as_bytes().to_vec(), 0o644),
+            (format!("binaries/linux64/{}.so", f.identifier), binary, 0o755),
+            ("documentation/index.html".to_string(), documentation(f)?.into_bytes(), 0o644),
+        ];
+        let fmu_path = out_dir.join(format!("{}.fmu", f.identifier));
+        zip_fmu(&fmu_path, &entries)?;
+        if let Some(py) = &py {
+            let script = "import sys\nfrom fmpy.validation import validate_fmu\nproblems = validate_fmu(sys.argv[1])\nfor p in problems: print('  problem:', p)\nsys.exit(1 if problems else 0)\n";
+            run(Command::new(py).args(["-c", script]).arg(&fmu_path))
+                .map_err(|_| format!("fmpy's validate_fmu reported problems in {}", fmu_path.display()))?;
+        }
+        println!("wrote {} ({} bytes){}", fmu_path.display(), std::fs::metadata(&fmu_path).map(|m| m.len()).unwrap_or(0), if validate { ", validated by fmpy" } else { "" });
+    }
+    Ok(())
+}
+
+fn demo(args: &[String]) -> Res {
+    package(true)?;
+    let py = python()?;
+    run(Command::new(py).current_dir(root()).arg("tests/python/demo.py").args(args))
+}
+
+fn test() -> Res {
+    // Unit and integration tests of every crate; the integration tests in tests/ load the packaged
+    // FMUs, so package first.
+    package(true)?;
+    run(cargo().args(["test", "--workspace", "--release"]))?;
+    // The controller crate as it is built for the ECU: no_std on a Cortex-M4F, no panic path.
+    run(cargo().args(["build", "-p", "clutch-control", "--target", "thumbv7em-none-eabihf", "--release"]))?;
+    run(Command::new("bash").current_dir(root()).arg("control/check-panic-free.sh"))?;
+    let py = python()?;
+    run(Command::new(py).current_dir(root()).args(["-m", "pytest", "-q", "tests/python"]))
+}
+
+fn bench() -> Res {
+    run(cargo().args(["bench", "-p", "clutch-control", "-p", "clutch-plant"]))
+}
+
+fn main() {
+    let cli = Cli::parse();
+    let result = match cli.cmd {
+        Cmd::Package { no_validate } => package(!no_validate),
+        Cmd::Demo { args } => demo(&args),
+        Cmd::Test => test(),
+        Cmd::Bench => bench(),
+    };
+    if let Err(e) = result {
+        eprintln!("error: {e}");
+        std::process::exit(1);
+    }
+}

@@ -1,0 +1,931 @@
+//! The FMI 2.0 Co-Simulation layer, written once for both FMUs.
+//!
+//! Every exported function (see [`crate::export_fmi2!`]) lands in one of the generic functions
+//! here. Each one checks its pointers, checks the standard's state machine (FMI 2.0, section 4.2.4),
+//! runs the model under `catch_unwind` and turns every failure into a status and one log line:
+//! - a model or argument error: fmi2Error, the instance enters the Error state (only getters, state
+//!   functions, reset and free are allowed there, as the standard says);
+//! - a panic (a bug of ours): fmi2Fatal, the instance enters the Fatal state (only free is allowed).
+//!
+//! Models know nothing of FMI: a binding (src/models/) implements [`Model`] for one model crate.
+
+use crate::fmi2::*;
+use crate::state_bytes::{Reader, StateError, Writer};
+use crate::vars::{Causality, Var, Variability};
+use std::ffi::{c_char, CStr, CString};
+use std::panic::{catch_unwind, AssertUnwindSafe};
+use std::path::PathBuf;
+
+/// A model bound to the FMI layer: one implementation per FMU, in src/models/.
+pub trait Model: Clone + 'static {
+    type Real: Var;
+    type Integer: Var;
+    type Boolean: Var;
+    const MODEL_IDENTIFIER: &'static str;
+    const GUID: &'static str;
+    const LOG_CATEGORIES: &'static [&'static str];
+
+    /// A model holding the XML's start values (fmi2Instantiate and fmi2Reset).
+    fn new() -> Self;
+    fn get_real(&self, v: Self::Real) -> f64;
+    fn get_integer(&self, v: Self::Integer) -> i32;
+    fn get_boolean(&self, v: Self::Boolean) -> bool;
+    /// Values arrive checked: finite, inside [min, max], the variable settable in this state.
+    fn set_real(&mut self, v: <Self::Real as Var>::In, x: f64);
+    fn set_integer(&mut self, v: <Self::Integer as Var>::In, x: i32);
+    fn set_boolean(&mut self, v: <Self::Boolean as Var>::In, x: bool);
+    /// Initialisation mode: make the outputs reflect the current parameters and inputs.
+    fn update_initial(&mut self, start_time: f64) -> Result<(), String>;
+    /// fmi2ExitInitializationMode: build the model from the parameters; outputs valid afterwards.
+    fn exit_initialization(&mut self, start_time: f64, log: &Log) -> Result<(), String>;
+    /// Advance from `t` to `t + h` (already checked: h > 0, t is the FMU's time).
+    fn do_step(&mut self, t: f64, h: f64, log: &Log) -> Result<(), String>;
+    /// Every dynamic field needed to continue bit for bit, in a fixed order (the layer saves the
+    /// inputs and parameters itself, through the getters, and restores them before `load`).
+    fn save(&self, w: &mut Writer);
+    /// The exact inverse of `save`; must validate what it reads.
+    fn load(&mut self, r: &mut Reader) -> Result<(), StateError>;
+}
+
+/// The standard's instance states (FMI 2.0 CS state machine).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[repr(u8)]
+pub enum State {
+    Instantiated = 1,
+    InitializationMode = 2,
+    StepComplete = 3,
+    StepFailed = 4,
+    StepCanceled = 5,
+    Terminated = 6,
+    Error = 7,
+    Fatal = 8,
+}
+
+impl State {
+    const fn bit(self) -> u16 {
+        1 << (self as u8)
+    }
+    fn from_u8(b: u8) -> Option<State> {
+        use State::*;
+        [Instantiated, InitializationMode, StepComplete, StepFailed, StepCanceled, Terminated, Error, Fatal]
+            .into_iter()
+            .find(|s| *s as u8 == b)
+    }
+}
+
+/// Sets of states in which a function may be called.
+mod allowed {
+    use super::State::*;
+    pub const ALL_BUT_FATAL: u16 = Instantiated.bit()
+        | InitializationMode.bit()
+        | StepComplete.bit()
+        | StepFailed.bit()
+        | StepCanceled.bit()
+        | Terminated.bit()
+        | Error.bit();
+    pub const INSTANTIATED: u16 = Instantiated.bit();
+    pub const INIT: u16 = InitializationMode.bit();
+    pub const STEP_COMPLETE: u16 = StepComplete.bit();
+    pub const TERMINATE: u16 = StepComplete.bit() | StepFailed.bit();
+    pub const GET: u16 = ALL_BUT_FATAL & !Instantiated.bit();
+    pub const SET: u16 = Instantiated.bit() | InitializationMode.bit() | StepComplete.bit();
+    pub const STATUS: u16 = StepComplete.bit() | StepFailed.bit() | StepCanceled.bit() | Terminated.bit();
+    pub const OUTPUT_DERIVATIVES: u16 = StepComplete.bit() | StepFailed.bit() | StepCanceled.bit() | Terminated.bit() | Error.bit();
+    /// fmi2CancelStep is only legal while an asynchronous step is in progress, which never happens here.
+    pub const NEVER: u16 = 0;
+}
+
+/// The host's logger, the instance name and the categories switched on.
+#[derive(Clone)]
+pub struct Log {
+    logger: unsafe extern "C" fn(fmi2ComponentEnvironment, fmi2String, fmi2Status, fmi2String, fmi2String, ...),
+    env: fmi2ComponentEnvironment,
+    name: CString,
+    on: bool,
+    categories: &'static [&'static str],
+    enabled: Vec<bool>,
+}
+
+fn cstring_lossy(s: &str) -> CString {
+    CString::new(s.replace('\0', "\\0")).unwrap_or_default()
+}
+
+impl Log {
+    fn is_enabled(&self, category: &str) -> bool {
+        self.on
+            && self
+                .categories
+                .iter()
+                .zip(&self.enabled)
+                .any(|(c, on)| *on && (*c == category || *c == "logAll"))
+    }
+
+    /// Errors and fatal errors always reach the host; everything else only when switched on.
+    fn emit(&self, status: fmi2Status, category: &str, message: &str) {
+        let always = matches!(status, fmi2Status::Error | fmi2Status::Fatal);
+        if !always && !self.is_enabled(category) {
+            return;
+        }
+        let category = cstring_lossy(category);
+        let message = cstring_lossy(message);
+        // The text goes in as the argument of "%s", never as the format: a message containing
+        // "%s" or "%n" is printed, not interpreted.
+        unsafe {
+            (self.logger)(self.env, self.name.as_ptr(), status, category.as_ptr(), c"%s".as_ptr(), message.as_ptr());
+        }
+    }
+
+    pub fn error(&self, message: &str) {
+        self.emit(fmi2Status::Error, "logStatusError", message);
+    }
+    pub fn fatal(&self, message: &str) {
+        self.emit(fmi2Status::Fatal, "logStatusFatal", message);
+    }
+    pub fn warning(&self, message: &str) {
+        self.emit(fmi2Status::Warning, "logStatusWarning", message);
+    }
+    /// An event message (mode change, fault, recovery); formatted only when someone listens.
+    pub fn event(&self, message: impl FnOnce() -> String) {
+        if self.is_enabled("logEvents") {
+            self.emit(fmi2Status::OK, "logEvents", &message());
+        }
+    }
+    fn trace(&self, func: &str) {
+        if self.is_enabled("logAll") {
+            self.emit(fmi2Status::OK, "logAll", func);
+        }
+    }
+}
+
+/// What a saved FMU state holds: the layer's part and a copy of the model.
+#[derive(Clone)]
+struct Snapshot<M> {
+    state: State,
+    start_time: f64,
+    stop_time: Option<f64>,
+    time: f64,
+    model: M,
+}
+
+const INSTANCE_MAGIC: u64 = 0x434c_5554_4348_464d; // "CLUTCHFM"
+
+pub struct Instance<M: Model> {
+    magic: u64,
+    log: Log,
+    state: State,
+    start_time: f64,
+    stop_time: Option<f64>,
+    time: f64,
+    model: M,
+    /// FMU states handed out by fmi2GetFMUstate/fmi2DeSerializeFMUstate and not yet freed: a
+    /// pointer the host passes back is checked against this list before it is used.
+    saved: Vec<*mut Snapshot<M>>,
+    /// The resource folder as a path (not used by these models; kept for diagnostics).
+    pub resource_dir: Option<PathBuf>,
+}
+
+impl<M: Model> Instance<M> {
+    fn snapshot(&self) -> Snapshot<M> {
+        Snapshot {
+            state: self.state,
+            start_time: self.start_time,
+            stop_time: self.stop_time,
+            time: self.time,
+            model: self.model.clone(),
+        }
+    }
+    fn restore(&mut self, s: &Snapshot<M>) {
+        self.state = s.state;
+        self.start_time = s.start_time;
+        self.stop_time = s.stop_time;
+        self.time = s.time;
+        self.model = s.model.clone();
+    }
+    fn owns(&self, p: fmi2FMUstate) -> bool {
+        !p.is_null() && self.saved.contains(&(p as *mut Snapshot<M>))
+    }
+}
+
+/// The one place that turns a call into a status: pointer check, state check, catch_unwind.
+unsafe fn call<M: Model>(
+    c: fmi2Component,
+    func: &'static str,
+    allowed: u16,
+    body: impl FnOnce(&mut Instance<M>) -> Result<fmi2Status, String>,
+) -> fmi2Status {
+    let Some(inst) = (c as *mut Instance<M>).as_mut() else {
+        return fmi2Status::Error; // no instance, so no logger to tell
+    };
+    if inst.magic != INSTANCE_MAGIC {
+        return fmi2Status::Error;
+    }
+    if allowed & inst.state.bit() == 0 {
+        inst.log.error(&format!("{func}: illegal call sequence (the instance is in state {:?})", inst.state));
+        if inst.state != State::Fatal {
+            inst.state = State::Error;
+        }
+        return fmi2Status::Error;
+    }
+    inst.log.trace(func);
+    match catch_unwind(AssertUnwindSafe(|| body(&mut *inst))) {
+        Ok(Ok(status)) => status,
+        Ok(Err(message)) => {
+            inst.log.error(&format!("{func}: {message}"));
+            inst.state = State::Error;
+            fmi2Status::Error
+        }
+        Err(panic) => {
+            let what = panic
+                .downcast_ref::<&str>()
+                .map(|s| s.to_string())
+                .or_else(|| panic.downcast_ref::<String>().cloned())
+                .unwrap_or_else(|| "unknown panic".into());
+            inst.log.fatal(&format!("{func}: internal error, the instance cannot continue ({what})"));
+            inst.state = State::Fatal;
+            fmi2Status::Fatal
+        }
+    }
+}
+
+unsafe fn str_arg<'a>(p: fmi2String, what: &str) -> Result<&'a str, String> {
+    if p.is_null() {
+        return Err(format!("{what} is NULL"));
+    }
+    CStr::from_ptr(p).to_str().map_err(|_| format!("{what} is not valid UTF-8"))
+}
+
+/// `file:///a/b%20c`, `file://localhost/a`, `file:/a` or a plain path -> a path.
+pub fn resource_path(uri: &str) -> Result<PathBuf, String> {
+    let rest = if let Some(r) = uri.strip_prefix("file://localhost/") {
+        format!("/{r}")
+    } else if let Some(r) = uri.strip_prefix("file:///") {
+        format!("/{r}")
+    } else if let Some(r) = uri.strip_prefix("file://") {
+        return Err(format!("resource location {uri:?} names a remote host ({})", r.split('/').next().unwrap_or("")));
+    } else if let Some(r) = uri.strip_prefix("file:") {
+        r.to_string()
+    } else if uri.contains("://") {
+        return Err(format!("resource location {uri:?} is not a file URI"));
+    } else {
+        uri.to_string()
+    };
+    let bytes = rest.as_bytes();
+    let mut out = Vec::with_capacity(bytes.len());
+    let mut i = 0;
+    while i < bytes.len() {
+        if bytes[i] == b'%' {
+            let hex = bytes.get(i + 1..i + 3).and_then(|h| std::str::from_utf8(h).ok());
+            match hex.and_then(|h| u8::from_str_radix(h, 16).ok()) {
+                Some(b) => {
+                    out.push(b);
+                    i += 3;
+                    continue;
+                }
+                None => return Err(format!("resource location {uri:?} has a bad percent escape")),
+            }
+        }
+        out.push(bytes[i]);
+        i += 1;
+    }
+    String::from_utf8(out).map(PathBuf::from).map_err(|_| format!("resource location {uri:?} is not UTF-8"))
+}
+
+/// fmi2Instantiate.
+///
+/// # Safety
+/// The pointers must be NULL or valid C strings / a valid callback struct, as FMI requires.
+pub unsafe fn instantiate<M: Model>(
+    name: fmi2String,
+    fmu_type: fmi2Type,
+    guid: fmi2String,
+    resource_location: fmi2String,
+    functions: *const fmi2CallbackFunctions,
+    _visible: fmi2Boolean,
+    logging_on: fmi2Boolean,
+) -> fmi2Component {
+    let Some(functions) = functions.as_ref() else { return std::ptr::null_mut() };
+    let Some(logger) = functions.logger else { return std::ptr::null_mut() };
+    let instance_name = if name.is_null() { String::new() } else { CStr::from_ptr(name).to_string_lossy().into_owned() };
+    let log = Log {
+        logger,
+        env: functions.componentEnvironment,
+        name: cstring_lossy(&instance_name),
+        on: logging_on != FMI2_FALSE,
+        categories: M::LOG_CATEGORIES,
+        enabled: vec![true; M::LOG_CATEGORIES.len()],
+    };
+    let result = catch_unwind(AssertUnwindSafe(|| -> Result<Box<Instance<M>>, String> {
+        if name.is_null() || instance_name.trim().is_empty() {
+            return Err("instanceName must be a non-empty string".into());
+        }
+        if fmu_type != FMI2_CO_SIMULATION {
+            return Err(format!("{} supports Co-Simulation only (fmuType {fmu_type})", M::MODEL_IDENTIFIER));
+        }
+        let given = str_arg(guid, "fmuGUID")?;
+        if given != M::GUID {
+            return Err(format!(
+                "GUID mismatch: the host passed {given}, this binary is {} {}; the modelDescription.xml and the binary do not belong together",
+                M::MODEL_IDENTIFIER,
+                M::GUID
+            ));
+        }
+        let resource_dir = if resource_location.is_null() {
+            None
+        } else {
+            let uri = str_arg(resource_location, "fmuResourceLocation")?;
+            match resource_path(uri) {
+                Ok(p) => Some(p),
+                Err(e) => {
+                    // The models need no resources, so a location we cannot read is only a warning.
+                    log.warning(&format!("fmi2Instantiate: {e}"));
+                    None
+                }
+            }
+        };
+        Ok(Box::new(Instance {
+            magic: INSTANCE_MAGIC,
+            log: log.clone(),
+            state: State::Instantiated,
+            start_time: 0.0,
+            stop_time: None,
+            time: 0.0,
+            model: M::new(),
+            saved: Vec::new(),
+            resource_dir,
+        }))
+    }));
+    match result {
+        Ok(Ok(inst)) => {
+            inst.log.event(|| format!("fmi2Instantiate: {} {} instantiated", M::MODEL_IDENTIFIER, M::GUID));
+            Box::into_raw(inst) as fmi2Component
+        }
+        Ok(Err(msg)) => {
+            log.error(&format!("fmi2Instantiate: {msg}"));
+            std::ptr::null_mut()
+        }
+        Err(_) => {
+            log.fatal("fmi2Instantiate: internal error");
+            std::ptr::null_mut()
+        }
+    }
+}
+
+/// fmi2FreeInstance: allowed in every state; frees the saved FMU states too.
+pub unsafe fn free_instance<M: Model>(c: fmi2Component) {
+    let p = c as *mut Instance<M>;
+    let Some(inst) = p.as_mut() else { return };
+    if inst.magic != INSTANCE_MAGIC {
+        return;
+    }
+    let _ = catch_unwind(AssertUnwindSafe(|| {
+        inst.magic = 0;
+        for s in inst.saved.drain(..) {
+            drop(Box::from_raw(s));
+        }
+        drop(Box::from_raw(p));
+    }));
+}
+
+pub unsafe fn set_debug_logging<M: Model>(
+    c: fmi2Component,
+    logging_on: fmi2Boolean,
+    n: usize,
+    categories: *const fmi2String,
+) -> fmi2Status {
+    call::<M>(c, "fmi2SetDebugLogging", allowed::ALL_BUT_FATAL, |inst| {
+        let on = logging_on != FMI2_FALSE;
+        if n == 0 {
+            inst.log.on = on;
+            inst.log.enabled.iter_mut().for_each(|e| *e = on);
+            return Ok(fmi2Status::OK);
+        }
+        if categories.is_null() {
+            return Err(format!("categories is NULL with nCategories = {n}"));
+        }
+        let mut chosen = Vec::with_capacity(n);
+        for i in 0..n {
+            let name = str_arg(*categories.add(i), "a category")?;
+            let Some(k) = M::LOG_CATEGORIES.iter().position(|c| *c == name) else {
+                return Err(format!("unknown log category {name:?} (known: {})", M::LOG_CATEGORIES.join(", ")));
+            };
+            chosen.push(k);
+        }
+        for k in chosen {
+            inst.log.enabled[k] = on;
+        }
+        inst.log.on = inst.log.enabled.iter().any(|e| *e);
+        Ok(fmi2Status::OK)
+    })
+}
+
+pub unsafe fn setup_experiment<M: Model>(
+    c: fmi2Component,
+    _tolerance_defined: fmi2Boolean,
+    _tolerance: f64,
+    start_time: f64,
+    stop_time_defined: fmi2Boolean,
+    stop_time: f64,
+) -> fmi2Status {
+    call::<M>(c, "fmi2SetupExperiment", allowed::INSTANTIATED, |inst| {
+        if !start_time.is_finite() {
+            return Err(format!("startTime {start_time} is not finite"));
+        }
+        let stop = if stop_time_defined != FMI2_FALSE {
+            if !stop_time.is_finite() || stop_time < start_time {
+                return Err(format!("stopTime {stop_time} must be finite and not before startTime {start_time}"));
+            }
+            Some(stop_time)
+        } else {
+            None
+        };
+        inst.start_time = start_time;
+        inst.stop_time = stop;
+        inst.time = start_time;
+        Ok(fmi2Status::OK)
+    })
+}
+
+pub unsafe fn enter_initialization_mode<M: Model>(c: fmi2Component) -> fmi2Status {
+    call::<M>(c, "fmi2EnterInitializationMode", allowed::INSTANTIATED, |inst| {
+        inst.state = State::InitializationMode;
+        inst.time = inst.start_time;
+        Ok(fmi2Status::OK)
+    })
+}
+
+pub unsafe fn exit_initialization_mode<M: Model>(c: fmi2Component) -> fmi2Status {
+    call::<M>(c, "fmi2ExitInitializationMode", allowed::INIT, |inst| {
+        inst.model.exit_initialization(inst.start_time, &inst.log)?;
+        inst.state = State::StepComplete;
+        Ok(fmi2Status::OK)
+    })
+}
+
+pub unsafe fn terminate<M: Model>(c: fmi2Component) -> fmi2Status {
+    call::<M>(c, "fmi2Terminate", allowed::TERMINATE, |inst| {
+        inst.state = State::Terminated;
+        Ok(fmi2Status::OK)
+    })
+}
+
+pub unsafe fn reset<M: Model>(c: fmi2Component) -> fmi2Status {
+    call::<M>(c, "fmi2Reset", allowed::ALL_BUT_FATAL, |inst| {
+        inst.model = M::new();
+        inst.state = State::Instantiated;
+        inst.start_time = 0.0;
+        inst.stop_time = None;
+        inst.time = 0.0;
+        Ok(fmi2Status::OK)
+    })
+}
+
+/// Finite and inside the XML's [min, max].
+fn in_range(meta: &crate::vars::VarMeta, value: f64) -> bool {
+    value.is_finite() && !meta.min.is_some_and(|m| value < m) && !meta.max.is_some_and(|m| value > m)
+}
+
+/// Resolves every value reference before anything is read or written, so a bad call changes nothing.
+fn resolve<V: Var>(vrs: &[fmi2ValueReference]) -> Result<Vec<V>, String> {
+    vrs.iter()
+        .map(|&vr| V::from_vr(vr).ok_or_else(|| format!("unknown {} value reference {vr}", V::KIND)))
+        .collect()
+}
+
+/// Mentions the variable a wrongly typed value reference would have named.
+fn explain_type<M: Model>(message: String, vrs: &[fmi2ValueReference]) -> String {
+    for &vr in vrs {
+        let other = [
+            M::Real::from_vr(vr).map(|v| (M::Real::KIND, v.meta().name)),
+            M::Integer::from_vr(vr).map(|v| (M::Integer::KIND, v.meta().name)),
+            M::Boolean::from_vr(vr).map(|v| (M::Boolean::KIND, v.meta().name)),
+        ];
+        if let Some((kind, name)) = other.into_iter().flatten().next() {
+            if message.contains(&format!("reference {vr}")) && !message.contains(kind) {
+                return format!("{message} (value reference {vr} is the {kind} variable {name})");
+            }
+        }
+    }
+    message
+}
+
+unsafe fn slices<'a, T, U>(
+    vr: *const fmi2ValueReference,
+    n: usize,
+    values: *const T,
+    _marker: std::marker::PhantomData<U>,
+) -> Result<(&'a [fmi2ValueReference], &'a [T]), String> {
+    if n == 0 {
+        return Ok((&[], &[]));
+    }
+    if vr.is_null() {
+        return Err(format!("vr is NULL with nvr = {n}"));
+    }
+    if values.is_null() {
+        return Err(format!("value is NULL with nvr = {n}"));
+    }
+    Ok((std::slice::from_raw_parts(vr, n), std::slice::from_raw_parts(values, n)))
+}
+
+fn prepare_get<M: Model>(inst: &mut Instance<M>) -> Result<(), String> {
+    if inst.state == State::InitializationMode {
+        inst.model.update_initial(inst.start_time)?;
+    }
+    Ok(())
+}
+
+/// Shared body of fmi2GetReal/Integer/Boolean.
+unsafe fn get<M: Model, V: Var, T: Copy>(
+    c: fmi2Component,
+    func: &'static str,
+    vr: *const fmi2ValueReference,
+    n: usize,
+    values: *mut T,
+    read: impl Fn(&M, V) -> T,
+) -> fmi2Status {
+    call::<M>(c, func, allowed::GET, |inst| {
+        let (vrs, _) = slices(vr, n, values as *const T, std::marker::PhantomData::<()>)?;
+        let vars = resolve::<V>(vrs).map_err(|m| explain_type::<M>(m, vrs))?;
+        prepare_get(inst)?;
+        for (i, v) in vars.into_iter().enumerate() {
+            *values.add(i) = read(&inst.model, v);
+        }
+        Ok(fmi2Status::OK)
+    })
+}
+
+/// Shared body of fmi2SetReal/Integer/Boolean: all values are checked before any is applied.
+unsafe fn set<M: Model, V: Var, T: Copy>(
+    c: fmi2Component,
+    func: &'static str,
+    vr: *const fmi2ValueReference,
+    n: usize,
+    values: *const T,
+    check: impl Fn(T) -> Result<f64, String>,
+    write: impl Fn(&mut M, V::In, T),
+) -> fmi2Status {
+    call::<M>(c, func, allowed::SET, |inst| {
+        let (vrs, vals) = slices(vr, n, values, std::marker::PhantomData::<()>)?;
+        let vars = resolve::<V>(vrs).map_err(|m| explain_type::<M>(m, vrs))?;
+        let mut settable = Vec::with_capacity(n);
+        for (&v, &x) in vars.iter().zip(vals) {
+            let meta = v.meta();
+            let Some(s) = v.settable() else {
+                return Err(format!("{} is an output and cannot be set", meta.name));
+            };
+            let after_init = !matches!(inst.state, State::Instantiated | State::InitializationMode);
+            if after_init && meta.causality == Causality::Parameter && meta.variability == Variability::Fixed {
+                return Err(format!("{} is a fixed parameter and cannot be set after initialisation", meta.name));
+            }
+            let value = check(x).map_err(|e| format!("{}: {e}", meta.name))?;
+            if !in_range(meta, value) {
+                return Err(format!(
+                    "{} = {value} is outside its range [{}, {}] {}",
+                    meta.name,
+                    meta.min.map_or("-inf".into(), |m| m.to_string()),
+                    meta.max.map_or("inf".into(), |m| m.to_string()),
+                    meta.unit
+                ));
+            }
+            settable.push((s, x));
+        }
+        for (s, x) in settable {
+            write(&mut inst.model, s, x);
+        }
+        Ok(fmi2Status::OK)
+    })
+}
+
+pub unsafe fn get_real<M: Model>(c: fmi2Component, vr: *const fmi2ValueReference, n: usize, v: *mut f64) -> fmi2Status {
+    get::<M, M::Real, f64>(c, "fmi2GetReal", vr, n, v, |m, x| m.get_real(x))
+}
+pub unsafe fn get_integer<M: Model>(c: fmi2Component, vr: *const fmi2ValueReference, n: usize, v: *mut fmi2Integer) -> fmi2Status {
+    get::<M, M::Integer, fmi2Integer>(c, "fmi2GetInteger", vr, n, v, |m, x| m.get_integer(x))
+}
+pub unsafe fn get_boolean<M: Model>(c: fmi2Component, vr: *const fmi2ValueReference, n: usize, v: *mut fmi2Boolean) -> fmi2Status {
+    get::<M, M::Boolean, fmi2Boolean>(c, "fmi2GetBoolean", vr, n, v, |m, x| fmi2Boolean::from(m.get_boolean(x)))
+}
+pub unsafe fn set_real<M: Model>(c: fmi2Component, vr: *const fmi2ValueReference, n: usize, v: *const f64) -> fmi2Status {
+    let finite = |x: f64| if x.is_finite() { Ok(x) } else { Err(format!("{x} is not a valid value (NaN and Inf are refused)")) };
+    set::<M, M::Real, f64>(c, "fmi2SetReal", vr, n, v, finite, |m, s, x| m.set_real(s, x))
+}
+pub unsafe fn set_integer<M: Model>(c: fmi2Component, vr: *const fmi2ValueReference, n: usize, v: *const fmi2Integer) -> fmi2Status {
+    set::<M, M::Integer, fmi2Integer>(c, "fmi2SetInteger", vr, n, v, |x| Ok(f64::from(x)), |m, s, x| m.set_integer(s, x))
+}
+pub unsafe fn set_boolean<M: Model>(c: fmi2Component, vr: *const fmi2ValueReference, n: usize, v: *const fmi2Boolean) -> fmi2Status {
+    set::<M, M::Boolean, fmi2Boolean>(c, "fmi2SetBoolean", vr, n, v, |x| Ok(f64::from(x)), |m, s, x| m.set_boolean(s, x != FMI2_FALSE))
+}
+
+/// Neither FMU has String variables: any value reference is unknown.
+pub unsafe fn get_string<M: Model>(c: fmi2Component, vr: *const fmi2ValueReference, n: usize, v: *mut fmi2String) -> fmi2Status {
+    call::<M>(c, "fmi2GetString", allowed::GET, |_| {
+        let (vrs, _) = slices(vr, n, v as *const fmi2String, std::marker::PhantomData::<()>)?;
+        match vrs.first() {
+            None => Ok(fmi2Status::OK),
+            Some(vr) => Err(explain_type::<M>(format!("unknown String value reference {vr}"), vrs)),
+        }
+    })
+}
+pub unsafe fn set_string<M: Model>(c: fmi2Component, vr: *const fmi2ValueReference, n: usize, v: *const fmi2String) -> fmi2Status {
+    call::<M>(c, "fmi2SetString", allowed::SET, |_| {
+        let (vrs, vals) = slices(vr, n, v, std::marker::PhantomData::<()>)?;
+        if vals.iter().any(|s| s.is_null()) {
+            return Err("a string value is NULL".into());
+        }
+        match vrs.first() {
+            None => Ok(fmi2Status::OK),
+            Some(vr) => Err(explain_type::<M>(format!("unknown String value reference {vr}"), vrs)),
+        }
+    })
+}
+
+pub unsafe fn do_step<M: Model>(c: fmi2Component, t: f64, h: f64, _no_set_prior: fmi2Boolean) -> fmi2Status {
+    call::<M>(c, "fmi2DoStep", allowed::STEP_COMPLETE, |inst| {
+        if !(h.is_finite() && h > 0.0) {
+            return Err(format!("communicationStepSize {h} must be positive and finite"));
+        }
+        // The master's time may differ from ours by rounding of its own sums, not by more.
+        let tol = 1e-9 * (1.0 + inst.time.abs()) + 1e-6 * h;
+        if !t.is_finite() || (t - inst.time).abs() > tol {
+            return Err(format!("currentCommunicationPoint {t} is not the FMU's time {}", inst.time));
+        }
+        if let Some(stop) = inst.stop_time {
+            if t + h > stop + tol {
+                return Err(format!("the step to {} goes past the stop time {stop}", t + h));
+            }
+        }
+        if let Err(e) = inst.model.do_step(t, h, &inst.log) {
+            return Err(format!("step from t = {t} failed: {e}"));
+        }
+        inst.time = t + h;
+        Ok(fmi2Status::OK)
+    })
+}
+
+pub unsafe fn cancel_step<M: Model>(c: fmi2Component) -> fmi2Status {
+    call::<M>(c, "fmi2CancelStep", allowed::NEVER, |_| Ok(fmi2Status::OK))
+}
+
+pub unsafe fn set_real_input_derivatives<M: Model>(
+    c: fmi2Component,
+    _vr: *const fmi2ValueReference,
+    _n: usize,
+    _order: *const fmi2Integer,
+    _value: *const f64,
+) -> fmi2Status {
+    call::<M>(c, "fmi2SetRealInputDerivatives", allowed::SET, |_| {
+        Err("input derivatives are not supported (canInterpolateInputs = false)".into())
+    })
+}
+
+pub unsafe fn get_real_output_derivatives<M: Model>(
+    c: fmi2Component,
+    _vr: *const fmi2ValueReference,
+    _n: usize,
+    _order: *const fmi2Integer,
+    _value: *mut f64,
+) -> fmi2Status {
+    call::<M>(c, "fmi2GetRealOutputDerivatives", allowed::OUTPUT_DERIVATIVES, |_| {
+        Err("output derivatives are not provided (maxOutputDerivativeOrder = 0)".into())
+    })
+}
+
+pub unsafe fn get_directional_derivative<M: Model>(
+    c: fmi2Component,
+    _unknown: *const fmi2ValueReference,
+    _n_unknown: usize,
+    _known: *const fmi2ValueReference,
+    _n_known: usize,
+    _dv_known: *const f64,
+    _dv_unknown: *mut f64,
+) -> fmi2Status {
+    call::<M>(c, "fmi2GetDirectionalDerivative", allowed::GET, |_| {
+        Err("directional derivatives are not provided (providesDirectionalDerivative = false)".into())
+    })
+}
+
+fn out_ptr<T>(p: *mut T, what: &str) -> Result<*mut T, String> {
+    if p.is_null() {
+        Err(format!("{what} is NULL"))
+    } else {
+        Ok(p)
+    }
+}
+
+pub unsafe fn get_status<M: Model>(c: fmi2Component, kind: fmi2StatusKind, value: *mut fmi2Status) -> fmi2Status {
+    call::<M>(c, "fmi2GetStatus", allowed::STATUS, |inst| {
+        out_ptr(value, "value")?;
+        inst.log.warning(&format!("fmi2GetStatus: status kind {kind} is not available (steps are synchronous)"));
+        Ok(fmi2Status::Discard)
+    })
+}
+pub unsafe fn get_real_status<M: Model>(c: fmi2Component, kind: fmi2StatusKind, value: *mut f64) -> fmi2Status {
+    call::<M>(c, "fmi2GetRealStatus", allowed::STATUS, |inst| {
+        let value = out_ptr(value, "value")?;
+        if kind == FMI2_LAST_SUCCESSFUL_TIME {
+            *value = inst.time;
+            return Ok(fmi2Status::OK);
+        }
+        inst.log.warning(&format!("fmi2GetRealStatus: status kind {kind} is not available"));
+        Ok(fmi2Status::Discard)
+    })
+}
+pub unsafe fn get_integer_status<M: Model>(c: fmi2Component, kind: fmi2StatusKind, value: *mut fmi2Integer) -> fmi2Status {
+    call::<M>(c, "fmi2GetIntegerStatus", allowed::STATUS, |inst| {
+        out_ptr(value, "value")?;
+        inst.log.warning(&format!("fmi2GetIntegerStatus: status kind {kind} is not available"));
+        Ok(fmi2Status::Discard)
+    })
+}
+pub unsafe fn get_boolean_status<M: Model>(c: fmi2Component, kind: fmi2StatusKind, value: *mut fmi2Boolean) -> fmi2Status {
+    call::<M>(c, "fmi2GetBooleanStatus", allowed::STATUS, |inst| {
+        let value = out_ptr(value, "value")?;
+        if kind == FMI2_TERMINATED {
+            *value = FMI2_FALSE; // the models never ask the master to stop
+            return Ok(fmi2Status::OK);
+        }
+        inst.log.warning(&format!("fmi2GetBooleanStatus: status kind {kind} is not available"));
+        Ok(fmi2Status::Discard)
+    })
+}
+pub unsafe fn get_string_status<M: Model>(c: fmi2Component, kind: fmi2StatusKind, value: *mut fmi2String) -> fmi2Status {
+    call::<M>(c, "fmi2GetStringStatus", allowed::STATUS, |inst| {
+        out_ptr(value, "value")?;
+        inst.log.warning(&format!("fmi2GetStringStatus: status kind {kind} is not available"));
+        Ok(fmi2Status::Discard)
+    })
+}
+
+pub unsafe fn get_fmu_state<M: Model>(c: fmi2Component, state: *mut fmi2FMUstate) -> fmi2Status {
+    call::<M>(c, "fmi2GetFMUstate", allowed::ALL_BUT_FATAL, |inst| {
+        let state = out_ptr(state, "FMUstate")?;
+        let snap = inst.snapshot();
+        if (*state).is_null() {
+            let p = Box::into_raw(Box::new(snap));
+            inst.saved.push(p);
+            *state = p as fmi2FMUstate;
+        } else if inst.owns(*state) {
+            *(*state as *mut Snapshot<M>) = snap;
+        } else {
+            return Err("*FMUstate is neither NULL nor a state of this instance".into());
+        }
+        Ok(fmi2Status::OK)
+    })
+}
+
+pub unsafe fn set_fmu_state<M: Model>(c: fmi2Component, state: fmi2FMUstate) -> fmi2Status {
+    call::<M>(c, "fmi2SetFMUstate", allowed::ALL_BUT_FATAL, |inst| {
+        if !inst.owns(state) {
+            return Err("FMUstate is NULL or not a state of this instance".into());
+        }
+        let snap = (*(state as *mut Snapshot<M>)).clone();
+        inst.restore(&snap);
+        Ok(fmi2Status::OK)
+    })
+}
+
+pub unsafe fn free_fmu_state<M: Model>(c: fmi2Component, state: *mut fmi2FMUstate) -> fmi2Status {
+    call::<M>(c, "fmi2FreeFMUstate", allowed::ALL_BUT_FATAL, |inst| {
+        let state = out_ptr(state, "FMUstate")?;
+        if (*state).is_null() {
+            return Ok(fmi2Status::OK);
+        }
+        if !inst.owns(*state) {
+            return Err("FMUstate is not a state of this instance".into());
+        }
+        let p = *state as *mut Snapshot<M>;
+        inst.saved.retain(|s| *s != p);
+        drop(Box::from_raw(p));
+        *state = std::ptr::null_mut();
+        Ok(fmi2Status::OK)
+    })
+}
+
+fn serialize_snapshot<M: Model>(s: &Snapshot<M>) -> Vec<u8> {
+    let mut w = Writer::default();
+    w.u8(s.state as u8);
+    w.f64(s.start_time);
+    w.opt_f64(s.stop_time);
+    w.f64(s.time);
+    // Inputs and parameters first, generically from the variable tables; then the model's dynamics.
+    for &v in <M::Real as Var>::SETTABLE {
+        w.f64(s.model.get_real(M::Real::of(v)));
+    }
+    for &v in <M::Integer as Var>::SETTABLE {
+        w.i32(s.model.get_integer(M::Integer::of(v)));
+    }
+    for &v in <M::Boolean as Var>::SETTABLE {
+        w.bool(s.model.get_boolean(M::Boolean::of(v)));
+    }
+    s.model.save(&mut w);
+    w.finish(M::GUID)
+}
+
+fn deserialize_snapshot<M: Model>(bytes: &[u8]) -> Result<Snapshot<M>, StateError> {
+    let mut r = Reader::open(bytes, M::GUID)?;
+    let state_byte = r.u8()?;
+    let state = State::from_u8(state_byte)
+        .filter(|s| *s != State::Fatal)
+        .ok_or_else(|| StateError(format!("serialized FMU state has an invalid instance state {state_byte}")))?;
+    let start_time = r.f64()?;
+    let stop_time = r.opt_f64()?;
+    let time = r.f64()?;
+    if !start_time.is_finite() || !time.is_finite() || stop_time.is_some_and(|t| !t.is_finite()) {
+        return Err(StateError("serialized FMU state has a non-finite time".into()));
+    }
+    let mut model = M::new();
+    let out_of_range = |name: &str| StateError(format!("serialized FMU state has an invalid value for {name}"));
+    for &v in <M::Real as Var>::SETTABLE {
+        let x = r.f64()?;
+        if !in_range(M::Real::of(v).meta(), x) {
+            return Err(out_of_range(M::Real::of(v).meta().name));
+        }
+        model.set_real(v, x);
+    }
+    for &v in <M::Integer as Var>::SETTABLE {
+        let x = r.i32()?;
+        if !in_range(M::Integer::of(v).meta(), f64::from(x)) {
+            return Err(out_of_range(M::Integer::of(v).meta().name));
+        }
+        model.set_integer(v, x);
+    }
+    for &v in <M::Boolean as Var>::SETTABLE {
+        model.set_boolean(v, r.bool()?);
+    }
+    model.load(&mut r)?;
+    r.finish()?;
+    Ok(Snapshot { state, start_time, stop_time, time, model })
+}
+
+pub unsafe fn serialized_fmu_state_size<M: Model>(c: fmi2Component, state: fmi2FMUstate, size: *mut usize) -> fmi2Status {
+    call::<M>(c, "fmi2SerializedFMUstateSize", allowed::ALL_BUT_FATAL, |inst| {
+        let size = out_ptr(size, "size")?;
+        if !inst.owns(state) {
+            return Err("FMUstate is NULL or not a state of this instance".into());
+        }
+        *size = serialize_snapshot(&*(state as *mut Snapshot<M>)).len();
+        Ok(fmi2Status::OK)
+    })
+}
+
+pub unsafe fn serialize_fmu_state<M: Model>(c: fmi2Component, state: fmi2FMUstate, bytes: *mut fmi2Byte, size: usize) -> fmi2Status {
+    call::<M>(c, "fmi2SerializeFMUstate", allowed::ALL_BUT_FATAL, |inst| {
+        let bytes = out_ptr(bytes, "serializedState")?;
+        if !inst.owns(state) {
+            return Err("FMUstate is NULL or not a state of this instance".into());
+        }
+        let data = serialize_snapshot(&*(state as *mut Snapshot<M>));
+        if size < data.len() {
+            return Err(format!("buffer of {size} bytes is too small, {} needed", data.len()));
+        }
+        std::ptr::copy_nonoverlapping(data.as_ptr(), bytes as *mut u8, data.len());
+        Ok(fmi2Status::OK)
+    })
+}
+
+pub unsafe fn deserialize_fmu_state<M: Model>(
+    c: fmi2Component,
+    bytes: *const fmi2Byte,
+    size: usize,
+    state: *mut fmi2FMUstate,
+) -> fmi2Status {
+    call::<M>(c, "fmi2DeSerializeFMUstate", allowed::ALL_BUT_FATAL, |inst| {
+        let state = out_ptr(state, "FMUstate")?;
+        if bytes.is_null() {
+            return Err("serializedState is NULL".into());
+        }
+        let data = std::slice::from_raw_parts(bytes as *const u8, size);
+        let snap = deserialize_snapshot::<M>(data).map_err(|e| e.0)?;
+        if (*state).is_null() {
+            let p = Box::into_raw(Box::new(snap));
+            inst.saved.push(p);
+            *state = p as fmi2FMUstate;
+        } else if inst.owns(*state) {
+            *(*state as *mut Snapshot<M>) = snap;
+        } else {
+            return Err("*FMUstate is neither NULL nor a state of this instance".into());
+        }
+        Ok(fmi2Status::OK)
+    })
+}
+
+/// A C string that lives as long as the library.
+pub fn static_cstr(s: &'static CStr) -> *const c_char {
+    s.as_ptr()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::resource_path;
+    use std::path::PathBuf;
+
+    #[test]
+    fn resource_locations() {
+        assert_eq!(resource_path("file:///tmp/a%20b/res").unwrap(), PathBuf::from("/tmp/a b/res"));
+        assert_eq!(resource_path("file:/tmp/x").unwrap(), PathBuf::from("/tmp/x"));
+        assert_eq!(resource_path("file://localhost/tmp/x").unwrap(), PathBuf::from("/tmp/x"));
+        assert_eq!(resource_path("/tmp/with space").unwrap(), PathBuf::from("/tmp/with space"));
+        assert!(resource_path("file://host/share").is_err());
+        assert!(resource_path("http://example/x").is_err());
+        assert!(resource_path("file:///bad%zz").is_err());
+    }
+}

@@ -1,0 +1,277 @@
+//! ClutchActuator: binds the `clutch-plant` crate to the FMI layer.
+//!
+//! The valve inputs are handed to the plant at the start of each step, as commands given at the
+//! current communication point; the plant applies its dead time and integrates across the step.
+
+use crate::generated::actuator::{Boolean, BooleanIn, Integer, IntegerIn, Real, RealIn, GUID, LOG_CATEGORIES, MODEL_IDENTIFIER};
+use crate::layer::{Log, Model};
+use crate::state_bytes::{Reader, StateError, Writer};
+use crate::vars::Var;
+use clutch_plant as cp;
+
+#[derive(Clone, Debug)]
+pub struct Actuator {
+    params: cp::Params,
+    /// Integer parameters as set; converted when the plant is built.
+    flow_model: i32,
+    noise_seed: i32,
+    position_start: f64,
+    valve_supply: bool,
+    valve_exhaust: bool,
+    plant: Option<cp::Plant>,
+}
+
+impl Actuator {
+    fn build(&self, start_time: f64) -> Result<cp::Plant, String> {
+        let mut p = self.params.clone();
+        p.flow_model = cp::FlowModel::from_i32(self.flow_model).ok_or_else(|| format!("flow_model {} is not 0 or 1", self.flow_model))?;
+        p.seed = u64::try_from(self.noise_seed).map_err(|_| "noise_seed must not be negative".to_string())?;
+        cp::Plant::new(p, cp::Init::AtRest { x1: self.position_start }, start_time)
+            .map_err(|e| format!("invalid parameter {}: {}", e.field, e.reason))
+    }
+}
+
+impl Model for Actuator {
+    type Real = Real;
+    type Integer = Integer;
+    type Boolean = Boolean;
+    const MODEL_IDENTIFIER: &'static str = MODEL_IDENTIFIER;
+    const GUID: &'static str = GUID;
+    const LOG_CATEGORIES: &'static [&'static str] = LOG_CATEGORIES;
+
+    fn new() -> Self {
+        let mut m = Actuator {
+            params: cp::Params::default(),
+            flow_model: 0,
+            noise_seed: 0,
+            position_start: 0.0,
+            valve_supply: false,
+            valve_exhaust: false,
+            plant: None,
+        };
+        for &v in Real::SETTABLE {
+            m.set_real(v, v.start());
+        }
+        for &v in Integer::SETTABLE {
+            m.set_integer(v, v.start());
+        }
+        for &v in Boolean::SETTABLE {
+            m.set_boolean(v, v.start());
+        }
+        m
+    }
+
+    fn get_real(&self, v: Real) -> f64 {
+        let p = &self.params;
+        // Before the plant exists (a failed initialisation), report the start state at rest.
+        let rest = || {
+            let x3 = cp::x3_at_rest(p, self.position_start);
+            (self.position_start, x3, x3 / cp::volume(p, self.position_start))
+        };
+        match v {
+            Real::position => self.plant.as_ref().map_or(rest().0, |pl| pl.measured_position()),
+            Real::velocity => self.plant.as_ref().map_or(0.0, |pl| pl.x2()),
+            Real::pressure => self.plant.as_ref().map_or(rest().2, |pl| pl.measured_pressure()),
+            Real::x3 => self.plant.as_ref().map_or(rest().1, |pl| pl.x3()),
+            Real::mass_flow => self.plant.as_ref().map_or(0.0, |pl| pl.mass_flow()),
+            Real::position_true => self.plant.as_ref().map_or(rest().0, |pl| pl.x1()),
+            Real::pressure_true => self.plant.as_ref().map_or(rest().2, |pl| pl.pressure()),
+            Real::A => p.A,
+            Real::P0 => p.P0,
+            Real::T0 => p.T0,
+            Real::R => p.R,
+            Real::M => p.M,
+            Real::D => p.D,
+            Real::Kl => p.Kl,
+            Real::Ll => p.Ll,
+            Real::Ml => p.Ml,
+            Real::V0 => p.V0,
+            Real::Umax => p.Umax,
+            Real::PS => p.PS,
+            Real::stroke => p.stroke,
+            Real::valve_delay => p.valve_delay,
+            Real::valve_open_time => p.valve_open_time,
+            Real::valve_close_time => p.valve_close_time,
+            Real::supply_capacity => p.supply_capacity,
+            Real::exhaust_capacity => p.exhaust_capacity,
+            Real::position_start => self.position_start,
+            Real::coulomb_friction => p.coulomb_friction,
+            Real::static_friction => p.static_friction,
+            Real::position_quantum => p.position_quantum,
+            Real::position_noise => p.position_noise,
+            Real::pressure_noise => p.pressure_noise,
+            Real::sensor_period => p.sensor_period,
+            Real::substep => p.substep,
+        }
+    }
+
+    fn set_real(&mut self, v: RealIn, x: f64) {
+        let p = &mut self.params;
+        let field = match v {
+            RealIn::A => &mut p.A,
+            RealIn::P0 => &mut p.P0,
+            RealIn::T0 => &mut p.T0,
+            RealIn::R => &mut p.R,
+            RealIn::M => &mut p.M,
+            RealIn::D => &mut p.D,
+            RealIn::Kl => &mut p.Kl,
+            RealIn::Ll => &mut p.Ll,
+            RealIn::Ml => &mut p.Ml,
+            RealIn::V0 => &mut p.V0,
+            RealIn::Umax => &mut p.Umax,
+            RealIn::PS => &mut p.PS,
+            RealIn::stroke => &mut p.stroke,
+            RealIn::valve_delay => &mut p.valve_delay,
+            RealIn::valve_open_time => &mut p.valve_open_time,
+            RealIn::valve_close_time => &mut p.valve_close_time,
+            RealIn::supply_capacity => &mut p.supply_capacity,
+            RealIn::exhaust_capacity => &mut p.exhaust_capacity,
+            RealIn::position_start => &mut self.position_start,
+            RealIn::coulomb_friction => &mut p.coulomb_friction,
+            RealIn::static_friction => &mut p.static_friction,
+            RealIn::position_quantum => &mut p.position_quantum,
+            RealIn::position_noise => &mut p.position_noise,
+            RealIn::pressure_noise => &mut p.pressure_noise,
+            RealIn::sensor_period => &mut p.sensor_period,
+            RealIn::substep => &mut p.substep,
+        };
+        *field = x;
+    }
+
+    fn get_integer(&self, v: Integer) -> i32 {
+        match v {
+            Integer::flow_model => self.flow_model,
+            Integer::noise_seed => self.noise_seed,
+        }
+    }
+
+    fn set_integer(&mut self, v: IntegerIn, x: i32) {
+        match v {
+            IntegerIn::flow_model => self.flow_model = x,
+            IntegerIn::noise_seed => self.noise_seed = x,
+        }
+    }
+
+    fn get_boolean(&self, v: Boolean) -> bool {
+        match v {
+            Boolean::valve_supply => self.valve_supply,
+            Boolean::valve_exhaust => self.valve_exhaust,
+        }
+    }
+
+    fn set_boolean(&mut self, v: BooleanIn, x: bool) {
+        match v {
+            BooleanIn::valve_supply => self.valve_supply = x,
+            BooleanIn::valve_exhaust => self.valve_exhaust = x,
+        }
+    }
+
+    fn update_initial(&mut self, start_time: f64) -> Result<(), String> {
+        self.plant = Some(self.build(start_time)?);
+        Ok(())
+    }
+
+    fn exit_initialization(&mut self, start_time: f64, log: &Log) -> Result<(), String> {
+        let plant = self.build(start_time)?;
+        log.event(|| {
+            format!(
+                "plant at rest at x1 = {} m, p = {:.0} Pa, flow model {:?}",
+                plant.x1(),
+                plant.pressure(),
+                plant.params().flow_model
+            )
+        });
+        self.plant = Some(plant);
+        Ok(())
+    }
+
+    fn do_step(&mut self, _t: f64, h: f64, _log: &Log) -> Result<(), String> {
+        let plant = self.plant.as_mut().ok_or("the plant was not initialised")?;
+        plant.set_valves(self.valve_supply, self.valve_exhaust);
+        plant.advance(h).map_err(|e| e.to_string())
+    }
+
+    fn save(&self, w: &mut Writer) {
+        w.bool(self.plant.is_some());
+        let Some(plant) = &self.plant else { return };
+        let s = plant.state();
+        let cp::PlantState {
+            t,
+            x1,
+            x2,
+            x3,
+            mass_in,
+            contact,
+            slide_dir,
+            supply_target,
+            supply_frac0,
+            supply_t0,
+            exhaust_target,
+            exhaust_frac0,
+            exhaust_t0,
+            cmd_supply,
+            cmd_exhaust,
+            pending,
+        } = &s;
+        for v in [t, x1, x2, x3, mass_in] {
+            w.f64(*v);
+        }
+        w.u8(*contact);
+        w.i32(*slide_dir);
+        w.bool(*supply_target);
+        w.f64(*supply_frac0);
+        w.f64(*supply_t0);
+        w.bool(*exhaust_target);
+        w.f64(*exhaust_frac0);
+        w.f64(*exhaust_t0);
+        w.bool(*cmd_supply);
+        w.bool(*cmd_exhaust);
+        w.u32(pending.len() as u32);
+        for e in pending {
+            w.f64(e.time);
+            w.bool(e.supply);
+            w.bool(e.exhaust);
+        }
+    }
+
+    fn load(&mut self, r: &mut Reader) -> Result<(), StateError> {
+        if !r.bool()? {
+            self.plant = None;
+            return Ok(());
+        }
+        let (t, x1, x2, x3, mass_in) = (r.f64()?, r.f64()?, r.f64()?, r.f64()?, r.f64()?);
+        let contact = r.u8()?;
+        let slide_dir = r.i32()?;
+        let (supply_target, supply_frac0, supply_t0) = (r.bool()?, r.f64()?, r.f64()?);
+        let (exhaust_target, exhaust_frac0, exhaust_t0) = (r.bool()?, r.f64()?, r.f64()?);
+        let (cmd_supply, cmd_exhaust) = (r.bool()?, r.bool()?);
+        let n = r.u32()? as usize;
+        let mut pending = Vec::with_capacity(n.min(4096));
+        for _ in 0..n {
+            pending.push(cp::ValveEvent { time: r.f64()?, supply: r.bool()?, exhaust: r.bool()? });
+        }
+        let state = cp::PlantState {
+            t,
+            x1,
+            x2,
+            x3,
+            mass_in,
+            contact,
+            slide_dir,
+            supply_target,
+            supply_frac0,
+            supply_t0,
+            exhaust_target,
+            exhaust_frac0,
+            exhaust_t0,
+            cmd_supply,
+            cmd_exhaust,
+            pending,
+        };
+        // Rebuild from the (already restored) parameters, then overwrite the dynamics.
+        let mut plant = self.build(t).map_err(StateError)?;
+        plant.restore(&state).map_err(|e| StateError(format!("serialized plant state rejected: {e}")))?;
+        self.plant = Some(plant);
+        Ok(())
+    }
+}

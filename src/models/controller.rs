@@ -1,0 +1,391 @@
+//! ClutchController: binds the `clutch-control` crate to the FMI layer.
+//!
+//! The controller samples on the absolute time grid t_k = k*Ts. A step from t to t+h takes every
+//! sample with t <= t_k < t+h, each with the inputs as set before the step (held), so 0.5 ms, 1 ms
+//! and 10 ms communication steps give the same decisions at the same instants. The outputs after
+//! a step are those of its last sample (what the valves do at t+h). At the end of initialisation
+//! the outputs preview the first sample (computed on a copy, so the first step still takes it
+//! with the inputs the master sets at the start time).
+
+use crate::generated::controller::{
+    Boolean, BooleanIn, Integer, IntegerIn, Real, RealIn, GUID, LOG_CATEGORIES, MODEL_IDENTIFIER,
+};
+use crate::layer::{Log, Model};
+use crate::state_bytes::{Reader, StateError, Writer};
+use crate::vars::Var;
+use clutch_control as cc;
+
+/// Tolerance of the sample grid against the master's rounding of t + h, as a fraction of Ts.
+const GRID_TOL: f64 = 1e-6;
+
+#[derive(Clone, Copy, Debug)]
+pub struct Controller {
+    cfg: cc::Config,
+    /// Integer parameters as set; checked when the controller is built.
+    law: i32,
+    deactivation: i32,
+    stuck_samples: i32,
+    recovery_samples: i32,
+    position_ref: f64,
+    position: f64,
+    pressure: f64,
+    ctrl: Option<cc::Controller>,
+    out: Option<cc::Output>,
+    /// Index k of the next sample t_k = k*Ts.
+    next_sample: i64,
+}
+
+impl Controller {
+    fn config(&self) -> Result<cc::Config, String> {
+        let mut cfg = self.cfg;
+        cfg.law = cc::Law::from_i32(self.law).ok_or_else(|| format!("law {} is not 0, 1 or 2", self.law))?;
+        cfg.deactivation = cc::DeactivationMode::from_i32(self.deactivation)
+            .ok_or_else(|| format!("deactivation {} is not 0..3", self.deactivation))?;
+        cfg.stuck_samples = u32::try_from(self.stuck_samples).map_err(|_| "stuck_samples must not be negative")?;
+        cfg.recovery_samples =
+            u32::try_from(self.recovery_samples).map_err(|_| "recovery_samples must not be negative")?;
+        Ok(cfg)
+    }
+
+    fn build(&self) -> Result<cc::Controller, String> {
+        cc::Controller::new(&self.config()?).map_err(|e| format!("invalid parameter {}: {}", e.field, e.reason))
+    }
+
+    fn measurement(&self) -> cc::Measurement {
+        cc::Measurement { position: self.position, pressure: self.pressure, age: 0 }
+    }
+
+    /// First sample index at or after `t`.
+    fn first_sample(&self, t: f64) -> i64 {
+        let ts = self.cfg.params.Ts;
+        libm::ceil(t / ts - GRID_TOL) as i64
+    }
+
+    /// Outputs at the start time: the first sample previewed on a copy if it falls on the start.
+    fn preview(&mut self, ctrl: &cc::Controller, start_time: f64) {
+        let k = self.first_sample(start_time);
+        let on_start = (k as f64 * self.cfg.params.Ts - start_time).abs() <= GRID_TOL * self.cfg.params.Ts;
+        self.out = on_start.then(|| {
+            let mut copy = *ctrl;
+            copy.step(self.measurement(), self.position_ref)
+        });
+    }
+
+    fn real_output(&self, v: Real) -> Option<f64> {
+        let o = self.out?;
+        Some(match v {
+            Real::flow_cmd => o.w,
+            Real::V1 => o.V1,
+            Real::V2 => o.V2,
+            Real::velocity_est => o.velocity_est,
+            Real::x3_est => o.x3_est,
+            Real::eps => o.eps,
+            _ => return None,
+        })
+    }
+}
+
+impl Model for Controller {
+    type Real = Real;
+    type Integer = Integer;
+    type Boolean = Boolean;
+    const MODEL_IDENTIFIER: &'static str = MODEL_IDENTIFIER;
+    const GUID: &'static str = GUID;
+    const LOG_CATEGORIES: &'static [&'static str] = LOG_CATEGORIES;
+
+    fn new() -> Self {
+        let mut m = Controller {
+            cfg: cc::Config::default(),
+            law: 0,
+            deactivation: 0,
+            stuck_samples: 0,
+            recovery_samples: 1,
+            position_ref: 0.0,
+            position: 0.0,
+            pressure: 0.0,
+            ctrl: None,
+            out: None,
+            next_sample: 0,
+        };
+        for &v in Real::SETTABLE {
+            m.set_real(v, v.start());
+        }
+        for &v in Integer::SETTABLE {
+            m.set_integer(v, v.start());
+        }
+        for &v in Boolean::SETTABLE {
+            m.set_boolean(v, v.start());
+        }
+        m
+    }
+
+    fn get_real(&self, v: Real) -> f64 {
+        let c = &self.cfg;
+        let p = &c.params;
+        match v {
+            Real::position_ref => self.position_ref,
+            Real::position => self.position,
+            Real::pressure => self.pressure,
+            // Before the first sample the valves are closed and nothing has been computed.
+            Real::flow_cmd | Real::V1 | Real::V2 | Real::velocity_est | Real::x3_est | Real::eps => {
+                self.real_output(v).unwrap_or(0.0)
+            }
+            Real::c1 => c.c1,
+            Real::c2 => c.c2,
+            Real::band => c.band,
+            Real::band_enter => c.band_enter,
+            Real::band_leave => c.band_leave,
+            Real::min_dwell => c.min_dwell,
+            Real::velocity_pole => c.velocity_pole,
+            Real::pos_margin => c.pos_margin,
+            Real::p_min => c.p_min,
+            Real::p_max => c.p_max,
+            Real::valve_dead_time => c.valve_dead_time,
+            Real::Ts => p.Ts,
+            Real::delta => p.delta,
+            Real::k => p.k,
+            Real::b => p.b,
+            Real::alpha1 => p.alpha1,
+            Real::beta1 => p.beta1,
+            Real::lambda1 => p.lambda1,
+            Real::alpha2 => p.alpha2,
+            Real::beta2 => p.beta2,
+            Real::lambda2 => p.lambda2,
+            Real::A => p.A,
+            Real::P0 => p.P0,
+            Real::T0 => p.T0,
+            Real::R => p.R,
+            Real::M => p.M,
+            Real::D => p.D,
+            Real::Kl => p.Kl,
+            Real::Ll => p.Ll,
+            Real::Ml => p.Ml,
+            Real::V0 => p.V0,
+            Real::Umax => p.Umax,
+            Real::stroke => p.stroke,
+        }
+    }
+
+    fn set_real(&mut self, v: RealIn, x: f64) {
+        let c = &mut self.cfg;
+        let p = &mut c.params;
+        let field = match v {
+            RealIn::position_ref => &mut self.position_ref,
+            RealIn::position => &mut self.position,
+            RealIn::pressure => &mut self.pressure,
+            RealIn::c1 => &mut c.c1,
+            RealIn::c2 => &mut c.c2,
+            RealIn::band => &mut c.band,
+            RealIn::band_enter => &mut c.band_enter,
+            RealIn::band_leave => &mut c.band_leave,
+            RealIn::min_dwell => &mut c.min_dwell,
+            RealIn::velocity_pole => &mut c.velocity_pole,
+            RealIn::pos_margin => &mut c.pos_margin,
+            RealIn::p_min => &mut c.p_min,
+            RealIn::p_max => &mut c.p_max,
+            RealIn::valve_dead_time => &mut c.valve_dead_time,
+            RealIn::Ts => &mut p.Ts,
+            RealIn::delta => &mut p.delta,
+            RealIn::k => &mut p.k,
+            RealIn::b => &mut p.b,
+            RealIn::alpha1 => &mut p.alpha1,
+            RealIn::beta1 => &mut p.beta1,
+            RealIn::lambda1 => &mut p.lambda1,
+            RealIn::alpha2 => &mut p.alpha2,
+            RealIn::beta2 => &mut p.beta2,
+            RealIn::lambda2 => &mut p.lambda2,
+            RealIn::A => &mut p.A,
+            RealIn::P0 => &mut p.P0,
+            RealIn::T0 => &mut p.T0,
+            RealIn::R => &mut p.R,
+            RealIn::M => &mut p.M,
+            RealIn::D => &mut p.D,
+            RealIn::Kl => &mut p.Kl,
+            RealIn::Ll => &mut p.Ll,
+            RealIn::Ml => &mut p.Ml,
+            RealIn::V0 => &mut p.V0,
+            RealIn::Umax => &mut p.Umax,
+            RealIn::stroke => &mut p.stroke,
+        };
+        *field = x;
+    }
+
+    fn get_integer(&self, v: Integer) -> i32 {
+        match v {
+            Integer::mode => self.out.map_or(cc::Mode::Deactivated as i32, |o| o.mode as i32),
+            Integer::switch_count => self.out.map_or(0, |o| i32::try_from(o.switch_count).unwrap_or(i32::MAX)),
+            Integer::fault_code => self.out.and_then(|o| o.fault).map_or(0, |f| f.code()),
+            Integer::law => self.law,
+            Integer::deactivation => self.deactivation,
+            Integer::stuck_samples => self.stuck_samples,
+            Integer::recovery_samples => self.recovery_samples,
+        }
+    }
+
+    fn set_integer(&mut self, v: IntegerIn, x: i32) {
+        match v {
+            IntegerIn::law => self.law = x,
+            IntegerIn::deactivation => self.deactivation = x,
+            IntegerIn::stuck_samples => self.stuck_samples = x,
+            IntegerIn::recovery_samples => self.recovery_samples = x,
+        }
+    }
+
+    fn get_boolean(&self, v: Boolean) -> bool {
+        let valve = self.out.map_or(cc::Valve::Closed, |o| o.valve);
+        match v {
+            Boolean::valve_supply => valve.supply_open(),
+            Boolean::valve_exhaust => valve.exhaust_open(),
+            Boolean::fault => self.out.is_some_and(|o| o.fault.is_some()),
+        }
+    }
+
+    fn set_boolean(&mut self, v: BooleanIn, _x: bool) {
+        match v {}
+    }
+
+    fn update_initial(&mut self, start_time: f64) -> Result<(), String> {
+        let ctrl = self.build()?;
+        self.preview(&ctrl, start_time);
+        Ok(())
+    }
+
+    fn exit_initialization(&mut self, start_time: f64, log: &Log) -> Result<(), String> {
+        let ctrl = self.build()?;
+        self.preview(&ctrl, start_time);
+        self.next_sample = self.first_sample(start_time);
+        log.event(|| {
+            format!(
+                "controller built: law {:?}, deactivation {:?}, eps(x1* = {} m) = {:e}",
+                ctrl.config().law,
+                ctrl.config().deactivation,
+                self.position_ref,
+                ctrl.eps(self.position_ref)
+            )
+        });
+        self.ctrl = Some(ctrl);
+        Ok(())
+    }
+
+    fn do_step(&mut self, t: f64, h: f64, log: &Log) -> Result<(), String> {
+        let ts = self.cfg.params.Ts;
+        let m = self.measurement();
+        let x1_ref = self.position_ref;
+        let ctrl = self.ctrl.as_mut().ok_or("the controller was not initialised")?;
+        let end = t + h - GRID_TOL * ts;
+        while (self.next_sample as f64) * ts < end {
+            let before = self.out.map(|o| (o.mode, o.fault));
+            let o = ctrl.step(m, x1_ref);
+            if before != Some((o.mode, o.fault)) {
+                let tk = self.next_sample as f64 * ts;
+                log.event(|| format!("t = {tk:.4} s: mode {:?}, fault {:?}", o.mode, o.fault));
+            }
+            self.out = Some(o);
+            self.next_sample += 1;
+        }
+        Ok(())
+    }
+
+    fn save(&self, w: &mut Writer) {
+        w.u64(self.next_sample as u64);
+        w.bool(self.ctrl.is_some());
+        if let Some(ctrl) = &self.ctrl {
+            let cc::ControllerState {
+                filter_x,
+                filter_v,
+                filter_ready,
+                valve,
+                valve_held,
+                switch_count,
+                deact_latched,
+                fault,
+                good_count,
+                prev_pressure,
+                stuck_count,
+            } = ctrl.state();
+            w.f64(filter_x);
+            w.f64(filter_v);
+            w.bool(filter_ready);
+            w.i32(valve);
+            w.u32(valve_held);
+            w.u32(switch_count);
+            w.bool(deact_latched);
+            w.i32(fault);
+            w.u32(good_count);
+            w.f64(prev_pressure);
+            w.u32(stuck_count);
+        }
+        w.bool(self.out.is_some());
+        if let Some(o) = &self.out {
+            let cc::Output { valve, w: flow, mode, V1, V2, velocity_est, x3_est, switch_count, fault, x1_ref, eps } = *o;
+            w.i32(valve.code());
+            w.f64(flow);
+            w.i32(mode as i32);
+            for x in [V1, V2, velocity_est, x3_est, x1_ref, eps] {
+                w.f64(x);
+            }
+            w.u32(switch_count);
+            w.i32(fault.map_or(0, |f| f.code()));
+        }
+    }
+
+    fn load(&mut self, r: &mut Reader) -> Result<(), StateError> {
+        let bad = |what: &str| StateError(format!("serialized controller state has an invalid {what}"));
+        self.next_sample = r.u64()? as i64;
+        self.ctrl = None;
+        if r.bool()? {
+            let s = cc::ControllerState {
+                filter_x: r.f64()?,
+                filter_v: r.f64()?,
+                filter_ready: r.bool()?,
+                valve: r.i32()?,
+                valve_held: r.u32()?,
+                switch_count: r.u32()?,
+                deact_latched: r.bool()?,
+                fault: r.i32()?,
+                good_count: r.u32()?,
+                prev_pressure: r.f64()?,
+                stuck_count: r.u32()?,
+            };
+            cc::Valve::from_i32(s.valve).ok_or_else(|| bad("valve"))?;
+            if s.fault != 0 && cc::FaultCode::from_i32(s.fault).is_none() {
+                return Err(bad("fault code"));
+            }
+            let mut ctrl = self.build().map_err(StateError)?;
+            ctrl.restore(&s);
+            self.ctrl = Some(ctrl);
+        }
+        self.out = None;
+        if r.bool()? {
+            let valve = cc::Valve::from_i32(r.i32()?).ok_or_else(|| bad("valve"))?;
+            let flow = r.f64()?;
+            let mode = match r.i32()? {
+                0 => cc::Mode::Deactivated,
+                1 => cc::Mode::Local,
+                2 => cc::Mode::Global,
+                3 => cc::Mode::Fault,
+                _ => return Err(bad("mode")),
+            };
+            let (v1, v2, velocity_est, x3_est, x1_ref, eps) = (r.f64()?, r.f64()?, r.f64()?, r.f64()?, r.f64()?, r.f64()?);
+            let switch_count = r.u32()?;
+            let fault = match r.i32()? {
+                0 => None,
+                code => Some(cc::FaultCode::from_i32(code).ok_or_else(|| bad("fault code"))?),
+            };
+            self.out = Some(cc::Output {
+                valve,
+                w: flow,
+                mode,
+                V1: v1,
+                V2: v2,
+                velocity_est,
+                x3_est,
+                switch_count,
+                fault,
+                x1_ref,
+                eps,
+            });
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,44 @@
+//! Variable metadata shared by the generated tables (see build.rs) and the FMI layer.
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Causality {
+    Input,
+    Output,
+    Parameter,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Variability {
+    Fixed,
+    Tunable,
+    Discrete,
+    Continuous,
+}
+
+/// What the XML says about one variable.
+#[derive(Debug)]
+pub struct VarMeta {
+    pub name: &'static str,
+    pub vr: u32,
+    pub causality: Causality,
+    pub variability: Variability,
+    pub min: Option<f64>,
+    pub max: Option<f64>,
+    pub unit: &'static str,
+}
+
+/// A generated variable enum (one per FMU and type).
+pub trait Var: Copy + 'static {
+    /// The enum of the settable subset (inputs and parameters).
+    type In: Copy;
+    /// "Real", "Integer" or "Boolean", for messages.
+    const KIND: &'static str;
+    const ALL: &'static [Self];
+    /// The settable subset, in XML order.
+    const SETTABLE: &'static [Self::In];
+    /// The variable a settable one is.
+    fn of(v: Self::In) -> Self;
+    fn from_vr(vr: u32) -> Option<Self>;
+    fn meta(self) -> &'static VarMeta;
+    fn settable(self) -> Option<Self::In>;
+}
