@@ -98,7 +98,8 @@ mod allowed {
 /// The host's logger, the instance name and the categories switched on.
 #[derive(Clone)]
 pub struct Log {
-    logger: unsafe extern "C" fn(fmi2ComponentEnvironment, fmi2String, fmi2Status, fmi2String, fmi2String, ...),
+    /// Never None for a real instance (fmi2Instantiate refuses a NULL logger).
+    logger: fmi2CallbackLogger,
     env: fmi2ComponentEnvironment,
     name: CString,
     on: bool,
@@ -130,8 +131,22 @@ impl Log {
         let message = cstring_lossy(message);
         // The text goes in as the argument of "%s", never as the format: a message containing
         // "%s" or "%n" is printed, not interpreted.
+        let Some(logger) = self.logger else { return };
         unsafe {
-            (self.logger)(self.env, self.name.as_ptr(), status, category.as_ptr(), c"%s".as_ptr(), message.as_ptr());
+            (logger)(self.env, self.name.as_ptr(), status, category.as_ptr(), c"%s".as_ptr(), message.as_ptr());
+        }
+    }
+
+    /// A logger that discards everything, for unit tests of the bindings.
+    #[cfg(test)]
+    pub(crate) fn for_tests() -> Log {
+        Log {
+            logger: None,
+            env: std::ptr::null_mut(),
+            name: c"test".into(),
+            on: false,
+            categories: &[],
+            enabled: vec![],
         }
     }
 
@@ -304,7 +319,7 @@ pub unsafe fn instantiate<M: Model>(
     logging_on: fmi2Boolean,
 ) -> fmi2Component {
     let Some(functions) = functions.as_ref() else { return std::ptr::null_mut() };
-    let Some(logger) = functions.logger else { return std::ptr::null_mut() };
+    let logger @ Some(_) = functions.logger else { return std::ptr::null_mut() };
     let instance_name = if name.is_null() { String::new() } else { CStr::from_ptr(name).to_string_lossy().into_owned() };
     let log = Log {
         logger,

@@ -275,3 +275,17 @@ impl Model for Actuator {
         Ok(())
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The XML's start values are the plant crate's documented defaults.
+    #[test]
+    fn xml_start_values_are_the_plant_crate_defaults() {
+        let m = Actuator::new();
+        let plant = m.build(0.0).unwrap();
+        assert_eq!(plant.params(), &cp::Params::default());
+        assert_eq!(plant.x1(), 0.01);
+    }
+}

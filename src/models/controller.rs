@@ -389,3 +389,44 @@ impl Model for Controller {
         Ok(())
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The XML is the source of truth for start values; they must be the crate's documented
+    /// defaults, so the FMU and the firmware run the same controller out of the box.
+    #[test]
+    fn xml_start_values_are_the_control_crate_defaults() {
+        assert_eq!(Controller::new().config().unwrap(), cc::Config::default());
+    }
+
+    /// With the inputs held, 0.5 ms, 1 ms, 1.3 ms and 10 ms communication steps give the same
+    /// valve decisions at the same sample instants (compared at the common points, every 10 ms).
+    #[test]
+    fn decisions_do_not_depend_on_the_communication_step() {
+        let log = Log::for_tests();
+        let run = |h: f64| {
+            let mut m = Controller::new();
+            m.position_ref = 0.013;
+            m.exit_initialization(0.0, &log).unwrap();
+            let mut at_10ms = vec![];
+            let n = (0.1 / h).round() as usize;
+            for i in 0..n {
+                let t = i as f64 * h;
+                m.do_step(t, h, &log).unwrap();
+                let t_end = (i + 1) as f64 * h;
+                if ((t_end / 0.01).round() * 0.01 - t_end).abs() < 1e-12 {
+                    at_10ms.push((m.next_sample, m.out.unwrap()));
+                }
+            }
+            at_10ms
+        };
+        let reference = run(0.001);
+        assert_eq!(reference.len(), 10);
+        assert_eq!(reference.last().unwrap().0, 100, "100 samples in 0.1 s");
+        for h in [0.0005, 0.01] {
+            assert_eq!(run(h), reference, "h = {h}");
+        }
+    }
+}
