@@ -39,11 +39,23 @@ enum Cmd {
     Bench,
 }
 
-/// (cargo package, modelIdentifier, modelDescription.xml, documentation prose)
+/// One FMU to package: its cargo package, modelIdentifier, shipped XML, and any documentation
+/// generated from the model crate itself (so the page cannot drift from the code).
 struct Fmu {
     package: &'static str,
     identifier: &'static str,
     xml: &'static str,
+    generated_doc: fn() -> String,
+}
+
+/// The controller's fault codes, from the control crate.
+fn fault_code_table() -> String {
+    let mut rows = String::from("<h2>Fault codes (output <code>fault_code</code>)</h2>\n<table><tr><th>code</th><th>meaning</th></tr>\n<tr><td>0</td><td>no fault</td></tr>\n");
+    for code in 1.. {
+        let Some(f) = clutch_control::FaultCode::from_i32(code) else { break };
+        rows.push_str(&format!("<tr><td>{code}</td><td>{:?}: {}</td></tr>\n", f, html_escape(f.description())));
+    }
+    rows + "</table>\n"
 }
 
 const FMUS: &[Fmu] = &[
@@ -51,11 +63,13 @@ const FMUS: &[Fmu] = &[
         package: "fmu-controller",
         identifier: "ClutchController",
         xml: clutch_fmu::generated::controller::MODEL_DESCRIPTION,
+        generated_doc: fault_code_table,
     },
     Fmu {
         package: "fmu-actuator",
         identifier: "ClutchActuator",
         xml: clutch_fmu::generated::actuator::MODEL_DESCRIPTION,
+        generated_doc: String::new,
     },
 ];
 
@@ -144,8 +158,9 @@ fn documentation(fmu: &Fmu) -> Res<String> {
         }
     }
     Ok(format!(
-        "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\"><title>{id}</title>\n<style>body{{font-family:sans-serif;max-width:70em;margin:2em auto;line-height:1.4}}table{{border-collapse:collapse}}td,th{{border:1px solid #bbb;padding:2px 6px;font-size:90%;vertical-align:top}}</style></head><body>\n<h1>{id}</h1>\n{prose}\n<h2>Variables</h2>\n<table><tr><th>name</th><th>vr</th><th>causality</th><th>type</th><th>unit</th><th>start</th><th>min</th><th>max</th><th>meaning</th></tr>\n{rows}</table>\n</body></html>\n",
-        id = fmu.identifier
+        "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\"><title>{id}</title>\n<style>body{{font-family:sans-serif;max-width:70em;margin:2em auto;line-height:1.4}}table{{border-collapse:collapse}}td,th{{border:1px solid #bbb;padding:2px 6px;font-size:90%;vertical-align:top}}</style></head><body>\n<h1>{id}</h1>\n{prose}\n{generated}<h2>Variables</h2>\n<table><tr><th>name</th><th>vr</th><th>causality</th><th>type</th><th>unit</th><th>start</th><th>min</th><th>max</th><th>meaning</th></tr>\n{rows}</table>\n</body></html>\n",
+        id = fmu.identifier,
+        generated = (fmu.generated_doc)(),
     ))
 }
 
@@ -250,5 +265,36 @@ fn main() {
     if let Err(e) = result {
         eprintln!("error: {e}");
         std::process::exit(1);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Same entries, same bytes: the archive carries no time stamp or host detail.
+    #[test]
+    fn archives_are_deterministic() {
+        let dir = std::env::temp_dir().join(format!("xtask-zip-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let entries = vec![
+            ("modelDescription.xml".to_string(), FMUS[0].xml.as_bytes().to_vec(), 0o644),
+            ("binaries/linux64/x.so".to_string(), vec![7u8; 1000], 0o755),
+        ];
+        let (a, b) = (dir.join("a.fmu"), dir.join("b.fmu"));
+        zip_fmu(&a, &entries).unwrap();
+        std::thread::sleep(std::time::Duration::from_millis(1100)); // a different wall-clock second
+        zip_fmu(&b, &entries).unwrap();
+        assert_eq!(std::fs::read(&a).unwrap(), std::fs::read(&b).unwrap());
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn documentation_lists_every_variable_and_the_fault_codes() {
+        let page = documentation(&FMUS[0]).unwrap();
+        for name in ["position_ref", "valve_supply", "delta", "band_leave", "stroke"] {
+            assert!(page.contains(&format!("<code>{name}</code>")), "{name} missing");
+        }
+        assert!(page.contains("PressureStuck"));
     }
 }

@@ -1,0 +1,31 @@
+#!/usr/bin/env bash
+# Installs what building and testing clutch-fmu needs on a fresh Debian machine that has Rust
+# (rustup) and Python 3: Debian packages, the Cortex-M4F Rust target. The Python venv (.venv, from
+# tests/python/requirements.txt) is made by `cargo xtask` itself when first needed.
+# Idempotent: installs only what is missing.
+set -euo pipefail
+
+SUDO=""
+if [ "$(id -u)" != 0 ]; then SUDO="sudo"; fi
+
+packages=()
+# libclang-dev: the `fmi` importer crate used by the Rust tests runs bindgen.
+dpkg -s libclang-dev >/dev/null 2>&1 || packages+=(libclang-dev)
+# llvm: llvm-objdump / llvm-nm for the controller's panic-freedom check.
+command -v llvm-objdump >/dev/null 2>&1 && command -v llvm-nm >/dev/null 2>&1 || packages+=(llvm)
+# qemu-system-arm: runs the ECU firmware (Cortex-M4, mps2-an386) for the processor-in-the-loop test.
+command -v qemu-system-arm >/dev/null 2>&1 || packages+=(qemu-system-arm)
+# python3-venv: the test venv.
+python3 -c "import ensurepip" >/dev/null 2>&1 || packages+=(python3-venv)
+
+if [ ${#packages[@]} -gt 0 ]; then
+    echo "setup: installing ${packages[*]}"
+    $SUDO apt-get update -qq
+    DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq "${packages[@]}" >/dev/null
+fi
+
+if ! rustup target list --installed | grep -qx thumbv7em-none-eabihf; then
+    echo "setup: adding the thumbv7em-none-eabihf Rust target"
+    rustup target add thumbv7em-none-eabihf
+fi
+echo "setup: done"
