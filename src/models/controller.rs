@@ -30,6 +30,8 @@ pub struct Controller {
     position: f64,
     pressure: f64,
     ctrl: Option<cc::Controller>,
+    /// The last controller built and never stepped (see `build`).
+    pristine: Option<cc::Controller>,
     out: Option<cc::Output>,
     /// Index k of the next sample t_k = k*Ts.
     next_sample: i64,
@@ -47,8 +49,16 @@ impl Controller {
         Ok(cfg)
     }
 
-    fn build(&self) -> Result<cc::Controller, String> {
-        cc::Controller::new(&self.config()?).map_err(|e| format!("invalid parameter {}: {}", e.field, e.reason))
+    /// A freshly built controller (building tabulates eps, about 20 ms), reused while the
+    /// configuration is unchanged: getters in initialisation mode ask for one repeatedly.
+    fn build(&mut self) -> Result<cc::Controller, String> {
+        let cfg = self.config()?;
+        if let Some(fresh) = self.pristine.filter(|c| c.config() == &cfg) {
+            return Ok(fresh);
+        }
+        let fresh = cc::Controller::new(&cfg).map_err(|e| format!("invalid parameter {}: {}", e.field, e.reason))?;
+        self.pristine = Some(fresh);
+        Ok(fresh)
     }
 
     fn measurement(&self) -> cc::Measurement {
@@ -104,6 +114,7 @@ impl Model for Controller {
             position: 0.0,
             pressure: 0.0,
             ctrl: None,
+            pristine: None,
             out: None,
             next_sample: 0,
         };
