@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-from fmpy import extract, read_model_description
+from fmpy import extract, read_model_description, simulate_fmu
 from fmpy.fmi2 import FMU2Slave
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -28,6 +28,18 @@ CONTROLLER_SIGNALS = ["flow_cmd", "V1", "V2", "velocity_est", "x3_est", "eps"]
 CONTROLLER_INTS = ["mode", "switch_count", "fault_code"]
 CONTROLLER_BOOLS = ["valve_supply", "valve_exhaust", "fault"]
 PLANT_SIGNALS = ["position", "velocity", "pressure", "x3", "mass_flow", "position_true", "pressure_true"]
+ALL_SIGNALS = PLANT_SIGNALS + CONTROLLER_SIGNALS + CONTROLLER_INTS + CONTROLLER_BOOLS
+
+# Physical defaults of both modelDescriptions (appendix of the paper); the bounds below use them.
+STROKE = 0.025  # [m]
+P0 = 1.095e5  # ambient [Pa]
+PS = 9.5e5  # supply [Pa]
+TOL = 0.2e-3  # the paper's accuracy requirement [m]
+
+# Names of the enumerated parameters, as the demo's command line spells them.
+LAWS = {"combined": 0, "local": 1, "global": 2}
+DEACTIVATIONS = {"none": 0, "lyapunov": 1, "position": 2, "hysteresis": 3}
+FLOW_MODELS = {"ideal": 0, "orifice": 1}
 
 
 def clutch_sequence(t: float) -> float:
@@ -118,6 +130,129 @@ class Result:
         return self.signals[name]
 
 
+class CoSimulation:
+    """The closed loop as an object, so that tests can step it, reset it and save/restore it.
+
+    Gauss-Seidel per communication step i (t_i = i*h): the controller gets the plant's sensor
+    outputs at t_i and steps (taking its samples in [t_i, t_i + h)), then the plant gets the valve
+    commands and integrates across the step. Row i of the recorded signals holds the plant at t_i
+    and the command applied over [t_i, t_i + h].
+    """
+
+    def __init__(self, reference=clutch_sequence, t_end: float = 3.0, h: float = 1e-3,
+                 controller: dict | None = None, plant: dict | None = None,
+                 start_position: float | None = None):
+        self.reference = reference
+        self.h = h
+        self.n = int(round(t_end / h))
+        self.controller = dict(controller or {})
+        self.plant = dict(plant or {})
+        x_start = reference(0.0) if start_position is None else start_position
+        self.plant.setdefault("position_start", x_start)
+        self.t = np.arange(self.n + 1) * h
+        self.ref = np.array([reference(t) for t in self.t])
+        self.ctrl = Fmu(CONTROLLER_FMU, "controller")
+        self.act = Fmu(ACTUATOR_FMU, "actuator")
+        self.i = 0  # the next communication step to take
+        self.cols = {k: np.empty(self.n + 1) for k in ALL_SIGNALS}
+
+    def initialize(self):
+        """setupExperiment, parameters, initialisation mode; afterwards the loop is at t = 0."""
+        for f in (self.ctrl, self.act):
+            f.slave.setupExperiment(startTime=0.0, stopTime=self.n * self.h)
+        self.act.set(**self.plant)
+        self.ctrl.set(**self.controller)
+        for f in (self.act, self.ctrl):
+            f.slave.enterInitializationMode()
+        pos, pres = self.act.real("position", "pressure")
+        self.ctrl.set(position=pos, pressure=pres, position_ref=self.ref[0])
+        for f in (self.act, self.ctrl):
+            f.slave.exitInitializationMode()
+        self.i = 0
+        return self
+
+    def reset(self):
+        """fmi2Reset on both FMUs, then the same initialisation again."""
+        for f in (self.ctrl, self.act):
+            f.slave.reset()
+        self.cols = {k: np.empty(self.n + 1) for k in ALL_SIGNALS}
+        return self.initialize()
+
+    def _record(self, i):
+        for names, get in ((PLANT_SIGNALS, self.act.real), (CONTROLLER_SIGNALS, self.ctrl.real),
+                           (CONTROLLER_INTS, self.ctrl.integer), (CONTROLLER_BOOLS, self.ctrl.boolean)):
+            for k, v in zip(names, get(*names)):
+                self.cols[k][i] = v
+
+    def step(self):
+        """One communication step from t_i to t_{i+1}."""
+        i, h = self.i, self.h
+        t = i * h
+        pos, pres = self.act.real("position", "pressure")
+        self.ctrl.set(position=pos, pressure=pres, position_ref=self.ref[i])
+        self.ctrl.slave.doStep(t, h)
+        # The valve commands valid over [t, t+h] are the ones decided at the samples in it.
+        self._record(i)
+        supply, exhaust = self.ctrl.boolean("valve_supply", "valve_exhaust")
+        self.act.set(valve_supply=supply, valve_exhaust=exhaust)
+        self.act.slave.doStep(t, h)
+        self.i = i + 1
+
+    def run(self, until: int | None = None):
+        """Steps up to step index `until` (default: the end)."""
+        until = self.n if until is None else until
+        while self.i < until:
+            self.step()
+        return self
+
+    def result(self) -> Result:
+        """The recorded run; call after run() has reached the end."""
+        assert self.i == self.n, "the run has not reached t_end"
+        self._record(self.n)
+        # the last row's command repeats the previous one (no step follows it)
+        for k in CONTROLLER_SIGNALS + CONTROLLER_INTS + CONTROLLER_BOOLS:
+            self.cols[k][self.n] = self.cols[k][self.n - 1]
+        return Result(self.t.copy(), self.ref.copy(), {k: v.copy() for k, v in self.cols.items()},
+                      dict(self.controller), dict(self.plant))
+
+    def save(self):
+        """fmi2GetFMUstate of both FMUs (opaque handles)."""
+        return self.ctrl.slave.getFMUstate(), self.act.slave.getFMUstate()
+
+    def restore(self, state, i: int):
+        """fmi2SetFMUstate of both FMUs; the loop continues at step index i."""
+        self.ctrl.slave.setFMUstate(state[0])
+        self.act.slave.setFMUstate(state[1])
+        self.i = i
+
+    def serialize(self):
+        """fmi2SerializeFMUstate of both FMUs (bytes that survive the instances)."""
+        out = []
+        for f in (self.ctrl, self.act):
+            st = f.slave.getFMUstate()
+            out.append(bytes(f.slave.serializeFMUstate(st)))
+            f.slave.freeFMUstate(st)
+        return tuple(out)
+
+    def deserialize(self, blobs, i: int):
+        """fmi2DeSerializeFMUstate + fmi2SetFMUstate into these instances; continue at step i."""
+        for f, blob in zip((self.ctrl, self.act), blobs):
+            st = f.slave.deSerializeFMUstate(blob)
+            f.slave.setFMUstate(st)
+            f.slave.freeFMUstate(st)
+        self.i = i
+
+    def close(self):
+        self.ctrl.close()
+        self.act.close()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+
 def cosimulate(
     reference=clutch_sequence,
     t_end: float = 3.0,
@@ -133,60 +268,13 @@ def cosimulate(
     `controller` and `plant` are parameter dicts by variable name. If `save_state_at` is given,
     `on_save(ctrl, act, step_index)` is called once at that time (for state save/restore tests).
     """
-    controller = dict(controller or {})
-    plant = dict(plant or {})
-    x_start = reference(0.0) if start_position is None else start_position
-    plant.setdefault("position_start", x_start)
-    ctrl = Fmu(CONTROLLER_FMU, "controller")
-    act = Fmu(ACTUATOR_FMU, "actuator")
-    try:
-        n = int(round(t_end / h))
-        for f in (ctrl, act):
-            f.slave.setupExperiment(startTime=0.0, stopTime=n * h)
-        act.set(**plant)
-        ctrl.set(**controller)
-        for f in (act, ctrl):
-            f.slave.enterInitializationMode()
-        pos, pres = act.real("position", "pressure")
-        ctrl.set(position=pos, pressure=pres, position_ref=reference(0.0))
-        for f in (act, ctrl):
-            f.slave.exitInitializationMode()
-        cols = {k: np.empty(n + 1) for k in CONTROLLER_SIGNALS + CONTROLLER_INTS + CONTROLLER_BOOLS + PLANT_SIGNALS}
-        ts = np.arange(n + 1) * h
-        ref = np.array([reference(t) for t in ts])
-
-        def record(i):
-            for k, v in zip(PLANT_SIGNALS, act.real(*PLANT_SIGNALS)):
-                cols[k][i] = v
-            for k, v in zip(CONTROLLER_SIGNALS, ctrl.real(*CONTROLLER_SIGNALS)):
-                cols[k][i] = v
-            for k, v in zip(CONTROLLER_INTS, ctrl.integer(*CONTROLLER_INTS)):
-                cols[k][i] = v
-            for k, v in zip(CONTROLLER_BOOLS, ctrl.boolean(*CONTROLLER_BOOLS)):
-                cols[k][i] = v
-
-        t = 0.0
-        for i in range(n):
-            if save_state_at is not None and on_save is not None and abs(t - save_state_at) < h / 2:
-                on_save(ctrl, act, i)
-            pos, pres = act.real("position", "pressure")
-            ctrl.set(position=pos, pressure=pres, position_ref=ref[i])
-            ctrl.slave.doStep(t, h)
-            # The valve commands valid over [t, t+h] are the ones decided at the samples in it.
-            record(i)
-            supply, exhaust = ctrl.boolean("valve_supply", "valve_exhaust")
-            act.set(valve_supply=supply, valve_exhaust=exhaust)
-            act.slave.doStep(t, h)
-            t = (i + 1) * h
-        record(n)
-        # the row i holds the plant at t_i and the command applied over [t_i, t_i+1]; the last
-        # row's command repeats the previous one
-        for k in CONTROLLER_SIGNALS + CONTROLLER_INTS + CONTROLLER_BOOLS:
-            cols[k][n] = cols[k][n - 1]
-        return Result(ts, ref, cols, controller, plant)
-    finally:
-        ctrl.close()
-        act.close()
+    with CoSimulation(reference, t_end, h, controller, plant, start_position) as sim:
+        sim.initialize()
+        while sim.i < sim.n:
+            if save_state_at is not None and on_save is not None and abs(sim.i * h - save_state_at) < h / 2:
+                on_save(sim.ctrl, sim.act, sim.i)
+            sim.step()
+        return sim.result()
 
 
 # ------------------------------------------------------------------------------------------------
@@ -229,3 +317,198 @@ def switches_per_second(res: Result, t0: float, t1: float):
     i0 = np.searchsorted(res.t, t0)
     i1 = min(np.searchsorted(res.t, t1), len(res.t) - 1)
     return float(res["switch_count"][i1] - res["switch_count"][i0]) / (res.t[i1] - res.t[i0])
+
+
+def valve_transitions_per_second(res: Result, t0: float, t1: float):
+    """Valve transitions per second over [t0, t1] in the commands the plant actually received.
+
+    Equal to `switches_per_second` when the communication step is at most Ts; with longer steps the
+    controller may switch inside a step and back, which the plant never sees.
+    """
+    # a transition "at t_i" is a change between rows i-1 and i; count those with t0 <= t_i < t1, so a
+    # switch at the first instant of the next segment does not count in this one
+    n = 0
+    for k in ("valve_supply", "valve_exhaust"):
+        i = np.nonzero(np.diff(res[k].astype(bool)))[0] + 1
+        n += int(np.count_nonzero((res.t[i] >= t0) & (res.t[i] < t1)))
+    return n / (t1 - t0)
+
+
+# ------------------------------------------------------------------------------------------------
+# Scenarios
+
+
+def step_reference(x_from: float, x_to: float, t_step: float = 0.05):
+    """A set point held at `x_from`, stepping to `x_to` at `t_step` (the plant starts at rest at x_from)."""
+
+    def reference(t: float) -> float:
+        return x_from if t < t_step else x_to
+
+    return reference
+
+
+def scaled_load(load_error: float) -> dict:
+    """The plant's Kl, Ll, Ml scaled by 1 + load_error (the controller keeps NOMINAL_LOAD)."""
+    return {k: v * (1.0 + load_error) for k, v in NOMINAL_LOAD.items()}
+
+
+# ------------------------------------------------------------------------------------------------
+# The ClutchActuator alone (fmpy.simulate_fmu with a structured-array input)
+
+
+def valve_input(rows) -> np.ndarray:
+    """Structured input array for simulate_fmu from rows (time, supply, exhaust).
+
+    Boolean inputs are discrete: each row holds from its time until the next row.
+    """
+    dtype = [("time", np.float64), ("valve_supply", np.bool_), ("valve_exhaust", np.bool_)]
+    return np.array([tuple(r) for r in rows], dtype=dtype)
+
+
+def simulate_actuator(valve_rows, stop_time: float, parameters: dict | None = None, step: float = 1e-3):
+    """Runs ClutchActuator alone through fmpy.simulate_fmu; returns fmpy's structured result."""
+    return simulate_fmu(
+        str(ACTUATOR_FMU),
+        start_values=dict(parameters or {}),
+        input=valve_input(valve_rows),
+        output=PLANT_SIGNALS,
+        stop_time=stop_time,
+        output_interval=step,
+    )
+
+
+def first_entry_time(t: np.ndarray, x: np.ndarray, target: float, tol: float = TOL):
+    """First time |x - target| <= tol, linearly interpolated between samples (None if never)."""
+    inside = np.abs(x - target) <= tol
+    idx = np.nonzero(inside)[0]
+    if len(idx) == 0:
+        return None
+    i = idx[0]
+    if i == 0:
+        return float(t[0])
+    # the band edge crossed between samples i-1 and i
+    edge = target - tol if x[i - 1] < target else target + tol
+    return float(t[i - 1] + (edge - x[i - 1]) / (x[i] - x[i - 1]) * (t[i] - t[i - 1]))
+
+
+_valve_open_cache: dict = {}
+
+
+def plant_valve_open_time(x_from: float, x_to: float, flow_model: int = 1, load: dict | None = None,
+                          t_max: float = 3.0, tol: float = TOL):
+    """The time the plant itself needs from rest at x_from into the tol band of x_to, with the right
+    valve (supply to extend, exhaust to retract) commanded open from t = 0 to the end.
+
+    This is the physical bound for any on/off controller with the same valves. It includes the
+    valve dead time, as the closed loop does. With the orifice model venting is flow-limited (the
+    exhaust flow falls with the chamber pressure), so retracting takes longer than the ideal bound.
+    Returns None if the band is not reached within t_max.
+    """
+    load = dict(NOMINAL_LOAD if load is None else load)
+    key = (round(x_from, 9), round(x_to, 9), int(flow_model), tuple(sorted(load.items())), t_max, tol)
+    if key not in _valve_open_cache:
+        extend = x_to > x_from
+        r = simulate_actuator(
+            [(0.0, extend, not extend), (t_max, extend, not extend)],  # fmpy needs two rows
+            stop_time=t_max,
+            parameters={"position_start": x_from, "flow_model": int(flow_model), **load},
+        )
+        _valve_open_cache[key] = first_entry_time(r["time"], r["position_true"], x_to, tol)
+    return _valve_open_cache[key]
+
+
+# ------------------------------------------------------------------------------------------------
+# Checks that must hold for any controller and any load
+
+
+def invariant_violations(res: Result, stroke: float = STROKE, p0: float = P0, ps: float = PS) -> list[str]:
+    """What is physically or logically wrong in a run (an empty list if nothing).
+
+    Valves never both open; no fault; every signal finite; 0 <= x1 <= stroke; with the orifice law
+    P0 <= p <= PS (the ideal law's -Umax can drive p below P0, there only p > 0 is physical).
+    """
+    out = []
+    both = res["valve_supply"].astype(bool) & res["valve_exhaust"].astype(bool)
+    if both.any():
+        out.append(f"both valves open at {np.count_nonzero(both)} steps, first t = {res.t[both][0]:.4f} s")
+    if res["fault_code"].any():
+        i = int(np.nonzero(res["fault_code"])[0][0])
+        out.append(f"fault code {int(res['fault_code'][i])} at t = {res.t[i]:.4f} s")
+    for k in ALL_SIGNALS:
+        if not np.all(np.isfinite(res[k])):
+            out.append(f"{k} not finite")
+    x = res["position_true"]
+    if x.min() < 0.0 or x.max() > stroke:
+        out.append(f"position_true outside [0, {stroke}] m: [{x.min():.6g}, {x.max():.6g}]")
+    p = res["pressure_true"]
+    if res.plant_params.get("flow_model", 1) == 1:
+        if p.min() < p0 or p.max() > ps:
+            out.append(f"pressure_true outside [P0, PS] = [{p0:.6g}, {ps:.6g}] Pa: [{p.min():.6g}, {p.max():.6g}]")
+    elif p.min() <= 0.0:
+        out.append(f"pressure_true not positive: min {p.min():.6g} Pa")
+    return out
+
+
+# ------------------------------------------------------------------------------------------------
+# Segment figures (the demo's table; the tests assert on the same numbers)
+
+
+def segment_figures(res: Result, segments=SEQUENCE_SEGMENTS, window: float = 0.1) -> list[dict]:
+    """Per segment (t0, t1, set point): settling time against the physical bounds, steady-state
+    error and valve transitions per second over the last `window` of the segment.
+
+    The bounds start from the true position at t0 (the piston is at rest there after a hold) and
+    use the plant's true load. For a ramp segment (set point None) the row gives the largest
+    tracking error after the first `window` instead.
+    """
+    flow_model = int(res.plant_params.get("flow_model", 1))
+    load = {k: float(res.plant_params.get(k, v)) for k, v in NOMINAL_LOAD.items()}
+    rows = []
+    for t0, t1, sp in segments:
+        i0 = int(np.searchsorted(res.t, t0 - 1e-12))
+        x_from = float(res["position_true"][i0])
+        row = {"t0": t0, "t1": t1, "from": x_from, "to": sp,
+               "switch_rate": valve_transitions_per_second(res, t1 - window, t1)}
+        if sp is None:
+            m = (res.t >= t0 + window) & (res.t <= t1)
+            row["tracking_error"] = float(np.max(np.abs(res["position_true"][m] - res.ref[m])))
+        else:
+            row["settle"] = settling_time(res, t0, t1, sp)
+            row["ideal_bound"] = ideal_bound(x_from, sp, load=load)
+            row["valve_open_time"] = plant_valve_open_time(x_from, sp, flow_model, load) \
+                if abs(sp - x_from) > TOL else 0.0
+            row["steady_error"] = steady_error(res, t0, t1, sp, window)
+        rows.append(row)
+    return rows
+
+
+def format_figures(rows: list[dict]) -> str:
+    """A fixed-width table of segment_figures rows (times in ms, positions in mm)."""
+
+    def ms(v):
+        return "   -  " if v is None else f"{v * 1e3:6.0f}"
+
+    head = (f"{'segment [s]':>13} {'from->to [mm]':>14} {'settle':>6} {'ideal':>6} {'valve':>6} "
+            f"{'ratio':>5} {'ss err [mm]':>11} {'sw/s hold':>9}")
+    lines = [head, f"{'':>13} {'':>14} {'[ms]':>6} {'[ms]':>6} {'[ms]':>6} {'':>5}", "-" * len(head)]
+    for r in rows:
+        seg = f"{r['t0']:.2f}-{r['t1']:.2f}"
+        if r["to"] is None:
+            lines.append(f"{seg:>13} {'ramp':>14} {'':>6} {'':>6} {'':>6} {'':>5} "
+                         f"{r['tracking_error'] * 1e3:11.3f} {r['switch_rate']:9.0f}  (max tracking error)")
+            continue
+        bound = max(r["ideal_bound"], r["valve_open_time"] or 0.0)
+        ratio = "  -  " if r["settle"] is None or bound < 1e-3 else f"{r['settle'] / bound:5.2f}"
+        lines.append(f"{seg:>13} {r['from'] * 1e3:6.2f}->{r['to'] * 1e3:6.2f} {ms(r['settle'])} "
+                     f"{ms(r['ideal_bound'])} {ms(r['valve_open_time'])} {ratio} "
+                     f"{r['steady_error'] * 1e3:11.3f} {r['switch_rate']:9.0f}")
+    lines.append("settle: last entry into the 0.2 mm band; ideal: |dx3*|/(R*T0*Umax); valve: the plant "
+                 "alone with the valve held open; ratio: settle / max(ideal, valve)")
+    return "\n".join(lines)
+
+
+def write_csv(res: Result, path) -> None:
+    """Every signal of a run, one row per communication point (SI units, as the FMUs report)."""
+    names = ["time", "position_ref"] + ALL_SIGNALS
+    data = np.column_stack([res.t, res.ref] + [res[k].astype(float) for k in ALL_SIGNALS])
+    np.savetxt(path, data, delimiter=",", header=",".join(names), comments="", fmt="%.10g")
