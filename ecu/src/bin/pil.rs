@@ -43,6 +43,8 @@ struct Run {
     max: u32,
     sum: u64,
     led_mismatch: u32,
+    /// Smallest SysTick value seen at handler entry (interrupt latency check).
+    entry_min: u32,
 }
 
 static RUN: Mutex<RefCell<Option<Run>>> = Mutex::new(RefCell::new(None));
@@ -130,6 +132,7 @@ fn main() -> ! {
             max: 0,
             sum: 0,
             led_mismatch: 0,
+            entry_min: u32::MAX,
         };
         cortex_m::interrupt::free(|cs| *RUN.borrow(cs).borrow_mut() = Some(run));
         RUNNING.store(true, Ordering::SeqCst);
@@ -142,7 +145,7 @@ fn main() -> ! {
         let run = cortex_m::interrupt::free(|cs| RUN.borrow(cs).borrow_mut().take());
         let Some(run) = run else { board::exit(false) };
         hprintln!(
-            "STAT trace={} steps={} step_ticks_min={} step_ticks_mean_x100={} step_ticks_max={} overruns={} fault_history={} led_mismatch={}",
+            "STAT trace={} steps={} step_ticks_min={} step_ticks_mean_x100={} step_ticks_max={} overruns={} fault_history={} led_mismatch={} entry_min={}",
             k,
             run.n,
             run.min,
@@ -150,7 +153,8 @@ fn main() -> ! {
             run.max,
             run.overruns,
             run.task.fault_history().0,
-            run.led_mismatch
+            run.led_mismatch,
+            run.entry_min
         );
         ok &= run.led_mismatch == 0;
 
@@ -235,6 +239,7 @@ fn SysTick() {
         rec[1] = r.decision.mode as i32 as u8;
         rec[2] = r.decision.fault.map_or(0, |f| f.code()) as u8;
         rec[3] = r.faults.0;
+        run.entry_min = run.entry_min.min(t_start);
         run.min = run.min.min(ticks);
         run.max = run.max.max(ticks);
         run.sum += u64::from(ticks);

@@ -1,0 +1,338 @@
+//! `cargo xtask pil`: processor-in-the-loop test of the ECU firmware (`ecu/`) under QEMU.
+//!
+//! 1. Package the FMUs (`cargo xtask package`, skipped with `PIL_SKIP_PACKAGE=1`).
+//! 2. Record, with fmpy and `tests/python/cosim.py` (only `cosimulate` and `clutch_sequence`),
+//!    two closed-loop runs of the controller FMU with the actuator FMU: the clutch sequence
+//!    with the nominal plant, and the same sequence with a load-model error (plant Kl, Ll, Ml
+//!    × 1.25, controller nominal). Per sample: t, position_ref, position, pressure as raw f64
+//!    bits (`traceK.bin`), and the FMU's valve/mode/fault outputs (`expectedK.bin`).
+//! 3. Build the `pil` firmware image (`ecu/`, thumbv7em-none-eabihf, release) and run it under
+//!    `qemu-system-arm -machine mps2-an386 -icount shift=3` in the trace directory; it reads
+//!    the traces by semihosting and writes `decisionsK.bin`.
+//! 4. Compare sample by sample: valve (supply/exhaust), mode, fault code and fault flag must be
+//!    identical; print the first difference with both sides' values. Print the timing figures.
+//!
+//! Files go to `$CARGO_TARGET_DIR/pil` (default `target/pil`). Uses only std.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+/// Instructions per SysTick count under `-icount shift=3` (8 ns/instruction, SysTick 25 MHz);
+/// the firmware measures it too (`calibration_*`) and the run checks that.
+const QEMU_ICOUNT_SHIFT: &str = "3";
+const QEMU_TIMEOUT: Duration = Duration::from_secs(900);
+
+/// Trace recorder, run with the repo venv's Python. Writes trace/expected files per case.
+const RECORDER: &str = r#"
+import struct, sys
+from pathlib import Path
+root = Path(sys.argv[1]); out = Path(sys.argv[2])
+sys.path.insert(0, str(root / "tests" / "python"))
+from cosim import cosimulate, clutch_sequence
+
+CASES = [
+    ("clutch sequence, nominal plant", {}),
+    ("clutch sequence, load-model error (plant Kl, Ll, Ml x 1.25)", {"Kl": 5000.0, "Ll": 625.0, "Ml": 25000.0}),
+]
+for k, (name, plant) in enumerate(CASES):
+    res = cosimulate(reference=clutch_sequence, t_end=3.0, h=1e-3, plant=plant)
+    # Row i: plant measurement at t_i (what the master set on the controller FMU before the
+    # step from t_i) and the controller's decision from that sample. The last row only repeats
+    # the previous decision, so it is left out.
+    n = len(res.t) - 1
+    pos, pres = res["position"], res["pressure"]
+    sup, exh = res["valve_supply"], res["valve_exhaust"]
+    mode, code, fault = res["mode"], res["fault_code"], res["fault"]
+    with open(out / f"trace{k}.bin", "wb") as f:
+        f.write(b"CLTRACE1" + struct.pack("<II", n, 0))
+        for i in range(n):
+            f.write(struct.pack("<4d", float(res.t[i]), float(res.ref[i]), float(pos[i]), float(pres[i])))
+    with open(out / f"expected{k}.bin", "wb") as f:
+        f.write(b"CLEXPEC1" + struct.pack("<II", n, 0))
+        for i in range(n):
+            s, e = bool(sup[i]), bool(exh[i])
+            valve = 1 if s and not e else 2 if e and not s else 0 if not (s or e) else 255
+            f.write(struct.pack("<BBBB", valve, int(mode[i]), int(code[i]), 1 if fault[i] else 0))
+    (out / f"case{k}.txt").write_text(name + "\n")
+    print(f"recorded trace{k}: {name}: {n} samples")
+"#;
+
+struct Sample {
+    t: f64,
+    position_ref: f64,
+    position: f64,
+    pressure: f64,
+}
+
+/// (valve code, mode, fault code, fault flag or ECU fault bits)
+type Decision = [u8; 4];
+
+fn read(path: &Path) -> Result<Vec<u8>, String> {
+    std::fs::read(path).map_err(|e| format!("{}: {e}", path.display()))
+}
+
+fn header(bytes: &[u8], magic: &[u8; 8], path: &Path) -> Result<usize, String> {
+    if bytes.len() < 16 || &bytes[..8] != magic {
+        return Err(format!("{}: bad header", path.display()));
+    }
+    Ok(u32::from_le_bytes([bytes[8], bytes[9], bytes[10], bytes[11]]) as usize)
+}
+
+fn read_trace(path: &Path) -> Result<Vec<Sample>, String> {
+    let b = read(path)?;
+    let n = header(&b, b"CLTRACE1", path)?;
+    if b.len() != 16 + 32 * n {
+        return Err(format!("{}: {} bytes for {n} records", path.display(), b.len()));
+    }
+    let f = |o: usize| f64::from_le_bytes(b[o..o + 8].try_into().expect("8 bytes"));
+    Ok((0..n)
+        .map(|i| {
+            let o = 16 + 32 * i;
+            Sample { t: f(o), position_ref: f(o + 8), position: f(o + 16), pressure: f(o + 24) }
+        })
+        .collect())
+}
+
+fn read_decisions(path: &Path, magic: &[u8; 8]) -> Result<Vec<Decision>, String> {
+    let b = read(path)?;
+    let n = header(&b, magic, path)?;
+    if b.len() != 16 + 4 * n {
+        return Err(format!("{}: {} bytes for {n} records", path.display(), b.len()));
+    }
+    Ok((0..n).map(|i| b[16 + 4 * i..20 + 4 * i].try_into().expect("4 bytes")).collect())
+}
+
+fn run(cmd: &mut Command) -> Result<(), String> {
+    eprintln!("+ {cmd:?}");
+    let status = cmd.status().map_err(|e| format!("cannot start {cmd:?}: {e}"))?;
+    if status.success() {
+        Ok(())
+    } else {
+        Err(format!("{cmd:?} failed with {status}"))
+    }
+}
+
+fn valve_name(code: u8) -> &'static str {
+    match code {
+        0 => "Closed",
+        1 => "Supply",
+        2 => "Exhaust",
+        255 => "BOTH OPEN",
+        _ => "?",
+    }
+}
+
+fn mode_name(code: u8) -> &'static str {
+    match code {
+        0 => "Deactivated",
+        1 => "Local",
+        2 => "Global",
+        3 => "Fault",
+        _ => "?",
+    }
+}
+
+/// Run QEMU with a wall-clock limit; returns (success, stdout).
+fn qemu(elf: &Path, dir: &Path) -> Result<(bool, String), String> {
+    let mut cmd = Command::new("qemu-system-arm");
+    cmd.args(["-cpu", "cortex-m4", "-machine", "mps2-an386", "-nographic", "-monitor", "none", "-serial", "none"])
+        .args(["-icount", &format!("shift={QEMU_ICOUNT_SHIFT},sleep=off")])
+        .args(["-semihosting-config", "enable=on,target=native", "-kernel"])
+        .arg(elf)
+        .current_dir(dir)
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped());
+    eprintln!("+ (cd {}; {cmd:?})", dir.display());
+    let mut child = cmd.spawn().map_err(|e| format!("cannot start qemu-system-arm: {e}"))?;
+    let mut stdout = child.stdout.take().ok_or("no qemu stdout")?;
+    let reader = std::thread::spawn(move || {
+        let mut s = String::new();
+        let _ = std::io::Read::read_to_string(&mut stdout, &mut s);
+        s
+    });
+    let start = Instant::now();
+    let status = loop {
+        if let Some(st) = child.try_wait().map_err(|e| e.to_string())? {
+            break st;
+        }
+        if start.elapsed() > QEMU_TIMEOUT {
+            let _ = child.kill();
+            let _ = child.wait();
+            return Err(format!("qemu did not finish within {} s", QEMU_TIMEOUT.as_secs()));
+        }
+        std::thread::sleep(Duration::from_millis(100));
+    };
+    let out = reader.join().map_err(|_| "qemu stdout reader panicked")?;
+    eprintln!("  qemu finished in {:.1} s (wall), {status}", start.elapsed().as_secs_f64());
+    Ok((status.success(), out))
+}
+
+fn stats(out: &str) -> Vec<BTreeMap<String, String>> {
+    out.lines()
+        .filter_map(|l| l.strip_prefix("STAT "))
+        .map(|l| {
+            l.split_whitespace()
+                .filter_map(|kv| kv.split_once('=').map(|(k, v)| (k.to_string(), v.to_string())))
+                .collect()
+        })
+        .collect()
+}
+
+fn num(m: &BTreeMap<String, String>, k: &str) -> Result<f64, String> {
+    m.get(k).and_then(|v| v.parse::<f64>().ok()).ok_or_else(|| format!("firmware output lacks {k}"))
+}
+
+/// The PIL test (see the module docs).
+pub fn pil(root: &Path) -> Result<(), String> {
+    let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
+    let target = std::env::var("CARGO_TARGET_DIR").map(PathBuf::from).unwrap_or_else(|_| root.join("target"));
+    let dir = target.join("pil");
+    std::fs::create_dir_all(&dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+    for entry in std::fs::read_dir(&dir).map_err(|e| e.to_string())? {
+        let p = entry.map_err(|e| e.to_string())?.path();
+        if p.extension().is_some_and(|e| e == "bin") {
+            std::fs::remove_file(&p).map_err(|e| format!("{}: {e}", p.display()))?;
+        }
+    }
+
+    // 1. FMUs (and the venv with fmpy).
+    if std::env::var_os("PIL_SKIP_PACKAGE").is_none() {
+        run(Command::new(&cargo).current_dir(root).args(["run", "--quiet", "-p", "xtask", "--", "package"]))?;
+    }
+    let py = root.join(".venv/bin/python");
+    if !py.exists() {
+        return Err(format!("{} missing: run `cargo xtask package` first", py.display()));
+    }
+
+    // 2. Record the traces.
+    let script = dir.join("record_trace.py");
+    std::fs::write(&script, RECORDER).map_err(|e| format!("{}: {e}", script.display()))?;
+    run(Command::new(&py).current_dir(root).arg(&script).arg(root).arg(&dir))?;
+
+    // 3. Firmware: its own workspace and target dir, its own .cargo/config.toml (target, flags).
+    let ecu = root.join("ecu");
+    let ecu_target = ecu.join("target");
+    run(Command::new(&cargo)
+        .current_dir(&ecu)
+        .env("CARGO_TARGET_DIR", &ecu_target)
+        .env_remove("RUSTFLAGS")
+        .env_remove("CARGO_ENCODED_RUSTFLAGS")
+        .env_remove("CARGO_BUILD_TARGET")
+        .args(["build", "--release", "--bin", "pil"]))?;
+    let elf = ecu_target.join("thumbv7em-none-eabihf/release/pil");
+    let (ok, out) = qemu(&elf, &dir)?;
+    for l in out.lines() {
+        println!("  fw| {l}");
+    }
+    if !ok {
+        return Err("the PIL firmware reported a failure (see its output above)".into());
+    }
+    let st = stats(&out);
+    let find = |k: &str| st.iter().find(|m| m.contains_key(k)).ok_or_else(|| format!("firmware output lacks {k}"));
+    let cal = find("calibration_ticks")?;
+    let instr_per_tick = num(cal, "calibration_instructions")? / num(cal, "calibration_ticks")?;
+    let new_ticks = num(find("controller_new_ticks")?, "controller_new_ticks")?;
+
+    // 4. Compare.
+    let mut failures = vec![];
+    let mut k = 0;
+    loop {
+        let tpath = dir.join(format!("trace{k}.bin"));
+        if !tpath.exists() {
+            break;
+        }
+        let case = std::fs::read_to_string(dir.join(format!("case{k}.txt"))).unwrap_or_default();
+        let trace = read_trace(&tpath)?;
+        let exp = read_decisions(&dir.join(format!("expected{k}.bin")), b"CLEXPEC1")?;
+        let fw = read_decisions(&dir.join(format!("decisions{k}.bin")), b"CLDECID1")?;
+        println!("trace {k}: {}", case.trim());
+        if exp.len() != trace.len() || fw.len() != trace.len() {
+            failures.push(format!("trace {k}: {} samples, FMU {} decisions, firmware {}", trace.len(), exp.len(), fw.len()));
+            k += 1;
+            continue;
+        }
+        let mut first = None;
+        let mut differ = 0;
+        let mut switches = 0;
+        let mut modes = [0usize; 4];
+        for i in 0..trace.len() {
+            let (e, f) = (exp[i], fw[i]);
+            // Firmware byte 3 holds the ECU fault bits; the FMU's fault flag is the controller's.
+            let fw_fault = u8::from(f[3] != 0);
+            let same = e[0] == f[0] && e[1] == f[1] && e[2] == f[2] && e[3] == fw_fault;
+            if !same {
+                differ += 1;
+                first.get_or_insert(i);
+            }
+            if i > 0 && exp[i - 1][0] != e[0] {
+                switches += 1;
+            }
+            if let Some(m) = modes.get_mut(e[1] as usize) {
+                *m += 1;
+            }
+        }
+        let st_k = st.iter().find(|m| m.get("trace").map(String::as_str) == Some(&k.to_string()));
+        if let Some(m) = st_k {
+            let mean = num(m, "step_ticks_mean_x100")? / 100.0;
+            println!(
+                "  step on the target: mean {:.0} / min {:.0} / max {:.0} instructions; overruns {}; ECU fault history 0x{:02x}",
+                mean * instr_per_tick,
+                num(m, "step_ticks_min")? * instr_per_tick,
+                num(m, "step_ticks_max")? * instr_per_tick,
+                num(m, "overruns")?,
+                num(m, "fault_history")? as u32
+            );
+        }
+        println!(
+            "  {} samples, valve state changes {switches}, FMU modes: Deactivated {} Local {} Global {} Fault {}",
+            trace.len(),
+            modes[0],
+            modes[1],
+            modes[2],
+            modes[3]
+        );
+        match first {
+            None => println!("  PIL: identical: valve, mode, fault code and fault flag equal in all {} samples", trace.len()),
+            Some(i) => {
+                let (s, e, f) = (&trace[i], exp[i], fw[i]);
+                let msg = format!(
+                    "trace {k}: {differ} of {} samples differ; first at sample {i}, t = {} s, position_ref = {:e} m, position = {:e} m, pressure = {:e} Pa\n    \
+                     FMU:      valve {} mode {} fault_code {} fault {}\n    \
+                     firmware: valve {} mode {} fault_code {} ECU fault bits 0x{:02x}",
+                    trace.len(),
+                    s.t,
+                    s.position_ref,
+                    s.position,
+                    s.pressure,
+                    valve_name(e[0]),
+                    mode_name(e[1]),
+                    e[2],
+                    e[3],
+                    valve_name(f[0]),
+                    mode_name(f[1]),
+                    f[2],
+                    f[3]
+                );
+                println!("  PIL: DIFFERENT: {msg}");
+                failures.push(msg);
+            }
+        }
+        k += 1;
+    }
+    if k == 0 {
+        return Err("no trace was recorded".into());
+    }
+    println!(
+        "Controller::new on the target: {:.3e} instructions ({:.1} s at 100 MHz if 1 instruction/cycle); SysTick calibration {instr_per_tick:.3} instructions/count",
+        new_ticks * instr_per_tick,
+        new_ticks * instr_per_tick / 100e6
+    );
+    if failures.is_empty() {
+        println!("PIL passed: {k} traces, firmware decisions identical to the controller FMU");
+        Ok(())
+    } else {
+        Err(format!("PIL failed:\n  {}", failures.join("\n  ")))
+    }
+}
