@@ -512,3 +512,22 @@ def write_csv(res: Result, path) -> None:
     names = ["time", "position_ref"] + ALL_SIGNALS
     data = np.column_stack([res.t, res.ref] + [res[k].astype(float) for k in ALL_SIGNALS])
     np.savetxt(path, data, delimiter=",", header=",".join(names), comments="", fmt="%.10g")
+
+
+def compact_figures(rows: list[dict]) -> str:
+    """One line per run from segment_figures rows: settle [ms] (ratio to the bound), steady-state
+    error [mm] and switches/s in the hold, per segment; `ramp` gives the tracking error."""
+    parts = []
+    for r in rows:
+        if r["to"] is None:
+            parts.append(f"ramp err {r['tracking_error'] * 1e3:.2f} mm {r['switch_rate']:.0f} sw/s")
+            continue
+        bound = max(r["ideal_bound"], r["valve_open_time"] or 0.0)
+        if r["settle"] is None:
+            st = "never"
+        elif bound < 1e-3:
+            st = f"{r['settle'] * 1e3:.0f} ms"
+        else:
+            st = f"{r['settle'] * 1e3:.0f} ms ({r['settle'] / bound:.2f}x)"
+        parts.append(f"{r['to'] * 1e3:.0f} mm: {st}, err {r['steady_error'] * 1e3:.3f} mm, {r['switch_rate']:.0f} sw/s")
+    return " | ".join(parts)

@@ -1,0 +1,220 @@
+"""The controller and the actuator co-simulated (cosim.CoSimulation, Gauss-Seidel, fixed steps).
+
+Every run checks what must hold for any controller (cosim.invariant_violations: valves never
+both open, no fault, finite signals, 0 <= x1 <= stroke, P0 <= p <= PS with the orifice law).
+Speed is measured against the physical bounds: |dx3*|/(R*T0*Umax) with the ideal law, the plant's
+own valve-held-open time with the orifice law (venting is flow-limited, so that bound is longer).
+"""
+
+import numpy as np
+import pytest
+
+import cosim
+
+LAW_IDS = {0: "combined", 1: "local", 2: "global"}
+DEACT_IDS = {0: "none", 1: "lyapunov", 2: "position", 3: "hysteresis"}
+FLOW_IDS = {0: "ideal", 1: "orifice"}
+# The speed targets are asserted for the laws meant to move across the stroke: the combined law
+# (the paper's proposal) and the global law. The local law w1 alone is only locally stable by
+# design (section II of the paper); its figures are printed, not asserted.
+FAST_LAWS = (0, 2)
+SPEED_MARGIN = 1.2
+
+
+def _bound(x_from, x_to, flow_model, load=cosim.NOMINAL_LOAD):
+    """The physical bound the requirements compare against for this flow law [s].
+
+    Ideal law: |dx3*|/(R*T0*Umax), the requirement's bound (it ignores the valve dead time and the
+    piston's inertia, which dominate short moves). Orifice law: the plant's valve-open time.
+    """
+    if flow_model == 0:
+        return cosim.ideal_bound(x_from, x_to, load=load)
+    return cosim.plant_valve_open_time(x_from, x_to, 1, load)
+
+
+def _plant_bound(x_from, x_to, flow_model, load=cosim.NOMINAL_LOAD):
+    """The larger of the ideal bound and what the plant itself needs with the valve held open:
+    the fair bound for moves of any size."""
+    return max(cosim.ideal_bound(x_from, x_to, load=load), cosim.plant_valve_open_time(x_from, x_to, flow_model, load))
+
+
+def _assert_physical(res):
+    assert cosim.invariant_violations(res) == []
+
+
+# ------------------------------------------------------------------------------------------------
+# Steps across the stroke in both directions
+
+
+STEP_3MM = [(a, a + 3.0) for a in (2.0, 5.0, 8.0, 11.0, 14.0, 17.0, 21.0)]
+STEP_3MM = STEP_3MM + [(b, a) for a, b in STEP_3MM]
+
+
+@pytest.mark.parametrize("law", [0, 1, 2], ids=LAW_IDS.get)
+@pytest.mark.parametrize("deact", [2, 3], ids=DEACT_IDS.get)
+@pytest.mark.parametrize("x_from, x_to", STEP_3MM, ids=lambda v: f"{v:g}mm")
+def test_3mm_step_ideal(x_from, x_to, law, deact, figures):
+    # The paper's requirement: within 0.2 mm of the set point within 0.1 s. With the ideal law
+    # that is physically possible only where the plant itself, valve held open, gets there in
+    # 0.1 s / 1.2 (the 2 <-> 5 mm steps need ~111-118 ms): there the 1.2x bound applies instead.
+    x0, x1 = x_from * 1e-3, x_to * 1e-3
+    res = cosim.cosimulate(reference=cosim.step_reference(x0, x1, 0.05), t_end=0.45,
+                           controller={"law": law, "deactivation": deact}, plant={"flow_model": 0})
+    _assert_physical(res)
+    settle = cosim.settling_time(res, 0.05, res.t[-1], x1)
+    plant_time = cosim.plant_valve_open_time(x0, x1, 0)
+    limit = 0.1 if plant_time <= 0.1 / SPEED_MARGIN else SPEED_MARGIN * max(plant_time, cosim.ideal_bound(x0, x1))
+    figures(f"settle {'never' if settle is None else f'{settle * 1e3:.0f} ms'} (limit {limit * 1e3:.0f} ms; "
+            f"plant valve-open {plant_time * 1e3:.0f} ms, ideal bound {cosim.ideal_bound(x0, x1) * 1e3:.0f} ms)")
+    if law in FAST_LAWS:
+        assert settle is not None and settle <= limit
+
+
+FULL_STROKE = [(1.0, 24.0), (24.0, 1.0), (0.5, 24.5), (24.5, 0.5)]
+
+
+@pytest.mark.parametrize("flow_model", [0, 1], ids=FLOW_IDS.get)
+@pytest.mark.parametrize("law", [0, 1, 2], ids=LAW_IDS.get)
+@pytest.mark.parametrize("deact", [2, 3], ids=DEACT_IDS.get)
+@pytest.mark.parametrize("x_from, x_to", FULL_STROKE, ids=lambda v: f"{v:g}mm")
+def test_full_stroke(x_from, x_to, law, deact, flow_model, figures):
+    # Ideal law: within 1.2x |x3*(end) - x3*(start)|/(R*T0*Umax). Orifice law: within 1.2x the time
+    # the plant needs with the right valve held open (retracting takes ~2.4x longer than extending).
+    x0, x1 = x_from * 1e-3, x_to * 1e-3
+    res = cosim.cosimulate(reference=cosim.step_reference(x0, x1, 0.05), t_end=1.0 if flow_model == 0 else 1.8,
+                           controller={"law": law, "deactivation": deact}, plant={"flow_model": flow_model})
+    _assert_physical(res)
+    settle = cosim.settling_time(res, 0.05, res.t[-1], x1)
+    bound = _bound(x0, x1, flow_model)
+    figures(f"settle {'never' if settle is None else f'{settle * 1e3:.0f} ms ({settle / bound:.2f}x)'}, "
+            f"bound {bound * 1e3:.0f} ms")
+    if law in FAST_LAWS:
+        assert settle is not None and settle <= SPEED_MARGIN * bound
+
+
+# ------------------------------------------------------------------------------------------------
+# Holds: with the nominal load and position deactivation the piston must come to rest inside the
+# band and the valves must stop switching.
+
+
+HOLDS = [(20.0, 4.0), (22.0, 10.0), (4.0, 16.0), (1.0, 24.0)]
+
+
+@pytest.mark.parametrize("flow_model", [0, 1], ids=FLOW_IDS.get)
+@pytest.mark.parametrize("law", [0, 1, 2], ids=LAW_IDS.get)
+@pytest.mark.parametrize("deact", [2, 3], ids=DEACT_IDS.get)
+@pytest.mark.parametrize("x_from, x_to", HOLDS, ids=lambda v: f"{v:g}mm")
+def test_hold_is_quiet_and_accurate(x_from, x_to, law, deact, flow_model, figures):
+    x0, x1 = x_from * 1e-3, x_to * 1e-3
+    t_end = 0.05 + 2.0 * _plant_bound(x0, x1, flow_model) + 0.6  # the move, then a hold of at least 0.6 s
+    res = cosim.cosimulate(reference=cosim.step_reference(x0, x1, 0.05), t_end=t_end,
+                           controller={"law": law, "deactivation": deact}, plant={"flow_model": flow_model})
+    _assert_physical(res)
+    t1 = res.t[-1]
+    err = cosim.steady_error(res, 0.05, t1, x1, window=0.2)
+    rate = cosim.valve_transitions_per_second(res, t1 - 0.2, t1)
+    figures(f"last 0.2 s: max |error| {err * 1e3:.3f} mm, {rate:.0f} valve switches/s")
+    assert err < cosim.TOL, f"steady-state error {err * 1e3:.3f} mm"
+    assert rate == 0.0, f"valves still switching in the hold: {rate:.0f} switches/s"
+
+
+# ------------------------------------------------------------------------------------------------
+# Start states spread over the operating region (the plant starts at rest at x_from)
+
+
+@pytest.mark.parametrize("flow_model", [0, 1], ids=FLOW_IDS.get)
+@pytest.mark.parametrize("x_from", [0.5, 4.0, 9.0, 14.0, 19.0, 24.5], ids=lambda v: f"from{v:g}mm")
+@pytest.mark.parametrize("x_to", [6.0, 16.0, 23.0], ids=lambda v: f"to{v:g}mm")
+def test_start_states(x_from, x_to, flow_model, figures):
+    x0, x1 = x_from * 1e-3, x_to * 1e-3
+    res = cosim.cosimulate(reference=lambda t: x1, t_end=1.6, start_position=x0, plant={"flow_model": flow_model})
+    _assert_physical(res)
+    settle = cosim.settling_time(res, 0.0, res.t[-1], x1)
+    bound = _plant_bound(x0, x1, flow_model) if abs(x1 - x0) > cosim.TOL else 0.0
+    figures(f"default controller: settle {'never' if settle is None else f'{settle * 1e3:.0f} ms'}, "
+            f"bound {bound * 1e3:.0f} ms, final error {cosim.steady_error(res, 0, res.t[-1], x1) * 1e3:.3f} mm")
+    assert settle is not None and settle <= SPEED_MARGIN * bound
+
+
+# ------------------------------------------------------------------------------------------------
+# The clutch sequence: every law with every deactivation, both flow laws
+
+
+@pytest.mark.parametrize("flow_model", [0, 1], ids=FLOW_IDS.get)
+@pytest.mark.parametrize("law", [0, 1, 2], ids=LAW_IDS.get)
+@pytest.mark.parametrize("deact", [0, 1, 2, 3], ids=DEACT_IDS.get)
+def test_clutch_sequence(law, deact, flow_model, figures):
+    res = cosim.cosimulate(controller={"law": law, "deactivation": deact}, plant={"flow_model": flow_model})
+    _assert_physical(res)
+    rows = cosim.segment_figures(res)
+    figures(cosim.compact_figures(rows))
+    # every hold ends within 0.2 mm, for every law and deactivation rule
+    for r in rows:
+        if r["to"] is not None:
+            assert r["steady_error"] < cosim.TOL, f"{r['to'] * 1e3:.0f} mm hold: {r['steady_error'] * 1e3:.3f} mm"
+    if law in FAST_LAWS:
+        for r in rows:
+            if r["to"] is not None and abs(r["to"] - r["from"]) > cosim.TOL:
+                bound = max(r["ideal_bound"], r["valve_open_time"])
+                assert r["settle"] is not None and r["settle"] <= SPEED_MARGIN * bound
+    if deact == 2:
+        # the holds are quiet once settled (the last 0.1 s of every hold)
+        for r in rows:
+            if r["to"] is not None:
+                assert r["switch_rate"] == 0.0, f"{r['to'] * 1e3:.0f} mm hold: {r['switch_rate']:.0f} sw/s"
+
+
+def test_switch_counter_matches_applied_commands():
+    # With 1 ms steps (= Ts) the controller's switch counter counts exactly the transitions the
+    # plant receives, so either can be used for switch rates.
+    res = cosim.cosimulate(controller={"deactivation": 0})
+    for t0, t1 in ((0.1, 0.8), (1.3, 2.3), (2.5, 3.0)):
+        assert cosim.valve_transitions_per_second(res, t0, t1) == pytest.approx(
+            cosim.switches_per_second(res, t0, t1), abs=2.0 / (t1 - t0))
+
+
+# ------------------------------------------------------------------------------------------------
+# Communication step: 0.5 ms and 5 ms against 1 ms (the controller samples at its Ts = 1 ms)
+
+
+@pytest.mark.parametrize("flow_model", [0, 1], ids=FLOW_IDS.get)
+def test_communication_steps(flow_model, figures):
+    plant = {"flow_model": flow_model}
+    runs = {h: cosim.cosimulate(h=h, plant=plant) for h in (0.5e-3, 1e-3, 5e-3)}
+    for h, res in runs.items():
+        _assert_physical(res)
+        figures(f"h = {h * 1e3:g} ms:\n" + cosim.format_figures(cosim.segment_figures(res)))
+    # 0.5 ms: the controller takes the same samples with the same inputs, the plant integrates
+    # across twice as many communication points: the same run up to the integrator's rounding.
+    half, one = runs[0.5e-3], runs[1e-3]
+    dx = np.max(np.abs(half["position_true"][::2] - one["position_true"]))
+    assert dx < 1e-12, dx
+    for k in ("valve_supply", "valve_exhaust"):
+        assert np.array_equal(half[k][::2], one[k])
+    assert half["switch_count"][-1] == one["switch_count"][-1]
+    # 5 ms: the plant only sees the command of the last sample in each step, so the control is
+    # coarser: stable and physical, every hold within 0.5 mm, moves within 2x the bound.
+    coarse = runs[5e-3]
+    for r in cosim.segment_figures(coarse):
+        if r["to"] is None:
+            continue
+        assert r["steady_error"] < 0.5e-3
+        if abs(r["to"] - r["from"]) > 0.5e-3:
+            settle = cosim.settling_time(coarse, r["t0"], r["t1"], r["to"], tol=0.5e-3)
+            assert settle is not None and settle <= 2.0 * max(r["ideal_bound"], r["valve_open_time"])
+    figures(f"0.5 ms vs 1 ms: max |dx1| = {dx:.2e} m, switches {one['switch_count'][-1]:.0f} both")
+
+
+# ------------------------------------------------------------------------------------------------
+# Load-model error: the plant's Kl, Ll, Ml 20-30 % off the controller's (nominal) ones.
+# Known limitation (design note): without integral action the paper's laws may stop 1-8 mm off or
+# chatter; only what must hold for any controller is asserted, the errors are printed.
+
+
+@pytest.mark.parametrize("load_error", [-0.3, -0.2, 0.2, 0.3], ids=lambda v: f"load{v:+.0%}")
+@pytest.mark.parametrize("law", [0, 1, 2], ids=LAW_IDS.get)
+@pytest.mark.parametrize("deact", [2, 3], ids=DEACT_IDS.get)
+def test_load_model_error(load_error, law, deact, figures):
+    res = cosim.cosimulate(controller={"law": law, "deactivation": deact}, plant=cosim.scaled_load(load_error))
+    _assert_physical(res)  # includes: valves never both open, no fault, inside the stroke, P0..PS
+    figures(cosim.compact_figures(cosim.segment_figures(res)))
