@@ -1,7 +1,8 @@
 //! The release ECU image for QEMU `mps2-an386`: the 1 kHz control task in the SysTick
 //! interrupt on the production path (ADC counts → calibration → controller → valve stage →
 //! watchdog). QEMU has no ADC for this board, so `StubAdc` stands in for the sensor driver:
-//! it reports a piston resting at 10 mm (reference 16 mm), and from period 100 to 109 a pressure
+//! it reports a piston held at 10 mm (reference 16 mm) with a pressure reading that follows the
+//! valves, and from period 100 to 109 a pressure
 //! channel shorted to the rail, to show the safe hold. After 200 periods the image prints a
 //! summary and exits. A real board replaces `StubAdc`, `LedValves` and the watchdog behind
 //! the `clutch_ecu::hal` traits.
@@ -25,6 +26,18 @@ struct StubAdc {
     period: u32,
     pos: u16,
     pres: u16,
+}
+
+impl StubAdc {
+    /// Toy chamber: an open valve moves the pressure reading by 2 counts per period (a real
+    /// sensor changes while a valve is open; a frozen one would trip the stuck detector).
+    fn after(&mut self, coils: Valve) {
+        match coils {
+            Valve::Supply => self.pres = self.pres.saturating_add(2).min(3000),
+            Valve::Exhaust => self.pres = self.pres.saturating_sub(2).max(500),
+            Valve::Closed => {}
+        }
+    }
 }
 
 impl Sensors for StubAdc {
@@ -52,8 +65,42 @@ struct App {
 static APP: Mutex<RefCell<Option<App>>> = Mutex::new(RefCell::new(None));
 static DONE: AtomicBool = AtomicBool::new(false);
 
+/// Bytes below main's frame painted to measure the stack high-water mark.
+const PAINT: usize = 32 * 1024;
+const PATTERN: u32 = 0xA5A5_5A5A;
+
+/// Paint PAINT bytes below the current stack pointer (leaving 256 bytes for this call).
+#[inline(never)]
+fn paint_stack() -> usize {
+    let sp = cortex_m::register::msp::read() as usize - 256;
+    let lo = sp - PAINT;
+    let mut p = lo;
+    while p < sp {
+        // SAFETY: unused stack RAM below the current frame (RAM is 4 MiB, nothing else there).
+        unsafe { core::ptr::write_volatile(p as *mut u32, PATTERN) };
+        p += 4;
+    }
+    lo
+}
+
+/// Bytes of the painted region that were overwritten, from the top of RAM.
+fn stack_used(lo: usize) -> usize {
+    let mut p = lo;
+    // SAFETY: reads of the painted region.
+    while unsafe { core::ptr::read_volatile(p as *const u32) } == PATTERN {
+        p += 4;
+    }
+    extern "C" {
+        static _stack_start: u32;
+    }
+    // Linker symbol (top of the stack): only its address is taken.
+    let top = core::ptr::addr_of!(_stack_start) as usize;
+    top - p
+}
+
 #[entry]
 fn main() -> ! {
+    let painted = paint_stack();
     let mut cp = cortex_m::Peripherals::take().unwrap_or_else(|| board::exit(false));
     let Ok(ctrl) = Controller::new(&Config::default()) else { board::exit(false) };
     let cfg = TaskConfig::default();
@@ -75,6 +122,7 @@ fn main() -> ! {
         cortex_m::asm::wfi();
     }
     cp.SYST.disable_interrupt();
+    hprintln!("ECU stack_high_water_bytes={}", stack_used(painted));
     let ok = cortex_m::interrupt::free(|cs| {
         let g = APP.borrow(cs).borrow();
         let Some(a) = g.as_ref() else { return false };
@@ -102,6 +150,7 @@ fn SysTick() {
         let Some(a) = g.as_mut() else { return };
         let overrun = a.overrun_pending;
         let r = a.task.run(&mut a.adc, 0.016, overrun, &mut a.valves, &mut a.wd);
+        a.adc.after(r.coils);
         a.adc.period += 1;
         a.faulted += u32::from(r.fault);
         a.fed += u32::from(r.fed);
