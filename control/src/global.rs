@@ -4,12 +4,18 @@
 //! so w2 = −Umax·sgn(s) makes dV2/dt = −β2·(D/M)·x2² + s·R·T0·w ≤ 0 (reading I7).
 #![allow(non_snake_case)]
 
-use crate::model::{fl_integral, ln_volume_ratio, x3_star};
+use crate::model::{fl, fl_integral, ln_volume_ratio, x3_star_fl};
 use crate::params::Params;
 
 /// Switching function s(x1, x3) of eq. 11 [J].
 pub fn s(p: &Params, x1: f64, x3: f64, x1_ref: f64) -> f64 {
-    p.lambda2 * (x3 - x3_star(p, x1_ref)) - p.alpha2 / p.M * ln_volume_ratio(p, x1, x1_ref)
+    s_fl(p, x1, x3, x1_ref, fl(p, x1_ref))
+}
+
+/// s of eq. 11 with a given load value fl(x1*) [N] (the adaptive law passes the
+/// estimate; [`s`] passes the nominal one, same arithmetic).
+pub fn s_fl(p: &Params, x1: f64, x3: f64, x1_ref: f64, fl_ref: f64) -> f64 {
+    p.lambda2 * (x3 - x3_star_fl(p, x1_ref, fl_ref)) - p.alpha2 / p.M * ln_volume_ratio(p, x1, x1_ref)
 }
 
 /// Lyapunov function V2 of eq. 12 in closed form (reading I7), the current x3 held
@@ -17,8 +23,14 @@ pub fn s(p: &Params, x1: f64, x3: f64, x1_ref: f64) -> f64 {
 /// V2 = (α2/M)·[F(x1) − F(x1*) + A·P0·(x1 − x1*) − x3·ln(V(x1)/V(x1*))]
 ///      + β2/2·x2² + λ2/2·(x3 − x3*)², with F the antiderivative of fl.
 pub fn V2(p: &Params, x1: f64, x2: f64, x3: f64, x1_ref: f64) -> f64 {
-    let x3e = x3 - x3_star(p, x1_ref);
-    let integral = fl_integral(p, x1) - fl_integral(p, x1_ref) + p.A * p.P0 * (x1 - x1_ref)
+    V2_fl(p, x1, x2, x3, x1_ref, fl(p, x1_ref), fl_integral(p, x1) - fl_integral(p, x1_ref))
+}
+
+/// V2 of eq. 12 with a given load value fl(x1*) [N] and load integral
+/// ∫_{x1*}^{x1} fl [J] (the adaptive law passes the estimate; [`V2`] the nominal one).
+pub fn V2_fl(p: &Params, x1: f64, x2: f64, x3: f64, x1_ref: f64, fl_ref: f64, fl_int: f64) -> f64 {
+    let x3e = x3 - x3_star_fl(p, x1_ref, fl_ref);
+    let integral = fl_int + p.A * p.P0 * (x1 - x1_ref)
         - x3 * ln_volume_ratio(p, x1, x1_ref);
     p.alpha2 / p.M * integral + 0.5 * p.beta2 * x2 * x2 + 0.5 * p.lambda2 * x3e * x3e
 }

@@ -22,6 +22,7 @@
 #![allow(rustdoc::broken_intra_doc_links)]
 #![deny(clippy::unwrap_used, clippy::expect_used, clippy::indexing_slicing, clippy::panic)]
 
+pub mod adapt;
 pub mod deactivation;
 pub mod eps;
 mod error;
@@ -30,17 +31,21 @@ pub mod global;
 pub mod local;
 pub mod model;
 pub mod params;
+pub mod pwm;
 pub mod valve;
 
 pub use deactivation::DeactivationMode;
 pub use error::ConfigError;
 pub use params::Params;
+pub use adapt::LoadEstimate;
 pub use valve::Valve;
 
 use deactivation::Thresholds;
 use eps::EpsTable;
 use error::{non_negative, positive};
+use adapt::RestDetector;
 use filter::VelocityFilter;
+use pwm::{PwmGains, PwmPid};
 use valve::ValveDriver;
 
 /// −Umax·sgn(v) with sgn(0) = 0 (reading I5); NaN gives 0.
@@ -64,6 +69,10 @@ pub enum Law {
     Local = 1,
     /// Eq. 10 everywhere.
     Global = 2,
+    /// PWM + PID baseline ([`pwm`]): not the paper's; the common industrial approach,
+    /// for comparison. Ignores the deactivation rule, the boundary layer and the load
+    /// estimate (it has its own dead band and integrator).
+    PwmPid = 3,
 }
 
 impl Law {
@@ -73,6 +82,7 @@ impl Law {
             0 => Some(Law::Combined),
             1 => Some(Law::Local),
             2 => Some(Law::Global),
+            3 => Some(Law::PwmPid),
             _ => None,
         }
     }
@@ -90,6 +100,8 @@ pub enum Mode {
     Global = 2,
     /// Sensor/reference fault (or recovery not yet complete): valves held closed.
     Fault = 3,
+    /// w from the PWM + PID baseline ([`Law::PwmPid`]).
+    Pwm = 4,
 }
 
 /// Why the controller is in its safe hold (valves closed).
@@ -207,6 +219,88 @@ pub struct Config {
     /// Recovery: consecutive good samples before leaving the fault hold. Default 10.
     /// The velocity filter restarts at rest on the recovery sample.
     pub recovery_samples: u32,
+    /// Adaptive load model ([`adapt`], issue 8): learn the clutch load online at rest and
+    /// use the estimate in the switched laws (Combined, Local, Global) wherever fl
+    /// appears (x3*, z3, s, V2). Default false (the paper's laws with the nominal fl).
+    /// [`Config::adaptive`] gives the recommended adaptive settings.
+    ///
+    /// What the stability arguments still give, honestly: the laws are the paper's laws
+    /// with a different fl. While the estimate is frozen (no rest sample, or learning
+    /// finished) the paper's arguments (V2 non-increasing for the global law; the local
+    /// construction, with the caveat noted in [`local`]) apply unchanged to the
+    /// *estimated* model; they say nothing about the true plant beyond that. The estimate
+    /// changes only at rest, with the valves closed, by a bounded amount per sample and
+    /// within ±`adapt_bound`; no proof of convergence of the combined learning-and-control
+    /// loop is claimed. The closed-loop tests (tests/adaptive.rs) are the evidence.
+    pub adaptive: bool,
+    /// Load estimate gain per rest sample [-], in (0, 1]. Default 0.05 (time constant
+    /// 20 samples; leaves about 2 N of estimate noise from 1 kPa pressure noise).
+    pub adapt_gain: f64,
+    /// Rest detection: valves closed for longer than `valve_dead_time` + `adapt_settle`,
+    /// and |velocity estimate| ≤ `adapt_v_max` for as many samples [s]. Default 0.02
+    /// (the closed-valve air spring, about 140 rad/s with damping about 0.7, has settled).
+    pub adapt_settle: f64,
+    /// Rest detection position tolerance [m]: the position must stay within ±adapt_pos_tol
+    /// of where the still window began. Default 50e-6 (3.5σ of the difference of two
+    /// samples with 10 µm noise; 2.5 mm/s at most over 20 ms, D·v = 5 N).
+    pub adapt_pos_tol: f64,
+    /// Also learn in steady motion (issue 8: holds after a fast move may be too short to
+    /// rest, but the move crosses the set point at a nearly constant velocity): while one
+    /// valve state has been held `adapt_move_settle` and |velocity estimate| ≤
+    /// `adapt_move_v_max`, fl(x1) = A·(p − P0) − D·x2 is used with half the gain.
+    /// Default false.
+    pub adapt_moving: bool,
+    /// Steady-motion learning: valve state held at least this long [s]. Default 0.15
+    /// (the −40 rad/s velocity filter has converged to a constant velocity).
+    pub adapt_move_settle: f64,
+    /// Steady-motion learning: |velocity estimate| bound [m/s]. Default 0.06.
+    pub adapt_move_v_max: f64,
+    /// Bound on each knot correction [N]. Default 2000 (50 % of the nominal Kl = 4000 N,
+    /// the load's plateau).
+    pub adapt_bound: f64,
+    /// No learning within this distance of the end stops [m] (the stop force is not the
+    /// load there). Default 0.5e-3.
+    pub adapt_margin: f64,
+    /// Boundary layer on the switching variable [J]: w = 0 while |z3| (local law) or |s|
+    /// (global law) ≤ boundary_layer, against limit cycles. Default 0 (off, the paper's
+    /// laws). One sample of full valve flow moves x3 by R·T0·Umax·Ts = 0.253 J, and the
+    /// 1 ms valve dead time makes the shortest correction two samples (0.5 J), so 0.3 J
+    /// (a band of 0.6 J, wider than that correction) stops the holds from chattering;
+    /// it is 0.05-0.07 mm of rest position on the global law.
+    pub boundary_layer: f64,
+    /// Boundary layer leave level [J] (hysteresis): once inside ±boundary_layer, the valves
+    /// stay closed until |z3| or |s| > boundary_layer_leave (values below boundary_layer
+    /// act as boundary_layer). Default 0. With 1 kPa of pressure noise x3 = p·V is noisy
+    /// by 0.15-0.45 J per sample, so a plain layer of 0.3 J chatters on noise; 0.6 J with
+    /// `x3_average` does not, and is 0.09-0.13 mm of rest position.
+    pub boundary_layer_leave: f64,
+    /// Closed-valve air averaging: while both valves have been closed for longer than
+    /// `valve_dead_time`, the laws (and the load estimator) use the mean of x3 = p·V since
+    /// then instead of the single sample (x3 is constant with closed valves, eq. 2).
+    /// Default false.
+    pub x3_average: bool,
+    /// Learning tolerance [N]: while at rest and the estimate still moves by more than
+    /// this (|error| of an update), the valves are held closed so the law acts on a
+    /// settled estimate. Default 10.
+    pub adapt_tol: f64,
+    /// Extra step [N] applied once per rest phase at an end stop, to the estimate at x1*
+    /// (away from the stop): the stop force hides the load, only its sign is known.
+    /// Default 300.
+    pub adapt_stop_step: f64,
+    /// PWM period of [`Law::PwmPid`] [s] (rounded up to whole samples). Default 0.01.
+    pub pwm_period: f64,
+    /// PID proportional gain [1/m] (duty per metre of error). Default 1000.
+    pub pid_kp: f64,
+    /// PID integral gain [1/(m·s)]. Default 0.
+    pub pid_ki: f64,
+    /// PID derivative gain on the velocity estimate [s/m]. Default 10.
+    pub pid_kd: f64,
+    /// PID dead band on |x1 − x1*| [m]. Default 0.05e-3.
+    pub pid_deadband: f64,
+    /// Gain factor on exhaust duties [-] (venting is slower than filling). Default 2.
+    pub pid_exhaust_scale: f64,
+    /// Integrator bound, in duty units [-]. Default 0.3.
+    pub pid_i_max: f64,
 }
 
 impl Default for Config {
@@ -229,9 +323,55 @@ impl Default for Config {
             stuck_samples: 20,
             valve_dead_time: 1e-3,
             recovery_samples: 10,
+            adaptive: false,
+            adapt_gain: 0.05,
+            adapt_settle: 0.02,
+            adapt_pos_tol: 50e-6,
+            adapt_moving: false,
+            adapt_move_settle: 0.15,
+            adapt_move_v_max: 0.06,
+            adapt_bound: 2000.0,
+            adapt_margin: 0.5e-3,
+            boundary_layer: 0.0,
+            boundary_layer_leave: 0.0,
+            x3_average: false,
+            adapt_tol: 10.0,
+            adapt_stop_step: 300.0,
+            pwm_period: 0.01,
+            pid_kp: 1000.0,
+            pid_ki: 0.0,
+            pid_kd: 10.0,
+            pid_deadband: 0.05e-3,
+            pid_exhaust_scale: 2.0,
+            pid_i_max: 0.3,
         }
     }
 }
+
+impl Config {
+    /// The recommended adaptive configuration (issue 8): the defaults with
+    /// `adaptive = true`, a boundary layer of 0.3 J (one valve sample plus margin) left at
+    /// 0.6 J, closed-valve air averaging and a learning gain of 0.1.
+    pub fn adaptive() -> Config {
+        Config {
+            adaptive: true,
+            boundary_layer: 0.3,
+            boundary_layer_leave: 0.6,
+            x3_average: true,
+            adapt_moving: true,
+            adapt_gain: 0.1,
+            ..Config::default()
+        }
+    }
+
+    /// The PWM + PID baseline with its default tuning.
+    pub fn pwm_pid() -> Config {
+        Config { law: Law::PwmPid, ..Config::default() }
+    }
+}
+
+/// Averaged air samples before a boundary-layer hold may end (noise of the mean).
+const MIN_LAYER_SAMPLES: u32 = 4;
 
 /// Largest duration, in samples, accepted for dwell and dead time.
 const MAX_SAMPLES: f64 = 1.0e6;
@@ -269,6 +409,36 @@ impl Config {
         if self.recovery_samples == 0 {
             return Err(ConfigError::new("recovery_samples", "must be >= 1"));
         }
+        positive("adapt_gain", self.adapt_gain)?;
+        if self.adapt_gain > 1.0 {
+            return Err(ConfigError::new("adapt_gain", "must be <= 1"));
+        }
+        non_negative("adapt_settle", self.adapt_settle)?;
+        if self.adapt_settle / self.params.Ts > MAX_SAMPLES {
+            return Err(ConfigError::new("adapt_settle", "must be <= 1e6 samples"));
+        }
+        non_negative("adapt_pos_tol", self.adapt_pos_tol)?;
+        non_negative("adapt_move_settle", self.adapt_move_settle)?;
+        if self.adapt_move_settle / self.params.Ts > MAX_SAMPLES {
+            return Err(ConfigError::new("adapt_move_settle", "must be <= 1e6 samples"));
+        }
+        non_negative("adapt_move_v_max", self.adapt_move_v_max)?;
+        non_negative("adapt_bound", self.adapt_bound)?;
+        non_negative("adapt_margin", self.adapt_margin)?;
+        non_negative("boundary_layer", self.boundary_layer)?;
+        non_negative("boundary_layer_leave", self.boundary_layer_leave)?;
+        non_negative("adapt_tol", self.adapt_tol)?;
+        non_negative("adapt_stop_step", self.adapt_stop_step)?;
+        positive("pwm_period", self.pwm_period)?;
+        if self.pwm_period / self.params.Ts > MAX_SAMPLES {
+            return Err(ConfigError::new("pwm_period", "must be <= 1e6 samples"));
+        }
+        error::finite("pid_kp", self.pid_kp)?;
+        error::finite("pid_ki", self.pid_ki)?;
+        error::finite("pid_kd", self.pid_kd)?;
+        non_negative("pid_deadband", self.pid_deadband)?;
+        non_negative("pid_exhaust_scale", self.pid_exhaust_scale)?;
+        non_negative("pid_i_max", self.pid_i_max)?;
         Ok(())
     }
 }
@@ -311,6 +481,10 @@ pub struct Output {
     pub x1_ref: f64,
     /// eps(x1*) used for the Ω1 test [-].
     pub eps: f64,
+    /// Load used by the law at x1* [N]: the estimate if `adaptive`, else the nominal fl.
+    pub fl_ref: f64,
+    /// True if this sample updated the load estimate (a rest sample, `adaptive` only).
+    pub learning: bool,
 }
 
 /// Every dynamic field of a [`Controller`], as plain scalars (for FMU-state save and
@@ -339,6 +513,28 @@ pub struct ControllerState {
     pub prev_pressure: f64,
     /// Consecutive samples of bit-identical pressure with a valve open.
     pub stuck_count: u32,
+    /// Load estimate: corrections at the knots [N] ([`LoadEstimate::c`]).
+    pub load_c: [f64; adapt::KNOTS],
+    /// Rest detector: consecutive samples within the position tolerance.
+    pub rest_still: u32,
+    /// Rest detector: consecutive informative samples.
+    pub rest_n: u32,
+    /// Rest detector: position at the start of the still window [m].
+    pub rest_anchor: f64,
+    /// Closed-valve air averaging: sum of x3 [J].
+    pub x3_sum: f64,
+    /// Closed-valve air averaging: number of samples.
+    pub x3_n: u32,
+    /// Boundary-layer hold active.
+    pub layer_off: bool,
+    /// PWM baseline: sample index in the period.
+    pub pwm_phase: u32,
+    /// PWM baseline: open samples of the current period.
+    pub pwm_on: u32,
+    /// PWM baseline: direction of the current period (1, −1, 0).
+    pub pwm_dir: i32,
+    /// PWM baseline: integrator [-].
+    pub pid_integral: f64,
 }
 
 /// The controller. `Copy` on purpose: the FMU previews a sample on a copy.
@@ -356,6 +552,15 @@ pub struct Controller {
     good_count: u32,
     prev_pressure: f64,
     stuck_count: u32,
+    settle_samples: u32,
+    move_samples: u32,
+    x3_sum: f64,
+    x3_n: u32,
+    layer_off: bool,
+    load: LoadEstimate,
+    rest: RestDetector,
+    pwm_gains: PwmGains,
+    pwm: PwmPid,
 }
 
 /// ceil(t/ts) as u32 (inputs validated: finite, ≥ 0, ≤ 1e6 samples).
@@ -390,7 +595,45 @@ impl Controller {
             good_count: 0,
             prev_pressure: f64::NAN,
             stuck_count: 0,
+            settle_samples: samples(cfg.adapt_settle, p.Ts),
+            move_samples: samples(cfg.adapt_move_settle, p.Ts),
+            x3_sum: 0.0,
+            x3_n: 0,
+            layer_off: false,
+            load: LoadEstimate::default(),
+            rest: RestDetector::default(),
+            pwm_gains: PwmGains {
+                period: samples(cfg.pwm_period, p.Ts).max(1),
+                ts: p.Ts,
+                kp: cfg.pid_kp,
+                ki: cfg.pid_ki,
+                kd: cfg.pid_kd,
+                deadband: cfg.pid_deadband,
+                exhaust_scale: cfg.pid_exhaust_scale,
+                i_max: cfg.pid_i_max,
+            },
+            pwm: PwmPid::default(),
         })
+    }
+
+    /// The current load estimate (all zero corrections = the nominal curve).
+    pub fn load_estimate(&self) -> &LoadEstimate {
+        &self.load
+    }
+
+    /// Back to the nominal load curve (forget what was learnt).
+    pub fn reset_load_estimate(&mut self) {
+        self.load.reset();
+    }
+
+    /// Set the load estimate (e.g. one learnt earlier), each knot clamped to ±adapt_bound;
+    /// non-finite knots become 0.
+    #[allow(clippy::manual_clamp)]
+    pub fn set_load_estimate(&mut self, est: &LoadEstimate) {
+        let b = self.cfg.adapt_bound;
+        for (d, s) in self.load.c.iter_mut().zip(est.c.iter()) {
+            *d = if s.is_finite() { s.max(-b).min(b) } else { 0.0 };
+        }
     }
 
     /// The configuration this controller was built from.
@@ -422,6 +665,17 @@ impl Controller {
             good_count: self.good_count,
             prev_pressure: self.prev_pressure,
             stuck_count: self.stuck_count,
+            load_c: self.load.c,
+            rest_still: self.rest.still,
+            rest_n: self.rest.n,
+            rest_anchor: self.rest.anchor,
+            x3_sum: self.x3_sum,
+            x3_n: self.x3_n,
+            layer_off: self.layer_off,
+            pwm_phase: self.pwm.phase,
+            pwm_on: self.pwm.on,
+            pwm_dir: self.pwm.dir,
+            pid_integral: self.pwm.integral,
         }
     }
 
@@ -443,6 +697,78 @@ impl Controller {
         self.good_count = s.good_count;
         self.prev_pressure = s.prev_pressure;
         self.stuck_count = s.stuck_count;
+        // Exact copy: restore(state()) is the identity (also for non-finite knots, which
+        // a later update or the law tolerates; use set_load_estimate to sanitise).
+        self.load.c = s.load_c;
+        self.rest.still = s.rest_still;
+        self.rest.n = s.rest_n;
+        self.rest.anchor = s.rest_anchor;
+        self.x3_sum = s.x3_sum;
+        self.x3_n = s.x3_n;
+        self.layer_off = s.layer_off;
+        self.pwm.phase = s.pwm_phase;
+        self.pwm.on = s.pwm_on;
+        self.pwm.dir = s.pwm_dir;
+        self.pwm.integral = s.pid_integral;
+    }
+
+    /// One rest sample of learning (position x1, reference xr, air x3 [J]). Returns true
+    /// while the estimate still moves by more than `adapt_tol` (the caller then holds the
+    /// valves if `at_eq`, so the law acts on a settled estimate).
+    ///
+    /// 1. Away from the end stops: fl(x1) = A·(x3/V(x1) − P0) is measured; NLMS update of
+    ///    the two knots around x1.
+    /// 2. If the law is at its own equilibrium (`at_eq`: its boundary-layer hold was on)
+    ///    but the piston rests further than `band_leave` from x1*, the knots around x1* are
+    ///    also moved toward the tangent extrapolation fl(x1) + fl_est'(x1)·(x1* − x1)
+    ///    (the law's rest is off the set point, so the estimate at x1* is what is wrong; the
+    ///    measured point is the best information about it). Later rests closer to x1*
+    ///    replace this guess with data.
+    /// 3. At an end stop the contact force hides fl; only its sign is known (at the upper
+    ///    stop with x1* below it, the estimate at x1* is too high). The tangent
+    ///    extrapolation is then used only in that direction, plus one step of
+    ///    `adapt_stop_step` per rest phase.
+    fn learn(&mut self, x1: f64, xr: f64, x3: f64, at_eq: bool) -> bool {
+        let p = self.cfg.params;
+        let g = self.cfg.adapt_gain;
+        let bound = self.cfg.adapt_bound;
+        let margin = self.cfg.adapt_margin;
+        let v = model::volume(&p, x1);
+        if !(v > 0.0) {
+            return false;
+        }
+        let force = p.A * (x3 / v - p.P0);
+        let upper = x1 > p.stroke - margin;
+        let lower = x1 < margin;
+        let mut moving = false;
+        if !upper && !lower {
+            let e = self.load.update(&p, x1, force, g, bound);
+            moving |= libm::fabs(e) > self.cfg.adapt_tol;
+        }
+        let far = libm::fabs(x1 - xr) > self.cfg.band_leave;
+        let xr_inside = xr >= margin && xr <= p.stroke - margin;
+        if far && xr_inside && at_eq {
+            let slope = if upper || lower {
+                // The estimated slope just inside the stroke.
+                self.load.fl_prime(&p, if upper { p.stroke - margin } else { margin })
+            } else {
+                self.load.fl_prime(&p, x1)
+            };
+            let mut target = force + slope * (xr - x1);
+            let cur = self.load.fl(&p, xr);
+            let first = self.rest.n == 1;
+            let step = if first { self.cfg.adapt_stop_step } else { 0.0 };
+            if upper && xr < x1 {
+                target = target.min(cur - step);
+            } else if lower && xr > x1 {
+                target = target.max(cur + step);
+            }
+            // The stop step is taken at once (gain 1), everything else by NLMS.
+            let gain = if (upper || lower) && first { 1.0 } else { g };
+            let e = self.load.update(&p, xr, target, gain, bound);
+            moving |= libm::fabs(e) > self.cfg.adapt_tol;
+        }
+        moving
     }
 
     /// Sensor and reference checks for this sample; updates the stuck detector.
@@ -509,6 +835,11 @@ impl Controller {
         if self.fault.is_some() {
             self.filter.reset();
             self.deact_latched = false;
+            self.rest = RestDetector::default();
+            self.x3_sum = 0.0;
+            self.x3_n = 0;
+            self.layer_off = false;
+            self.pwm = PwmPid { integral: 0.0, ..PwmPid::default() };
             let valve = self.driver.apply(Valve::Closed, 0, true);
             return Output {
                 valve,
@@ -522,36 +853,129 @@ impl Controller {
                 fault: self.fault,
                 x1_ref: xr,
                 eps,
+                fl_ref: 0.0,
+                learning: false,
             };
         }
 
         let x1 = m.position;
         let x2 = self.filter.update(x1);
-        let z = local::z(&p, x1, x2, x3_est, xr);
+        let adaptive = self.cfg.adaptive && self.cfg.law != Law::PwmPid;
+        // Closed-valve air averaging: with both valves closed (for longer than the dead
+        // time) the chamber air mass is constant, so x3 = m·R·T0 is constant (eq. 2,
+        // isothermal) and the mean of the measured x3 since then is its best estimate.
+        let closed = if self.driver.valve == Valve::Closed { self.driver.held } else { 0 };
+        if self.cfg.x3_average && closed > self.dead_samples && x3_meas.is_finite() {
+            self.x3_sum += x3_meas;
+            self.x3_n = self.x3_n.saturating_add(1);
+        } else {
+            self.x3_sum = 0.0;
+            self.x3_n = 0;
+        }
+        let x3_law = if self.x3_n > 0 { self.x3_sum / f64::from(self.x3_n) } else { x3_est };
+        // Rest detection and learning (before the law, so it uses this sample).
+        let need = self.dead_samples.saturating_add(self.settle_samples);
+        let rest = self.rest.informative(
+            &p,
+            x1,
+            m.pressure,
+            closed,
+            need,
+            self.cfg.adapt_pos_tol,
+            self.cfg.adapt_margin,
+        );
+        let mut learning = adaptive && rest;
+        let mut learn_hold = false;
+        if learning {
+            // The law is at its own equilibrium if its boundary-layer hold was on.
+            let at_eq = self.layer_off;
+            learn_hold = self.learn(x1, xr, x3_law, at_eq) && at_eq;
+        } else if adaptive
+            && self.cfg.adapt_moving
+            && self.driver.held >= self.move_samples
+            && libm::fabs(x2) <= self.cfg.adapt_move_v_max
+            && x1 >= self.cfg.adapt_margin
+            && x1 <= p.stroke - self.cfg.adapt_margin
+            && m.pressure >= self.cfg.p_min
+            && m.pressure <= p.PS
+        {
+            // Steady motion: one valve state held long enough for the velocity filter to
+            // have converged; x2' ≈ 0, so fl(x1) = A·(p − P0) − D·x2 (eq. 2).
+            let force = p.A * (m.pressure - p.P0) - p.D * x2;
+            self.load.update(&p, x1, force, 0.5 * self.cfg.adapt_gain, self.cfg.adapt_bound);
+            learning = true;
+        }
+        let (z, sv, v2, fl_ref) = if adaptive {
+            let fl_x1 = self.load.fl(&p, x1);
+            let fl_ref = self.load.fl(&p, xr);
+            let fl_int = self.load.fl_integral(&p, x1) - self.load.fl_integral(&p, xr);
+            (
+                local::z_fl(&p, x1, x2, x3_law, xr, fl_x1),
+                global::s_fl(&p, x1, x3_law, xr, fl_ref),
+                global::V2_fl(&p, x1, x2, x3_law, xr, fl_ref, fl_int),
+                fl_ref,
+            )
+        } else {
+            (
+                local::z(&p, x1, x2, x3_law, xr),
+                global::s(&p, x1, x3_law, xr),
+                global::V2(&p, x1, x2, x3_law, xr),
+                model::fl(&p, xr),
+            )
+        };
         let v1 = local::V1(&p, &z);
-        let sv = global::s(&p, x1, x3_est, xr);
-        let v2 = global::V2(&p, x1, x2, x3_est, xr);
+        // Boundary layer with hysteresis: w = 0 once the switching variable is within
+        // ±boundary_layer; the valves stay closed until it leaves ±boundary_layer_leave,
+        // and not before the averaged air has MIN_LAYER_SAMPLES samples.
+        let layer_in = self.cfg.boundary_layer;
+        let layer_out = self.cfg.boundary_layer_leave.max(layer_in);
+        let use_local = match self.cfg.law {
+            Law::Local => true,
+            Law::Combined => v1 <= eps,
+            _ => false,
+        };
+        let sw = if use_local { z.z3 } else { sv };
+        let layer_off = if layer_in > 0.0 {
+            let off = if self.layer_off {
+                libm::fabs(sw) <= layer_out || self.x3_n < MIN_LAYER_SAMPLES
+            } else {
+                libm::fabs(sw) <= layer_in
+            };
+            self.layer_off = off;
+            off
+        } else {
+            self.layer_off = false;
+            false
+        };
+        let hold = layer_off || learn_hold;
+        let w1 = |zz3: f64| if hold { 0.0 } else { local::w1(&p, zz3) };
+        let w2 = |ss: f64| if hold { 0.0 } else { global::w2(&p, ss) };
         let (w_law, mode) = match self.cfg.law {
-            Law::Local => (local::w1(&p, z.z3), Mode::Local),
-            Law::Global => (global::w2(&p, sv), Mode::Global),
+            Law::Local => (w1(z.z3), Mode::Local),
+            Law::Global => (w2(sv), Mode::Global),
             Law::Combined => {
                 // Eq. 14: w1 inside Omega1 = {V1 <= eps(x1*)}.
-                if v1 <= eps {
-                    (local::w1(&p, z.z3), Mode::Local)
+                if use_local {
+                    (w1(z.z3), Mode::Local)
                 } else {
-                    (global::w2(&p, sv), Mode::Global)
+                    (w2(sv), Mode::Global)
                 }
             }
+            Law::PwmPid => {
+                let d = self.pwm.step(&self.pwm_gains, xr - x1, x2);
+                (f64::from(d) * p.Umax, Mode::Pwm)
+            }
         };
-        let off = deactivation::deactivate(
-            self.cfg.deactivation,
-            &self.thresholds,
-            x1,
-            xr,
-            v1,
-            v2,
-            &mut self.deact_latched,
-        );
+        let off = self.cfg.law != Law::PwmPid
+            && deactivation::deactivate(
+                self.cfg.deactivation,
+                &self.thresholds,
+                x1,
+                xr,
+                v1,
+                v2,
+                &mut self.deact_latched,
+            );
         let (w, mode) = if off { (0.0, Mode::Deactivated) } else { (w_law, mode) };
         let valve = self.driver.apply(Valve::from_w(w), self.dwell_samples, false);
         Output {
@@ -566,6 +990,8 @@ impl Controller {
             fault: None,
             x1_ref: xr,
             eps,
+            fl_ref,
+            learning,
         }
     }
 }

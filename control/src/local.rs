@@ -27,14 +27,24 @@ pub struct Z {
 
 /// The bracket g = fl(x1) − D·k·z1 + A·P0 − M·k·z2 [N] of eqs. 5 and 9.
 fn bracket(p: &Params, x1: f64, z1: f64, z2: f64) -> f64 {
-    fl(p, x1) - p.D * p.k * z1 + p.A * p.P0 - p.M * p.k * z2
+    bracket_fl(p, fl(p, x1), z1, z2)
+}
+
+fn bracket_fl(p: &Params, fl_x1: f64, z1: f64, z2: f64) -> f64 {
+    fl_x1 - p.D * p.k * z1 + p.A * p.P0 - p.M * p.k * z2
 }
 
 /// z(x) of eq. 5 for the absolute state (x1, x2, x3) and reference x1*.
 pub fn z(p: &Params, x1: f64, x2: f64, x3: f64, x1_ref: f64) -> Z {
+    z_fl(p, x1, x2, x3, x1_ref, fl(p, x1))
+}
+
+/// z(x) of eq. 5 with a given load value fl(x1) [N] (the adaptive law passes the
+/// estimated load; [`z`] passes the nominal one, same arithmetic).
+pub fn z_fl(p: &Params, x1: f64, x2: f64, x3: f64, x1_ref: f64, fl_x1: f64) -> Z {
     let z1 = x1 - x1_ref;
     let z2 = x2 + p.k * z1;
-    let z3 = x3 - volume(p, x1) / p.A * bracket(p, x1, z1, z2);
+    let z3 = x3 - volume(p, x1) / p.A * bracket_fl(p, fl_x1, z1, z2);
     Z { z1, z2, z3 }
 }
 

@@ -40,7 +40,12 @@ pub fn pressure(p: &Params, x1: f64, x3: f64) -> f64 {
 /// Rest equilibrium x3*(x1*) = (A·x1* + V0)/A · (fl(x1*) + A·P0) [J] (eq. 3, reading I2):
 /// the air that holds the piston still at x1* against load and ambient pressure.
 pub fn x3_star(p: &Params, x1_ref: f64) -> f64 {
-    volume(p, x1_ref) / p.A * (fl(p, x1_ref) + p.A * p.P0)
+    x3_star_fl(p, x1_ref, fl(p, x1_ref))
+}
+
+/// x3*(x1*) for a given load value fl(x1*) [N] (the adaptive laws pass the estimate).
+pub fn x3_star_fl(p: &Params, x1_ref: f64, fl_ref: f64) -> f64 {
+    volume(p, x1_ref) / p.A * (fl_ref + p.A * p.P0)
 }
 
 /// Right-hand side of eq. 2 in absolute coordinates (reading I1):

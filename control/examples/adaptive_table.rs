@@ -1,0 +1,47 @@
+//! Issue-8 comparison table: the paper's laws with each deactivation, the adaptive
+//! controller and the PWM + PID baseline, on the realistic plant with sensor noise,
+//! nominal and wrong clutch loads. Two clutch sequences: the first learns, the second
+//! is evaluated. `cargo run -p clutch-control --release --example adaptive_table`
+#[path = "../tests/plant_sim/mod.rs"]
+mod plant_sim;
+
+use clutch_control::{Config, DeactivationMode, Law};
+use plant_sim::*;
+
+fn main() {
+    let loads: Vec<(&str, [f64; 3])> = vec![
+        ("nominal", [1.0, 1.0, 1.0]),
+        ("Kl+30%", [1.3, 1.0, 1.0]),
+        ("Kl-30%", [0.7, 1.0, 1.0]),
+        ("all+30%", [1.3, 1.3, 1.3]),
+        ("all-30%", [0.7, 0.7, 0.7]),
+        ("+30,-30,+30", [1.3, 0.7, 1.3]),
+        ("-30,+30,-30", [0.7, 1.3, 0.7]),
+    ];
+    let mut cfgs: Vec<(String, Config)> = vec![];
+    for law in [Law::Global, Law::Local, Law::Combined] {
+        for d in [DeactivationMode::Lyapunov, DeactivationMode::Position, DeactivationMode::PositionHysteresis] {
+            cfgs.push((format!("{law:?}/{d:?}"), Config { law, deactivation: d, ..Config::default() }));
+        }
+    }
+    cfgs.push(("Adaptive (Combined/PosHyst)".into(), Config::adaptive()));
+    cfgs.push(("PWM+PID".into(), Config::pwm_pid()));
+    let only: Option<String> = std::env::args().nth(1);
+    println!("hold values [mm]: 6(0-0.1) 24(0.1-0.8) 16(0.8-1.3) 8(2.3-2.5) 6(2.5-3); second sequence; columns per hold: ss err [mm] / settle [ms] / switches/s");
+    println!("valve-open bound (plant, nominal): 6->24 {:?} s, 24->16 {:?} s, 8->6 {:?} s",
+        valve_open_time(&plant_params([1.0; 3], 0), 6e-3, 24e-3),
+        valve_open_time(&plant_params([1.0; 3], 0), 24e-3, 16e-3),
+        valve_open_time(&plant_params([1.0; 3], 0), 8e-3, 6e-3));
+    for (lname, sc) in &loads {
+        let pp = plant_params(*sc, 7);
+        println!("\n== load {lname} (Kl, Ll, Ml scale {:?}); 24->16 valve-open bound {:?} s", sc, valve_open_time(&pp, 24e-3, 16e-3));
+        for (name, cfg) in &cfgs {
+            if let Some(o) = &only { if !name.contains(o.as_str()) { continue; } }
+            let tr = run(cfg, pp.clone(), 2);
+            let h = holds(&tr, 1);
+            let cells: Vec<String> = h.iter().map(|m| format!("{:6.3}/{:>4}/{:4.0}", m.ss_err * 1e3,
+                m.settle.map_or("  - ".into(), |s| format!("{:.0}", s * 1e3)), m.sw_per_s)).collect();
+            println!("{:34} {}", name, cells.join(" | "));
+        }
+    }
+}

@@ -1,0 +1,201 @@
+//! Online estimation of the clutch load characteristic (issue 8), from position and
+//! pressure at rest.
+//!
+//! At rest (x2 = 0, x2' = 0) eq. 2 gives fl(x1) = A·(p − P0) exactly, whatever the
+//! load really is (the paper's eq. 16 identification, done online). The estimate is the
+//! nominal curve plus a piecewise-linear correction over the stroke:
+//!
+//! fl_est(x) = fl_nominal(x) + Σ_i c_i·hat_i(x),
+//!
+//! with [`KNOTS`] knots evenly spaced on [0, stroke] (every 2.083 mm for 25 mm) and
+//! hat-function weights (linear interpolation between the two knots around x; constant
+//! beyond the ends). A clutch is learnt where it is used: one update touches only the two
+//! knots around the rest position.
+//!
+//! Update (normalised LMS on the two active knots): residual r = A·(p − P0) − fl_nom(x),
+//! prediction c(x) = h_i·c_i + h_j·c_j, error e = r − c(x), c_k += g·h_k·e/(h_i² + h_j²),
+//! so that c(x) moves by g·e per sample (a first-order filter with time constant Ts/g on
+//! the measured residual; with g = 0.05 the 1 kPa pressure noise leaves about 2 N of
+//! estimate noise). Each c_k is clamped to ±`bound` after every update, so the
+//! estimate stays within physical limits whatever the sensors say. The controller decides
+//! *when* data are informative ([`RestDetector`]); this module only does the arithmetic.
+//!
+//! The derivative and the antiderivative of the estimate (needed by a(z) and V2) are
+//! exact for the piecewise-linear correction: its slope is constant on a segment, its
+//! integral is a sum of trapezoids.
+
+use crate::model::{fl, fl_integral, fl_prime};
+use crate::params::Params;
+
+/// Number of knots of the correction curve over [0, stroke].
+pub const KNOTS: usize = 13;
+
+/// Piecewise-linear load correction c_i [N] at the knots x_i = stroke·i/(KNOTS−1).
+/// Starts at (and [`LoadEstimate::reset`]s to) zero: the nominal curve.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LoadEstimate {
+    /// Corrections at the knots [N].
+    pub c: [f64; KNOTS],
+}
+
+impl Default for LoadEstimate {
+    fn default() -> Self {
+        LoadEstimate { c: [0.0; KNOTS] }
+    }
+}
+
+/// Segment index i (knots i, i+1) and fraction t ∈ [0, 1] of x, x clamped to [0, stroke].
+/// NaN maps to (0, 0).
+fn segment(p: &Params, x: f64) -> (usize, f64) {
+    let n = (KNOTS - 1) as f64;
+    let u = x / p.stroke * n;
+    // NaN fails both comparisons and ends at 0.
+    let u = if u > 0.0 { if u < n { u } else { n } } else { 0.0 };
+    let i = libm::floor(u) as usize;
+    let i = if i >= KNOTS - 1 { KNOTS - 2 } else { i };
+    (i, u - i as f64)
+}
+
+impl LoadEstimate {
+    /// Knot spacing [m].
+    pub fn spacing(p: &Params) -> f64 {
+        p.stroke / (KNOTS - 1) as f64
+    }
+
+    fn knot(&self, i: usize) -> f64 {
+        self.c.get(i).copied().unwrap_or(0.0)
+    }
+
+    /// Back to the nominal curve (all corrections zero).
+    pub fn reset(&mut self) {
+        self.c = [0.0; KNOTS];
+    }
+
+    /// Correction Σ c_i·hat_i(x) [N] (constant beyond the ends of the stroke).
+    pub fn correction(&self, p: &Params, x: f64) -> f64 {
+        let (i, t) = segment(p, x);
+        let a = self.knot(i);
+        let b = self.knot(i + 1);
+        a + (b - a) * t
+    }
+
+    /// Slope of the correction [N/m] (0 beyond the ends of the stroke).
+    pub fn correction_slope(&self, p: &Params, x: f64) -> f64 {
+        if !(x > 0.0 && x < p.stroke) {
+            return 0.0;
+        }
+        let (i, _) = segment(p, x);
+        (self.knot(i + 1) - self.knot(i)) / Self::spacing(p)
+    }
+
+    /// ∫₀^x correction [J] (x < 0 and x > stroke extend the end values).
+    pub fn correction_integral(&self, p: &Params, x: f64) -> f64 {
+        let h = Self::spacing(p);
+        let below = if x < 0.0 { self.knot(0) * x } else { 0.0 };
+        let beyond = if x > p.stroke { self.knot(KNOTS - 1) * (x - p.stroke) } else { 0.0 };
+        let (i, t) = segment(p, x);
+        let mut sum = 0.0;
+        for (j, pair) in self.c.windows(2).enumerate() {
+            if j >= i {
+                break;
+            }
+            if let [a, b] = pair {
+                sum += 0.5 * h * (a + b);
+            }
+        }
+        let a = self.knot(i);
+        let b = self.knot(i + 1);
+        sum + h * (a * t + 0.5 * (b - a) * t * t) + below + beyond
+    }
+
+    /// Estimated load fl_nom(x) + correction(x) [N].
+    pub fn fl(&self, p: &Params, x: f64) -> f64 {
+        fl(p, x) + self.correction(p, x)
+    }
+
+    /// Derivative of the estimated load [N/m].
+    pub fn fl_prime(&self, p: &Params, x: f64) -> f64 {
+        fl_prime(p, x) + self.correction_slope(p, x)
+    }
+
+    /// Antiderivative of the estimated load [J] (nominal F plus ∫₀^x correction).
+    pub fn fl_integral(&self, p: &Params, x: f64) -> f64 {
+        fl_integral(p, x) + self.correction_integral(p, x)
+    }
+
+    /// One NLMS update toward the load value `force` [N] at position x [m] (at rest: the
+    /// measured static force A·(p − P0)). Only the two knots around x move; each knot is
+    /// clamped to ±bound. Returns the error force − fl_est(x) before the update (0 if
+    /// nothing was done). Non-finite inputs or x outside the stroke leave the estimate
+    /// unchanged.
+    // max/min instead of f64::clamp (clamp asserts min <= max: a panic path).
+    #[allow(clippy::manual_clamp)]
+    pub fn update(&mut self, p: &Params, x: f64, force: f64, gain: f64, bound: f64) -> f64 {
+        if !(x >= 0.0 && x <= p.stroke && force.is_finite() && gain.is_finite()) {
+            return 0.0;
+        }
+        let (i, t) = segment(p, x);
+        let (hi, hj) = (1.0 - t, t);
+        let e = force - fl(p, x) - self.correction(p, x);
+        if !e.is_finite() {
+            return 0.0;
+        }
+        let norm = hi * hi + hj * hj; // >= 0.5
+        let step = gain * e / norm;
+        let bound = if bound.is_finite() { bound.max(0.0) } else { 0.0 };
+        if let Some(ci) = self.c.get_mut(i) {
+            *ci = (*ci + step * hi).max(-bound).min(bound);
+        }
+        if let Some(cj) = self.c.get_mut(i + 1) {
+            *cj = (*cj + step * hj).max(-bound).min(bound);
+        }
+        e
+    }
+}
+
+/// Decides when a sample is informative for the load estimate: valves closed for longer
+/// than the dead time plus a settling time, the position within ±pos_tol of where it was
+/// when the still window began (for as long), inside the stroke, pressure plausible.
+/// (The −40 rad/s velocity filter lags far too much after a fast move to detect rest:
+/// 40 ms after the piston stopped it still reads about 14 mm/s.)
+#[derive(Clone, Copy, Debug, PartialEq, Default)]
+pub struct RestDetector {
+    /// Consecutive samples with the position within ±pos_tol of `anchor`.
+    pub still: u32,
+    /// Position at the start of the still window [m].
+    pub anchor: f64,
+    /// Consecutive informative samples (1 on the first sample of a rest phase).
+    pub n: u32,
+}
+
+impl RestDetector {
+    /// Update with this sample and say whether it is a rest sample.
+    #[allow(clippy::too_many_arguments)]
+    pub fn informative(
+        &mut self,
+        p: &Params,
+        x: f64,
+        pressure: f64,
+        closed_samples: u32,
+        need_closed: u32,
+        pos_tol: f64,
+        margin: f64,
+    ) -> bool {
+        if libm::fabs(x - self.anchor) <= pos_tol {
+            self.still = self.still.saturating_add(1);
+        } else {
+            self.anchor = x;
+            self.still = 0;
+        }
+        // The end stops are allowed here (the caller treats them apart); the margin
+        // only keeps positions beyond the stroke out.
+        let ok = closed_samples >= need_closed
+            && self.still >= need_closed
+            && x >= -margin
+            && x <= p.stroke + margin
+            && pressure >= p.P0 * 0.5
+            && pressure <= p.PS;
+        self.n = if ok { self.n.saturating_add(1) } else { 0 };
+        ok
+    }
+}

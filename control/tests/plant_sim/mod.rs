@@ -1,0 +1,157 @@
+//! Closed loop with the realistic plant (clutch-plant: orifice flow, 1 ms valve dead time,
+//! end stops, sensor noise) and the issue-8 clutch sequence. Shared by tests/adaptive.rs
+//! and examples/adaptive_table.rs.
+#![allow(dead_code)]
+
+use clutch_control::{Config, Controller, Measurement};
+use clutch_plant::{Init, Plant};
+
+/// Length of one clutch sequence [s].
+pub const SEQ: f64 = 3.0;
+/// Sample period [s].
+pub const TS: f64 = 1e-3;
+
+/// Issue-8 sequence [m]: 6 mm until 0.1 s, 24 mm until 0.8 s, 16 mm until 1.3 s,
+/// ramp 16 -> 8 mm until 2.3 s, 8 mm until 2.5 s, 6 mm until 3 s (repeats every 3 s).
+pub fn reference(t: f64) -> f64 {
+    let t = t % SEQ;
+    let mm = if t < 0.1 {
+        6.0
+    } else if t < 0.8 {
+        24.0
+    } else if t < 1.3 {
+        16.0
+    } else if t < 2.3 {
+        16.0 - 8.0 * (t - 1.3) / 1.0
+    } else if t < 2.5 {
+        8.0
+    } else {
+        6.0
+    };
+    mm * 1e-3
+}
+
+/// Constant segments (holds) of one sequence: (start, end, value) [s, s, m].
+pub const HOLDS: [(f64, f64, f64); 5] =
+    [(0.0, 0.1, 6e-3), (0.1, 0.8, 24e-3), (0.8, 1.3, 16e-3), (2.3, 2.5, 8e-3), (2.5, 3.0, 6e-3)];
+
+/// Plant with the issue's sensors and the load scaled by (kl, ll, ml).
+pub fn plant_params(scale: [f64; 3], seed: u64) -> clutch_plant::Params {
+    let d = clutch_plant::Params::default();
+    clutch_plant::Params {
+        Kl: d.Kl * scale[0],
+        Ll: d.Ll * scale[1],
+        Ml: d.Ml * scale[2],
+        position_noise: 10e-6,
+        pressure_noise: 1e3,
+        sensor_period: 1e-3,
+        seed,
+        ..d
+    }
+}
+
+pub struct Trace {
+    /// True position at each sample [m].
+    pub x1: Vec<f64>,
+    /// Output.switch_count at each sample.
+    pub sw: Vec<u32>,
+    /// Controller after the run (for its load estimate).
+    pub ctl: Controller,
+}
+
+/// Run `n_seq` sequences back to back from rest at 6 mm.
+pub fn run(cfg: &Config, pp: clutch_plant::Params, n_seq: usize) -> Trace {
+    let mut ctl = Controller::new(cfg).expect("valid config");
+    let mut plant = Plant::new(pp, Init::AtRest { x1: 6e-3 }, 0.0).expect("valid plant");
+    let n = (n_seq as f64 * SEQ / TS).round() as usize;
+    let mut tr = Trace { x1: Vec::with_capacity(n), sw: Vec::with_capacity(n), ctl };
+    for k in 0..n {
+        let t = k as f64 * TS;
+        let m = Measurement { position: plant.measured_position(), pressure: plant.measured_pressure(), age: 0 };
+        let o = ctl.step(m, reference(t));
+        tr.x1.push(plant.x1());
+        tr.sw.push(o.switch_count);
+        plant.set_valves(o.valve.supply_open(), o.valve.exhaust_open());
+        plant.advance(TS).expect("plant step");
+    }
+    tr.ctl = ctl;
+    tr
+}
+
+#[derive(Clone, Copy, Debug)]
+pub struct HoldMetric {
+    pub value: f64,
+    /// Max |x1 - ref| over the last 0.1 s of the hold [m].
+    pub ss_err: f64,
+    /// Time from the hold start after which |e| <= 0.2 mm to its end [s]; None if not settled.
+    pub settle: Option<f64>,
+    /// Valve switches per second over the last 0.2 s of the hold (the whole hold if shorter).
+    pub sw_per_s: f64,
+}
+
+/// Metrics of every hold of sequence number `seq` (0-based).
+pub fn holds(tr: &Trace, seq: usize) -> Vec<HoldMetric> {
+    let off = seq as f64 * SEQ;
+    HOLDS
+        .iter()
+        .map(|&(a, b, v)| {
+            let ia = ((off + a) / TS).round() as usize;
+            let ib = (((off + b) / TS).round() as usize).min(tr.x1.len());
+            let i_ss = ib.saturating_sub((0.1 / TS).round() as usize).max(ia);
+            let i_sw = ib.saturating_sub((0.2 / TS).round() as usize).max(ia);
+            let ss_err = tr.x1[i_ss..ib].iter().map(|x| (x - v).abs()).fold(0.0, f64::max);
+            let mut settle = Some(0.0);
+            for i in (ia..ib).rev() {
+                if (tr.x1[i] - v).abs() > 0.2e-3 {
+                    settle = if i + 1 < ib { Some((i + 1 - ia) as f64 * TS) } else { None };
+                    break;
+                }
+            }
+            let sw = tr.sw[ib - 1] - tr.sw[i_sw.saturating_sub(1).max(0)];
+            let sw_per_s = sw as f64 / ((ib - i_sw) as f64 * TS);
+            HoldMetric { value: v, ss_err, settle, sw_per_s }
+        })
+        .collect()
+}
+
+/// Minimum transition time with a valve held open the whole way (the plant's own bound):
+/// from rest at `from`, open supply (to > from) or exhaust, time until x1 first reaches `to`.
+pub fn valve_open_time(pp: &clutch_plant::Params, from: f64, to: f64) -> Option<f64> {
+    let pp = clutch_plant::Params { position_noise: 0.0, pressure_noise: 0.0, ..pp.clone() };
+    let mut plant = Plant::new(pp, Init::AtRest { x1: from }, 0.0).ok()?;
+    plant.set_valves(to > from, to < from);
+    for k in 0..3000 {
+        plant.advance(TS).ok()?;
+        if (to > from && plant.x1() >= to) || (to < from && plant.x1() <= to) {
+            return Some((k + 1) as f64 * TS);
+        }
+    }
+    None
+}
+
+/// Deterministic pseudo-random load scales in [0.7, 1.3]^3 (splitmix64).
+pub fn random_scales(seed: u64, n: usize) -> Vec<[f64; 3]> {
+    (0..n)
+        .map(|i| {
+            let mut c = [0.0; 3];
+            for (j, cj) in c.iter_mut().enumerate() {
+                let r = clutch_plant::splitmix64_at(seed, (3 * i + j) as u64);
+                *cj = 0.7 + 0.6 * (r >> 11) as f64 / (1u64 << 53) as f64;
+            }
+            c
+        })
+        .collect()
+}
+
+/// The 8 corners of the ±30 % box.
+pub fn corners() -> Vec<[f64; 3]> {
+    let mut v = vec![];
+    for a in [0.7, 1.3] {
+        for b in [0.7, 1.3] {
+            for c in [0.7, 1.3] {
+                v.push([a, b, c]);
+            }
+        }
+    }
+    v
+}
