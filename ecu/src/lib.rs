@@ -21,7 +21,7 @@
 //!
 //! `no_std`, no allocation. Host unit tests: `cargo test --lib --target x86_64-unknown-linux-gnu`.
 #![cfg_attr(not(test), no_std)]
-#![deny(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+#![cfg_attr(not(test), deny(clippy::unwrap_used, clippy::expect_used, clippy::panic))]
 
 pub mod calib;
 pub mod hal;
