@@ -3,6 +3,11 @@
 Gauss-Seidel order in each communication step: the controller reads the plant outputs at t and
 steps first (its outputs have no direct feedthrough), then the plant receives the valve commands
 and integrates across the step. The controller samples at its own Ts inside its steps.
+
+Also the helpers the tests and the demo share: scenarios (clutch_sequence, step_reference,
+scaled_load), the ClutchActuator alone through fmpy.simulate_fmu (simulate_actuator,
+plant_valve_open_time: the physical bound with the orifice law), the checks that must hold for
+any controller (invariant_violations) and the figures of merit (segment_figures, format_figures).
 """
 
 from __future__ import annotations
@@ -498,12 +503,14 @@ def format_figures(rows: list[dict]) -> str:
                          f"{r['tracking_error'] * 1e3:11.3f} {r['switch_rate']:9.0f}  (max tracking error)")
             continue
         bound = max(r["ideal_bound"], r["valve_open_time"] or 0.0)
-        ratio = "  -  " if r["settle"] is None or bound < 1e-3 else f"{r['settle'] / bound:5.2f}"
+        # no ratio when the piston never settled, was already in the band, or the bound is < 1 ms
+        ratio = "  -  " if not r["settle"] or bound < 1e-3 else f"{r['settle'] / bound:5.2f}"
         lines.append(f"{seg:>13} {r['from'] * 1e3:6.2f}->{r['to'] * 1e3:6.2f} {ms(r['settle'])} "
                      f"{ms(r['ideal_bound'])} {ms(r['valve_open_time'])} {ratio} "
                      f"{r['steady_error'] * 1e3:11.3f} {r['switch_rate']:9.0f}")
     lines.append("settle: last entry into the 0.2 mm band; ideal: |dx3*|/(R*T0*Umax); valve: the plant "
-                 "alone with the valve held open; ratio: settle / max(ideal, valve)")
+                 "alone with the valve held open;\nratio: settle / max(ideal, valve); ss err and sw/s: over "
+                 "the last 0.1 s of the segment")
     return "\n".join(lines)
 
 
@@ -525,7 +532,7 @@ def compact_figures(rows: list[dict]) -> str:
         bound = max(r["ideal_bound"], r["valve_open_time"] or 0.0)
         if r["settle"] is None:
             st = "never"
-        elif bound < 1e-3:
+        elif bound < 1e-3 or r["settle"] == 0.0:
             st = f"{r['settle'] * 1e3:.0f} ms"
         else:
             st = f"{r['settle'] * 1e3:.0f} ms ({r['settle'] / bound:.2f}x)"
