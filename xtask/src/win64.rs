@@ -259,7 +259,7 @@ fn first_difference(linux: &str, windows: &str) -> Option<String> {
         .unwrap_or("")
         .trim_start_matches('#')
         .split_whitespace()
-        .filter(|w| *w != "|" && !w.starts_with('('))
+        .filter(|w| *w != "|")
         .collect();
     let fields = |l: &str| l.split_whitespace().filter(|w| *w != "|").map(str::to_string).collect::<Vec<_>>();
     let (mut a, mut b) = (linux.lines(), windows.lines());
@@ -450,7 +450,7 @@ mod tests {
 
     #[test]
     fn differences_name_the_column() {
-        let head = "# step position velocity | flow_cmd | mode | valve_supply valve_exhaust (reals as f64 bit patterns)\n";
+        let head = "# step position velocity | flow_cmd | mode | valve_supply valve_exhaust\n";
         let a = format!("{head}    0 3f789374bc6a7efa 0000000000000000 | 0000000000000000 | 0 | false false\n");
         let b = format!("{head}    0 3f789374bc6a7efb 0000000000000000 | 0000000000000000 | 0 | false false\n");
         assert_eq!(first_difference(&a, &a), None);

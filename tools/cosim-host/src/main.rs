@@ -377,8 +377,9 @@ fn run(o: &Options) -> Res {
         f.check("fmi2ExitInitializationMode", unsafe { (f.api.exit_initialization_mode)(f.c) })?;
     }
 
+    // the header names the columns, nothing else (the Reals are hex bit patterns of the f64)
     println!(
-        "# step {} | {} | {} | {} (reals as f64 bit patterns)",
+        "# step {} | {} | {} | {}",
         PLANT_REALS.join(" "),
         CONTROLLER_REALS.join(" "),
         CONTROLLER_INTS.join(" "),
