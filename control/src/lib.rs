@@ -720,7 +720,7 @@ impl Controller {
     ///    the two knots around x1.
     /// 2. If the law is at its own equilibrium (`at_eq`: its boundary-layer hold was on)
     ///    but the piston rests further than `band_leave` from x1*, the knots around x1* are
-    ///    also moved toward the tangent extrapolation fl(x1) + fl_est'(x1)·(x1* − x1)
+    ///    also moved toward the extrapolation fl(x1) + [fl_nom(x1*) − fl_nom(x1)]
     ///    (the law's rest is off the set point, so the estimate at x1* is what is wrong; the
     ///    measured point is the best information about it). Later rests closer to x1*
     ///    replace this guess with data.
@@ -748,12 +748,16 @@ impl Controller {
         let far = libm::fabs(x1 - xr) > self.cfg.band_leave;
         let xr_inside = xr >= margin && xr <= p.stroke - margin;
         if far && xr_inside && at_eq {
-            let slope = if upper || lower {
-                // The estimated slope just inside the stroke.
-                self.load.fl_prime(&p, if upper { p.stroke - margin } else { margin })
+            // The nominal slope between x1 and x1* (secant of the nominal curve): the
+            // slope of the learnt correction is not reliable (a knot learnt from data next
+            // to one moved by this very extrapolation), and feeding it back diverges.
+            let xa = x1.max(margin).min(p.stroke - margin);
+            let slope = if libm::fabs(xr - xa) > 1e-9 {
+                (model::fl(&p, xr) - model::fl(&p, xa)) / (xr - xa)
             } else {
-                self.load.fl_prime(&p, x1)
+                model::fl_prime(&p, xa)
             };
+            let x1 = xa;
             let mut target = force + slope * (xr - x1);
             let cur = self.load.fl(&p, xr);
             let first = self.rest.n == 1;
@@ -947,6 +951,10 @@ impl Controller {
             self.layer_off = false;
             false
         };
+        if learn_hold {
+            // Stay at the equilibrium hold until the estimate has settled.
+            self.layer_off = true;
+        }
         let hold = layer_off || learn_hold;
         let w1 = |zz3: f64| if hold { 0.0 } else { local::w1(&p, zz3) };
         let w2 = |ss: f64| if hold { 0.0 } else { global::w2(&p, ss) };

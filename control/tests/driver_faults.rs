@@ -240,13 +240,13 @@ fn state_restore_is_exact() {
 #[test]
 fn enum_codes() {
     use clutch_control::DeactivationMode as D;
-    for l in [Law::Combined, Law::Local, Law::Global] {
+    for l in [Law::Combined, Law::Local, Law::Global, Law::PwmPid] {
         assert_eq!(Law::from_i32(l as i32), Some(l));
     }
     for d in [D::None, D::Lyapunov, D::Position, D::PositionHysteresis] {
         assert_eq!(D::from_i32(d as i32), Some(d));
     }
-    assert_eq!(Law::from_i32(3), None);
+    assert_eq!(Law::from_i32(4), None);
     assert_eq!(D::from_i32(-1), None);
     assert_eq!(Valve::from_i32(Valve::Exhaust.code()), Some(Valve::Exhaust));
 }

@@ -1,0 +1,151 @@
+#![allow(clippy::field_reassign_with_default, clippy::needless_range_loop)]
+//! Issue 8: adaptive load estimate, boundary layer, PWM + PID baseline, on the realistic
+//! plant (clutch-plant: orifice flow, 1 ms valve dead time, 10 µm / 1 kPa sensor noise).
+//! Two clutch sequences per case: the first learns, the holds of the second are measured.
+
+mod plant_sim;
+use clutch_control::{adapt, Config, Controller, LoadEstimate, Measurement};
+use plant_sim::*;
+
+fn cases() -> Vec<[f64; 3]> {
+    let mut v = corners();
+    v.extend(random_scales(0x5eed_0008, 3));
+    v
+}
+
+#[test]
+fn estimator_starts_nominal_resets_and_stays_bounded() {
+    let cfg = Config::adaptive();
+    let mut c = Controller::new(&cfg).unwrap();
+    assert_eq!(c.load_estimate(), &LoadEstimate::default());
+    // Feed a piston "at rest" with absurd (but in-range) pressures: the estimate moves but
+    // never beyond ±adapt_bound.
+    for k in 0..20_000u32 {
+        let p = if (k / 500) % 2 == 0 { 11.9e5 } else { 0.51e5 };
+        c.step(Measurement { position: 0.012, pressure: p, age: 0 }, 0.012);
+    }
+    let est = *c.load_estimate();
+    assert!(est.c.iter().any(|&x| x != 0.0), "never learnt");
+    assert!(est.c.iter().all(|&x| x.abs() <= cfg.adapt_bound), "{:?}", est.c);
+    c.reset_load_estimate();
+    assert_eq!(c.load_estimate(), &LoadEstimate::default());
+    // set_load_estimate clamps and sanitises.
+    let mut bad = LoadEstimate::default();
+    bad.c[3] = f64::NAN;
+    bad.c[4] = 1e9;
+    c.set_load_estimate(&bad);
+    assert_eq!(c.load_estimate().c[3], 0.0);
+    assert_eq!(c.load_estimate().c[4], cfg.adapt_bound);
+}
+
+#[test]
+fn correction_curve_formulas() {
+    let p = clutch_control::Params::default();
+    let mut e = LoadEstimate::default();
+    for i in 0..adapt::KNOTS {
+        e.c[i] = 100.0 * i as f64 - 300.0;
+    }
+    let h = LoadEstimate::spacing(&p);
+    // Interpolation, slope, integral (trapezoids) against a fine quadrature.
+    for &x in &[0.0, 0.3e-3, 3.1e-3, 12.5e-3, 24.9e-3, 25e-3] {
+        let n = 20_000;
+        let q: f64 = (0..n).map(|j| e.correction(&p, (j as f64 + 0.5) * x / n as f64) * x / n as f64).sum();
+        assert!((e.correction_integral(&p, x) - q).abs() < 1e-6, "x {x}");
+    }
+    assert!((e.correction(&p, 1.5 * h) - (e.c[1] + e.c[2]) / 2.0).abs() < 1e-9);
+    assert!((e.correction_slope(&p, 1.5 * h) - 100.0 / h).abs() < 1e-6);
+    assert_eq!(e.correction(&p, -1.0), e.c[0]);
+    assert_eq!(e.correction(&p, 1.0), e.c[adapt::KNOTS - 1]);
+    assert_eq!(e.correction(&p, f64::NAN), e.c[0]);
+}
+
+#[test]
+fn defaults_keep_the_paper_laws() {
+    let d = Config::default();
+    assert!(!d.adaptive && !d.x3_average && !d.adapt_moving);
+    assert_eq!(d.boundary_layer, 0.0);
+    assert_eq!(d.boundary_layer_leave, 0.0);
+    // A default controller never learns, whatever it sees.
+    let tr = run(&d, plant_params([1.3, 0.7, 1.3], 1), 1);
+    assert_eq!(tr.ctl.load_estimate(), &LoadEstimate::default());
+}
+
+#[test]
+fn state_restore_identity_adaptive_and_pwm() {
+    for cfg in [Config::adaptive(), Config::pwm_pid()] {
+        let tr = run(&cfg, plant_params([0.8, 1.2, 1.1], 3), 1);
+        let mut c = tr.ctl;
+        let s = c.state();
+        let mut fresh = Controller::new(&cfg).unwrap();
+        fresh.restore(&s);
+        assert_eq!(fresh.state(), s);
+        let m = Measurement { position: 0.01, pressure: 4e5, age: 0 };
+        assert_eq!(fresh.step(m, 0.012), c.step(m, 0.012));
+    }
+}
+
+/// Settling times of the second sequence's holds [s] (None = not settled).
+fn settle(cfg: &Config, sc: [f64; 3]) -> Vec<(Option<f64>, f64, f64)> {
+    holds(&run(cfg, plant_params(sc, 11), 2), 1).iter().map(|h| (h.settle, h.ss_err, h.sw_per_s)).collect()
+}
+
+#[test]
+fn nominal_load_no_loss_against_combined() {
+    let base = settle(&Config::default(), [1.0; 3]);
+    let ad = settle(&Config::adaptive(), [1.0; 3]);
+    for (i, (b, a)) in base.iter().zip(&ad).enumerate() {
+        println!("hold {i}: combined {:?}  adaptive {:?}", b, a);
+        let (tb, ta) = (b.0.expect("combined settles"), a.0.expect("adaptive settles"));
+        assert!(ta <= tb * 1.05 + 2e-3, "hold {i}: adaptive settles in {ta}, combined {tb}");
+        assert!(a.1 < 0.2e-3, "hold {i}: ss error {}", a.1);
+    }
+}
+
+/// Measured status of the issue-8 target over the case spread (see the report): counts
+/// holds of the second sequence that meet |e| < 0.2 mm and < 5 switches/s. The 0.1 s
+/// hold at the start is excluded (it is the end of the previous sequence's 6 mm hold).
+fn score(cfg: &Config) -> (usize, usize, f64) {
+    let mut ok = 0;
+    let mut n = 0;
+    let mut err_sum = 0.0;
+    for sc in cases() {
+        for (i, (_, e, sw)) in settle(cfg, sc).into_iter().enumerate() {
+            if i == 0 {
+                continue;
+            }
+            n += 1;
+            err_sum += e;
+            if e < 0.2e-3 && sw < 5.0 {
+                ok += 1;
+            }
+        }
+    }
+    (ok, n, err_sum / n as f64)
+}
+
+#[test]
+fn adaptive_beats_the_paper_under_load_error() {
+    let (ok_a, n, err_a) = score(&Config::adaptive());
+    let (ok_c, _, err_c) = score(&Config::default());
+    println!("adaptive: {ok_a}/{n} holds on target, mean ss error {:.3} mm", err_a * 1e3);
+    println!("combined: {ok_c}/{n} holds on target, mean ss error {:.3} mm", err_c * 1e3);
+    // Regression guard on what is achieved now (measured 17/44 holds on target and
+    // 0.146 mm mean error, against 5/44 and 3.6 mm): NOT the full issue-8 target, which
+    // issue8_full_target states and which fails today.
+    assert!(err_a < 0.1 * err_c, "mean error {err_a} vs paper {err_c}");
+    assert!(ok_a >= 3 * ok_c, "{ok_a}/{n} vs {ok_c}/{n}");
+}
+
+#[test]
+#[ignore = "issue-8 target not met on every case yet: see the report and adaptive_table"]
+fn issue8_full_target() {
+    let mut fails = vec![];
+    for sc in cases() {
+        for (i, (_, e, sw)) in settle(&Config::adaptive(), sc).into_iter().enumerate() {
+            if !(e < 0.2e-3 && sw < 5.0) {
+                fails.push(format!("{sc:?} hold {i}: {:.3} mm {sw:.0}/s", e * 1e3));
+            }
+        }
+    }
+    assert!(fails.is_empty(), "{}", fails.join("\n"));
+}
