@@ -237,7 +237,7 @@ pub struct Config {
     /// 20 samples; leaves about 2 N of estimate noise from 1 kPa pressure noise).
     pub adapt_gain: f64,
     /// Rest detection: valves closed for longer than `valve_dead_time` + `adapt_settle`,
-    /// and |velocity estimate| ≤ `adapt_v_max` for as many samples [s]. Default 0.02
+    /// and the position within ±`adapt_pos_tol` for as many samples [s]. Default 0.02
     /// (the closed-valve air spring, about 140 rad/s with damping about 0.7, has settled).
     pub adapt_settle: f64,
     /// Rest detection position tolerance [m]: the position must stay within ±adapt_pos_tol
@@ -734,7 +734,7 @@ impl Controller {
         let bound = self.cfg.adapt_bound;
         let margin = self.cfg.adapt_margin;
         let v = model::volume(&p, x1);
-        if !(v > 0.0) {
+        if v.is_nan() || v <= 0.0 {
             return false;
         }
         let force = p.A * (x3 / v - p.P0);
