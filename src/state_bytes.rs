@@ -153,6 +153,10 @@ impl<'a> Reader<'a> {
         let v = self.f64()?;
         Ok(some.then_some(v))
     }
+    /// Bytes not yet read.
+    pub fn remaining(&self) -> usize {
+        self.buf.len()
+    }
     /// All payload consumed: anything left means the layout does not match.
     pub fn finish(self) -> Result<(), StateError> {
         if self.buf.is_empty() {
@@ -161,6 +165,84 @@ impl<'a> Reader<'a> {
             Err(StateError(format!("serialized FMU state has {} unexpected trailing bytes", self.buf.len())))
         }
     }
+}
+
+/// A value with a fixed little-endian encoding in the payload.
+pub trait Persist: Sized {
+    fn put(&self, w: &mut Writer);
+    fn get(r: &mut Reader) -> Result<Self, StateError>;
+}
+
+macro_rules! persist_via {
+    ($($t:ty => $put:ident, $get:ident);* $(;)?) => {
+        $(impl Persist for $t {
+            fn put(&self, w: &mut Writer) { w.$put(*self) }
+            fn get(r: &mut Reader) -> Result<Self, StateError> { r.$get() }
+        })*
+    };
+}
+persist_via!(f64 => f64, f64; u64 => u64, u64; u32 => u32, u32; i32 => i32, i32; u8 => u8, u8; bool => bool, bool);
+
+impl<const N: usize> Persist for [f64; N] {
+    fn put(&self, w: &mut Writer) {
+        self.iter().for_each(|x| w.f64(*x));
+    }
+    fn get(r: &mut Reader) -> Result<Self, StateError> {
+        let mut out = [0.0; N];
+        for x in &mut out {
+            *x = r.f64()?;
+        }
+        Ok(out)
+    }
+}
+
+impl<T: Persist> Persist for Vec<T> {
+    fn put(&self, w: &mut Writer) {
+        w.u32(self.len() as u32);
+        self.iter().for_each(|x| x.put(w));
+    }
+    fn get(r: &mut Reader) -> Result<Self, StateError> {
+        let n = r.u32()? as usize;
+        // Each element takes at least one byte: a length beyond the bytes left is corruption.
+        if n > r.remaining() {
+            return Err(StateError("serialized FMU state is corrupted (list longer than the data)".into()));
+        }
+        (0..n).map(|_| T::get(r)).collect()
+    }
+}
+
+impl<T: Persist> Persist for Option<T> {
+    fn put(&self, w: &mut Writer) {
+        w.bool(self.is_some());
+        if let Some(x) = self {
+            x.put(w);
+        }
+    }
+    fn get(r: &mut Reader) -> Result<Self, StateError> {
+        if r.bool()? {
+            T::get(r).map(Some)
+        } else {
+            Ok(None)
+        }
+    }
+}
+
+/// Implements [`Persist`] for a struct of persistable public fields, listing them once. The
+/// exhaustive destructuring means a field added to the struct fails to compile here until it is
+/// listed, so a serialised state can never silently miss part of the model's state.
+#[macro_export]
+macro_rules! persist_struct {
+    ($ty:path { $($field:ident),* $(,)? }) => {
+        impl $crate::state_bytes::Persist for $ty {
+            fn put(&self, w: &mut $crate::state_bytes::Writer) {
+                let Self { $($field),* } = self;
+                $( $crate::state_bytes::Persist::put($field, w); )*
+            }
+            fn get(r: &mut $crate::state_bytes::Reader) -> Result<Self, $crate::state_bytes::StateError> {
+                Ok(Self { $($field: $crate::state_bytes::Persist::get(r)?),* })
+            }
+        }
+    };
 }
 
 #[cfg(test)]

@@ -5,9 +5,16 @@
 
 use crate::generated::actuator::{Boolean, BooleanIn, Integer, IntegerIn, Real, RealIn, GUID, LOG_CATEGORIES, MODEL_IDENTIFIER};
 use crate::layer::{Log, Model};
-use crate::state_bytes::{Reader, StateError, Writer};
+use crate::persist_struct;
+use crate::state_bytes::{Persist, Reader, StateError, Writer};
 use crate::vars::Var;
 use clutch_plant as cp;
+
+persist_struct!(cp::ValveEvent { time, supply, exhaust });
+persist_struct!(cp::PlantState {
+    t, x1, x2, x3, mass_in, contact, slide_dir, supply_target, supply_frac0, supply_t0, exhaust_target,
+    exhaust_frac0, exhaust_t0, cmd_supply, cmd_exhaust, pending,
+});
 
 #[derive(Clone, Debug)]
 pub struct Actuator {
@@ -192,82 +199,15 @@ impl Model for Actuator {
     }
 
     fn save(&self, w: &mut Writer) {
-        w.bool(self.plant.is_some());
-        let Some(plant) = &self.plant else { return };
-        let s = plant.state();
-        let cp::PlantState {
-            t,
-            x1,
-            x2,
-            x3,
-            mass_in,
-            contact,
-            slide_dir,
-            supply_target,
-            supply_frac0,
-            supply_t0,
-            exhaust_target,
-            exhaust_frac0,
-            exhaust_t0,
-            cmd_supply,
-            cmd_exhaust,
-            pending,
-        } = &s;
-        for v in [t, x1, x2, x3, mass_in] {
-            w.f64(*v);
-        }
-        w.u8(*contact);
-        w.i32(*slide_dir);
-        w.bool(*supply_target);
-        w.f64(*supply_frac0);
-        w.f64(*supply_t0);
-        w.bool(*exhaust_target);
-        w.f64(*exhaust_frac0);
-        w.f64(*exhaust_t0);
-        w.bool(*cmd_supply);
-        w.bool(*cmd_exhaust);
-        w.u32(pending.len() as u32);
-        for e in pending {
-            w.f64(e.time);
-            w.bool(e.supply);
-            w.bool(e.exhaust);
-        }
+        self.plant.as_ref().map(cp::Plant::state).put(w);
     }
 
     fn load(&mut self, r: &mut Reader) -> Result<(), StateError> {
-        if !r.bool()? {
+        let Some(state) = Option::<cp::PlantState>::get(r)? else {
             self.plant = None;
             return Ok(());
-        }
-        let (t, x1, x2, x3, mass_in) = (r.f64()?, r.f64()?, r.f64()?, r.f64()?, r.f64()?);
-        let contact = r.u8()?;
-        let slide_dir = r.i32()?;
-        let (supply_target, supply_frac0, supply_t0) = (r.bool()?, r.f64()?, r.f64()?);
-        let (exhaust_target, exhaust_frac0, exhaust_t0) = (r.bool()?, r.f64()?, r.f64()?);
-        let (cmd_supply, cmd_exhaust) = (r.bool()?, r.bool()?);
-        let n = r.u32()? as usize;
-        let mut pending = Vec::with_capacity(n.min(4096));
-        for _ in 0..n {
-            pending.push(cp::ValveEvent { time: r.f64()?, supply: r.bool()?, exhaust: r.bool()? });
-        }
-        let state = cp::PlantState {
-            t,
-            x1,
-            x2,
-            x3,
-            mass_in,
-            contact,
-            slide_dir,
-            supply_target,
-            supply_frac0,
-            supply_t0,
-            exhaust_target,
-            exhaust_frac0,
-            exhaust_t0,
-            cmd_supply,
-            cmd_exhaust,
-            pending,
         };
+        let t = state.t;
         // Rebuild from the (already restored) parameters, then overwrite the dynamics.
         let mut plant = self.build(t).map_err(StateError)?;
         plant.restore(&state).map_err(|e| StateError(format!("serialized plant state rejected: {e}")))?;

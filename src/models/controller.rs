@@ -11,9 +11,51 @@ use crate::generated::controller::{
     Boolean, BooleanIn, Integer, IntegerIn, Real, RealIn, GUID, LOG_CATEGORIES, MODEL_IDENTIFIER,
 };
 use crate::layer::{Log, Model};
-use crate::state_bytes::{Reader, StateError, Writer};
+use crate::persist_struct;
+use crate::state_bytes::{Persist, Reader, StateError, Writer};
 use crate::vars::Var;
 use clutch_control as cc;
+
+persist_struct!(cc::ControllerState {
+    filter_x, filter_v, filter_ready, valve, valve_held, switch_count, deact_latched, fault, good_count,
+    prev_pressure, stuck_count, load_c, rest_still, rest_n, rest_anchor, x3_sum, x3_n, layer_off, pwm_phase,
+    pwm_on, pwm_dir, pid_integral,
+});
+persist_struct!(cc::Output {
+    valve, w, mode, V1, V2, velocity_est, x3_est, switch_count, fault, x1_ref, eps, fl_ref, learning,
+});
+
+/// The enums travel as their integer codes and are checked on the way back.
+macro_rules! persist_code {
+    ($ty:ty, $code:expr, $from:expr, $what:literal) => {
+        impl Persist for $ty {
+            fn put(&self, w: &mut Writer) {
+                w.i32($code(*self));
+            }
+            fn get(r: &mut Reader) -> Result<Self, StateError> {
+                let c = r.i32()?;
+                $from(c).ok_or_else(|| StateError(format!("serialized controller state has an invalid {} {c}", $what)))
+            }
+        }
+    };
+}
+persist_code!(cc::Valve, cc::Valve::code, cc::Valve::from_i32, "valve");
+persist_code!(cc::Mode, |m: cc::Mode| m as i32, mode_from_i32, "mode");
+persist_code!(Option<cc::FaultCode>, |f: Option<cc::FaultCode>| f.map_or(0, cc::FaultCode::code), fault_from_i32, "fault code");
+
+fn mode_from_i32(c: i32) -> Option<cc::Mode> {
+    [cc::Mode::Deactivated, cc::Mode::Local, cc::Mode::Global, cc::Mode::Fault, cc::Mode::Pwm]
+        .into_iter()
+        .find(|m| *m as i32 == c)
+}
+
+fn fault_from_i32(c: i32) -> Option<Option<cc::FaultCode>> {
+    if c == 0 {
+        Some(None)
+    } else {
+        cc::FaultCode::from_i32(c).map(Some)
+    }
+}
 
 /// Tolerance of the sample grid against the master's rounding of t + h, as a fraction of Ts.
 const GRID_TOL: f64 = 1e-6;
@@ -90,6 +132,7 @@ impl Controller {
             Real::velocity_est => o.velocity_est,
             Real::x3_est => o.x3_est,
             Real::eps => o.eps,
+            Real::load_ref => o.fl_ref,
             _ => return None,
         })
     }
@@ -138,7 +181,7 @@ impl Model for Controller {
             Real::position => self.position,
             Real::pressure => self.pressure,
             // Before the first sample the valves are closed and nothing has been computed.
-            Real::flow_cmd | Real::V1 | Real::V2 | Real::velocity_est | Real::x3_est | Real::eps => {
+            Real::flow_cmd | Real::V1 | Real::V2 | Real::velocity_est | Real::x3_est | Real::eps | Real::load_ref => {
                 self.real_output(v).unwrap_or(0.0)
             }
             Real::c1 => c.c1,
@@ -152,6 +195,13 @@ impl Model for Controller {
             Real::p_min => c.p_min,
             Real::p_max => c.p_max,
             Real::valve_dead_time => c.valve_dead_time,
+            Real::adapt_gain => c.adapt_gain,
+            Real::boundary_layer => c.boundary_layer,
+            Real::boundary_layer_leave => c.boundary_layer_leave,
+            Real::pwm_period => c.pwm_period,
+            Real::pid_kp => c.pid_kp,
+            Real::pid_ki => c.pid_ki,
+            Real::pid_kd => c.pid_kd,
             Real::Ts => p.Ts,
             Real::delta => p.delta,
             Real::k => p.k,
@@ -195,6 +245,13 @@ impl Model for Controller {
             RealIn::p_min => &mut c.p_min,
             RealIn::p_max => &mut c.p_max,
             RealIn::valve_dead_time => &mut c.valve_dead_time,
+            RealIn::adapt_gain => &mut c.adapt_gain,
+            RealIn::boundary_layer => &mut c.boundary_layer,
+            RealIn::boundary_layer_leave => &mut c.boundary_layer_leave,
+            RealIn::pwm_period => &mut c.pwm_period,
+            RealIn::pid_kp => &mut c.pid_kp,
+            RealIn::pid_ki => &mut c.pid_ki,
+            RealIn::pid_kd => &mut c.pid_kd,
             RealIn::Ts => &mut p.Ts,
             RealIn::delta => &mut p.delta,
             RealIn::k => &mut p.k,
@@ -248,11 +305,19 @@ impl Model for Controller {
             Boolean::valve_supply => valve.supply_open(),
             Boolean::valve_exhaust => valve.exhaust_open(),
             Boolean::fault => self.out.is_some_and(|o| o.fault.is_some()),
+            Boolean::learning => self.out.is_some_and(|o| o.learning),
+            Boolean::adaptive => self.cfg.adaptive,
+            Boolean::adapt_moving => self.cfg.adapt_moving,
+            Boolean::x3_average => self.cfg.x3_average,
         }
     }
 
-    fn set_boolean(&mut self, v: BooleanIn, _x: bool) {
-        match v {}
+    fn set_boolean(&mut self, v: BooleanIn, x: bool) {
+        match v {
+            BooleanIn::adaptive => self.cfg.adaptive = x,
+            BooleanIn::adapt_moving => self.cfg.adapt_moving = x,
+            BooleanIn::x3_average => self.cfg.x3_average = x,
+        }
     }
 
     fn update_initial(&mut self, start_time: f64) -> Result<(), String> {
@@ -299,104 +364,24 @@ impl Model for Controller {
 
     fn save(&self, w: &mut Writer) {
         w.u64(self.next_sample as u64);
-        w.bool(self.ctrl.is_some());
-        if let Some(ctrl) = &self.ctrl {
-            let cc::ControllerState {
-                filter_x,
-                filter_v,
-                filter_ready,
-                valve,
-                valve_held,
-                switch_count,
-                deact_latched,
-                fault,
-                good_count,
-                prev_pressure,
-                stuck_count,
-            } = ctrl.state();
-            w.f64(filter_x);
-            w.f64(filter_v);
-            w.bool(filter_ready);
-            w.i32(valve);
-            w.u32(valve_held);
-            w.u32(switch_count);
-            w.bool(deact_latched);
-            w.i32(fault);
-            w.u32(good_count);
-            w.f64(prev_pressure);
-            w.u32(stuck_count);
-        }
-        w.bool(self.out.is_some());
-        if let Some(o) = &self.out {
-            let cc::Output { valve, w: flow, mode, V1, V2, velocity_est, x3_est, switch_count, fault, x1_ref, eps } = *o;
-            w.i32(valve.code());
-            w.f64(flow);
-            w.i32(mode as i32);
-            for x in [V1, V2, velocity_est, x3_est, x1_ref, eps] {
-                w.f64(x);
-            }
-            w.u32(switch_count);
-            w.i32(fault.map_or(0, |f| f.code()));
-        }
+        self.ctrl.as_ref().map(cc::Controller::state).put(w);
+        self.out.put(w);
     }
 
     fn load(&mut self, r: &mut Reader) -> Result<(), StateError> {
-        let bad = |what: &str| StateError(format!("serialized controller state has an invalid {what}"));
         self.next_sample = r.u64()? as i64;
-        self.ctrl = None;
-        if r.bool()? {
-            let s = cc::ControllerState {
-                filter_x: r.f64()?,
-                filter_v: r.f64()?,
-                filter_ready: r.bool()?,
-                valve: r.i32()?,
-                valve_held: r.u32()?,
-                switch_count: r.u32()?,
-                deact_latched: r.bool()?,
-                fault: r.i32()?,
-                good_count: r.u32()?,
-                prev_pressure: r.f64()?,
-                stuck_count: r.u32()?,
-            };
-            cc::Valve::from_i32(s.valve).ok_or_else(|| bad("valve"))?;
-            if s.fault != 0 && cc::FaultCode::from_i32(s.fault).is_none() {
-                return Err(bad("fault code"));
+        self.ctrl = match Option::<cc::ControllerState>::get(r)? {
+            None => None,
+            Some(s) => {
+                if cc::Valve::from_i32(s.valve).is_none() || (s.fault != 0 && cc::FaultCode::from_i32(s.fault).is_none()) {
+                    return Err(StateError("serialized controller state has an invalid valve or fault code".into()));
+                }
+                let mut ctrl = self.build().map_err(StateError)?;
+                ctrl.restore(&s);
+                Some(ctrl)
             }
-            let mut ctrl = self.build().map_err(StateError)?;
-            ctrl.restore(&s);
-            self.ctrl = Some(ctrl);
-        }
-        self.out = None;
-        if r.bool()? {
-            let valve = cc::Valve::from_i32(r.i32()?).ok_or_else(|| bad("valve"))?;
-            let flow = r.f64()?;
-            let mode = match r.i32()? {
-                0 => cc::Mode::Deactivated,
-                1 => cc::Mode::Local,
-                2 => cc::Mode::Global,
-                3 => cc::Mode::Fault,
-                _ => return Err(bad("mode")),
-            };
-            let (v1, v2, velocity_est, x3_est, x1_ref, eps) = (r.f64()?, r.f64()?, r.f64()?, r.f64()?, r.f64()?, r.f64()?);
-            let switch_count = r.u32()?;
-            let fault = match r.i32()? {
-                0 => None,
-                code => Some(cc::FaultCode::from_i32(code).ok_or_else(|| bad("fault code"))?),
-            };
-            self.out = Some(cc::Output {
-                valve,
-                w: flow,
-                mode,
-                V1: v1,
-                V2: v2,
-                velocity_est,
-                x3_est,
-                switch_count,
-                fault,
-                x1_ref,
-                eps,
-            });
-        }
+        };
+        self.out = Option::<cc::Output>::get(r)?;
         Ok(())
     }
 }
