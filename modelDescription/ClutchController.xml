@@ -39,6 +39,8 @@
     <Unit name="N/m"><BaseUnit kg="1" s="-2"/></Unit>
     <Unit name="N.s/m"><BaseUnit kg="1" s="-1"/></Unit>
     <Unit name="1/m"><BaseUnit m="-1"/></Unit>
+    <Unit name="1/(m.s)"><BaseUnit m="-1" s="-1"/></Unit>
+    <Unit name="s/m"><BaseUnit m="-1" s="1"/></Unit>
     <Unit name="Pa"><BaseUnit kg="1" m="-1" s="-2"/></Unit>
     <Unit name="J"><BaseUnit kg="1" m="2" s="-2"/></Unit>
     <Unit name="J/(kg.K)"><BaseUnit m="2" s="-2" K="-1"/></Unit>
@@ -58,7 +60,7 @@
     <ScalarVariable name="valve_supply" valueReference="200" description="Supply valve open (never together with valve_exhaust)" causality="output" variability="discrete" initial="calculated"><Boolean/></ScalarVariable>
     <ScalarVariable name="valve_exhaust" valueReference="201" description="Exhaust valve open (never together with valve_supply)" causality="output" variability="discrete" initial="calculated"><Boolean/></ScalarVariable>
     <ScalarVariable name="flow_cmd" valueReference="10" description="Commanded mass flow w in {-Umax, 0, +Umax} [kg/s] (eq. 1)" causality="output" variability="discrete" initial="calculated"><Real unit="kg/s"/></ScalarVariable>
-    <ScalarVariable name="mode" valueReference="100" description="Active mode: 0 deactivated (w = 0), 1 local law w1, 2 global law w2, 3 fault (safe hold, both valves closed)" causality="output" variability="discrete" initial="calculated"><Integer/></ScalarVariable>
+    <ScalarVariable name="mode" valueReference="100" description="Active mode: 0 deactivated (w = 0), 1 local law w1, 2 global law w2, 3 fault (safe hold, both valves closed), 4 PWM + PID baseline" causality="output" variability="discrete" initial="calculated"><Integer/></ScalarVariable>
     <ScalarVariable name="V1" valueReference="11" description="Local Lyapunov function V1(z) (eq. 6); mixed units, no single physical unit" causality="output" variability="discrete" initial="calculated"><Real unit="1"/></ScalarVariable>
     <ScalarVariable name="V2" valueReference="12" description="Global Lyapunov function V2(x) (eqs. 12-13, closed form); mixed units" causality="output" variability="discrete" initial="calculated"><Real unit="1"/></ScalarVariable>
     <ScalarVariable name="velocity_est" valueReference="13" description="Piston velocity estimate from the position filter (double pole at -40 rad/s) [m/s]" causality="output" variability="discrete" initial="calculated"><Real unit="m/s"/></ScalarVariable>
@@ -67,7 +69,9 @@
     <ScalarVariable name="fault" valueReference="202" description="A sensor or reference fault holds both valves closed" causality="output" variability="discrete" initial="calculated"><Boolean/></ScalarVariable>
     <ScalarVariable name="fault_code" valueReference="102" description="Fault code: 0 none; see documentation/index.html for the others" causality="output" variability="discrete" initial="calculated"><Integer/></ScalarVariable>
     <ScalarVariable name="eps" valueReference="15" description="Level eps(x1*) of the local region Omega1 = {V1 &lt;= eps} at the current set point (eqs. 7-8)" causality="output" variability="discrete" initial="calculated"><Real unit="1"/></ScalarVariable>
-    <ScalarVariable name="law" valueReference="110" description="Control law: 0 combined (eq. 14), 1 local w1 (eq. 4), 2 global w2 (eq. 10)" causality="parameter" variability="fixed" initial="exact"><Integer start="0" min="0" max="2"/></ScalarVariable>
+    <ScalarVariable name="load_ref" valueReference="16" description="Clutch load fl(x1*) the laws use at the set point [N]: the nominal curve, or the online estimate when adaptive" causality="output" variability="discrete" initial="calculated"><Real unit="N"/></ScalarVariable>
+    <ScalarVariable name="learning" valueReference="203" description="The load estimator took the last sample as informative data" causality="output" variability="discrete" initial="calculated"><Boolean/></ScalarVariable>
+    <ScalarVariable name="law" valueReference="110" description="Control law: 0 combined (eq. 14), 1 local w1 (eq. 4), 2 global w2 (eq. 10), 3 PWM + PID baseline (the common industrial approach, for comparison)" causality="parameter" variability="fixed" initial="exact"><Integer start="0" min="0" max="3"/></ScalarVariable>
     <ScalarVariable name="deactivation" valueReference="111" description="Deactivation (w = 0 near the set point): 0 none, 1 Lyapunov (V1 &lt;= c1 or V2 &lt;= c2), 2 position (|x1 - x1*| &lt;= band), 3 position with hysteresis (enter within band, leave outside band_leave)" causality="parameter" variability="fixed" initial="exact"><Integer start="3" min="0" max="3"/></ScalarVariable>
     <ScalarVariable name="c1" valueReference="42" description="Lyapunov deactivation threshold on V1 (section IV.A; SI replacement for the paper's 300)" causality="parameter" variability="fixed" initial="exact"><Real unit="1" start="1.76e-3" min="0"/></ScalarVariable>
     <ScalarVariable name="c2" valueReference="43" description="Lyapunov deactivation threshold on V2 (section IV.A; SI replacement for the paper's 20)" causality="parameter" variability="fixed" initial="exact"><Real unit="1" start="0.084" min="0"/></ScalarVariable>
@@ -82,6 +86,16 @@
     <ScalarVariable name="valve_dead_time" valueReference="52" description="Valve dead time the stuck-sensor detector allows for [s] (section IV.A: about 1 ms)" causality="parameter" variability="fixed" initial="exact"><Real unit="s" start="0.001" min="0"/></ScalarVariable>
     <ScalarVariable name="stuck_samples" valueReference="112" description="Stuck-pressure detector: samples of bit-identical pressure with a valve open before a fault; 0 = off" causality="parameter" variability="fixed" initial="exact"><Integer start="20" min="0"/></ScalarVariable>
     <ScalarVariable name="recovery_samples" valueReference="113" description="Consecutive good samples before a fault hold is left" causality="parameter" variability="fixed" initial="exact"><Integer start="10" min="1"/></ScalarVariable>
+    <ScalarVariable name="adaptive" valueReference="204" description="Online estimation of the clutch load from rest and steady-motion data (eq. 16); the laws then use the estimated load in x3*, z3, s and V2" causality="parameter" variability="fixed" initial="exact"><Boolean start="false"/></ScalarVariable>
+    <ScalarVariable name="adapt_gain" valueReference="53" description="Load estimator gain per informative sample, in (0, 1]" causality="parameter" variability="fixed" initial="exact"><Real unit="1" start="0.05" min="0" max="1"/></ScalarVariable>
+    <ScalarVariable name="adapt_moving" valueReference="205" description="The load estimator also learns in steady motion (fl = A*(p - P0) - D*x2)" causality="parameter" variability="fixed" initial="exact"><Boolean start="false"/></ScalarVariable>
+    <ScalarVariable name="boundary_layer" valueReference="54" description="Boundary layer on the switching function: the valves close when |s| or |z3| is below this [J]; 0 = off" causality="parameter" variability="fixed" initial="exact"><Real unit="J" start="0" min="0"/></ScalarVariable>
+    <ScalarVariable name="boundary_layer_leave" valueReference="55" description="Boundary layer hysteresis: the valves reopen when |s| or |z3| exceeds this [J]; 0 = same as boundary_layer" causality="parameter" variability="fixed" initial="exact"><Real unit="J" start="0" min="0"/></ScalarVariable>
+    <ScalarVariable name="x3_average" valueReference="206" description="With the valves closed, the laws use the mean of x3 = p*V since they closed (x3 is constant then, eq. 2): rejects pressure noise" causality="parameter" variability="fixed" initial="exact"><Boolean start="false"/></ScalarVariable>
+    <ScalarVariable name="pwm_period" valueReference="56" description="PWM period of the PWM + PID baseline (law 3) [s]" causality="parameter" variability="fixed" initial="exact"><Real unit="s" start="0.01" min="0"/></ScalarVariable>
+    <ScalarVariable name="pid_kp" valueReference="57" description="PWM + PID baseline: proportional gain, duty per metre of position error [1/m]" causality="parameter" variability="fixed" initial="exact"><Real unit="1/m" start="1000" min="0"/></ScalarVariable>
+    <ScalarVariable name="pid_ki" valueReference="58" description="PWM + PID baseline: integral gain [1/(m.s)]" causality="parameter" variability="fixed" initial="exact"><Real unit="1/(m.s)" start="0" min="0"/></ScalarVariable>
+    <ScalarVariable name="pid_kd" valueReference="59" description="PWM + PID baseline: derivative gain on the velocity estimate [s/m]" causality="parameter" variability="fixed" initial="exact"><Real unit="s/m" start="10" min="0"/></ScalarVariable>
     <ScalarVariable name="Ts" valueReference="20" description="Sample period [s] (section IV.A: 1 ms)" causality="parameter" variability="fixed" initial="exact"><Real unit="s" start="0.001" min="1e-6" max="1"/></ScalarVariable>
     <ScalarVariable name="delta" valueReference="21" description="Enlargement of the local region: Omega1 inside {|a(z)| &lt;= R*T0*Umax*delta} (eqs. 7-8 and section IV.B); 1 is the paper's literal region" causality="parameter" variability="fixed" initial="exact"><Real unit="1" start="300" min="0"/></ScalarVariable>
     <ScalarVariable name="k" valueReference="22" description="Backstepping gain k (eq. 5); the appendix's '382/10' read as 38^2/10 (reading I4)" causality="parameter" variability="fixed" initial="exact"><Real unit="1/s" start="144.4" min="0"/></ScalarVariable>
@@ -119,6 +133,8 @@
       <Unknown index="13" dependencies=""/>
       <Unknown index="14" dependencies=""/>
       <Unknown index="15" dependencies=""/>
+      <Unknown index="16" dependencies=""/>
+      <Unknown index="17" dependencies=""/>
     </Outputs>
     <InitialUnknowns>
       <Unknown index="4"/>
@@ -133,6 +149,8 @@
       <Unknown index="13"/>
       <Unknown index="14"/>
       <Unknown index="15"/>
+      <Unknown index="16"/>
+      <Unknown index="17"/>
     </InitialUnknowns>
   </ModelStructure>
 </fmiModelDescription>

@@ -15,6 +15,9 @@ dpkg -s libclang-dev >/dev/null 2>&1 || packages+=(libclang-dev)
 command -v llvm-objdump >/dev/null 2>&1 && command -v llvm-nm >/dev/null 2>&1 || packages+=(llvm)
 # qemu-system-arm: runs the ECU firmware (Cortex-M4, mps2-an386) for the processor-in-the-loop test.
 command -v qemu-system-arm >/dev/null 2>&1 || packages+=(qemu-system-arm)
+# mingw-w64 and wine: the win64 DLLs in the FMUs, and running them to compare with linux64.
+command -v x86_64-w64-mingw32-gcc >/dev/null 2>&1 || packages+=(gcc-mingw-w64-x86-64)
+command -v wine64 >/dev/null 2>&1 || command -v wine >/dev/null 2>&1 || packages+=(wine64)
 # python3-venv: the test venv.
 python3 -c "import ensurepip" >/dev/null 2>&1 || packages+=(python3-venv)
 
@@ -24,8 +27,10 @@ if [ ${#packages[@]} -gt 0 ]; then
     DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq "${packages[@]}" >/dev/null
 fi
 
-if ! rustup target list --installed | grep -qx thumbv7em-none-eabihf; then
-    echo "setup: adding the thumbv7em-none-eabihf Rust target"
-    rustup target add thumbv7em-none-eabihf
-fi
+for target in thumbv7em-none-eabihf x86_64-pc-windows-gnu; do
+    if ! rustup target list --installed | grep -qx "$target"; then
+        echo "setup: adding the $target Rust target"
+        rustup target add "$target"
+    fi
+done
 echo "setup: done"
