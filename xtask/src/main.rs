@@ -7,6 +7,9 @@
 //!   the fmpy suite, the thumbv7em build and its panic-freedom check).
 //! - `bench`: the benchmarks of the control and plant crates.
 
+mod pil;
+mod win64;
+
 use clap::{Parser, Subcommand};
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -26,6 +29,9 @@ enum Cmd {
         /// Skip fmpy's validate_fmu (it needs the Python venv)
         #[arg(long)]
         no_validate: bool,
+        /// Skip the win64 DLLs (quick local builds; skipped anyway when the cross tools are missing)
+        #[arg(long)]
+        no_win64: bool,
     },
     /// Package, then co-simulate the clutch sequence with fmpy and write results/ (CSV, PNG, table)
     Demo {
@@ -37,6 +43,8 @@ enum Cmd {
     Test,
     /// Run the benchmarks (ns per controller step; simulated s per wall s of the plant)
     Bench,
+    /// Processor-in-the-loop: the ECU firmware under QEMU against the controller FMU, sample by sample
+    Pil,
 }
 
 /// One FMU to package: its cargo package, modelIdentifier, shipped XML, and any documentation
@@ -199,7 +207,11 @@ fn zip_fmu(path: &Path, entries: &[(String, Vec<u8>, u32)]) -> Res {
     Ok(())
 }
 
-fn package(validate: bool) -> Res {
+fn target_dir() -> PathBuf {
+    std::env::var("CARGO_TARGET_DIR").map(PathBuf::from).unwrap_or_else(|_| root().join("target"))
+}
+
+fn package(validate: bool, want_win64: bool) -> Res {
     let root = root();
     let mut build = cargo();
     build.args(["build", "--release"]);
@@ -207,7 +219,19 @@ fn package(validate: bool) -> Res {
         build.args(["-p", f.package]);
     }
     run(&mut build)?;
-    let target = std::env::var("CARGO_TARGET_DIR").map(PathBuf::from).unwrap_or_else(|_| root.join("target"));
+    let target = target_dir();
+    let win64 = want_win64
+        && match win64::available() {
+            Ok(()) => true,
+            Err(e) => {
+                eprintln!("skipping win64: {e}");
+                false
+            }
+        };
+    if win64 {
+        let packages: Vec<&str> = FMUS.iter().map(|f| f.package).collect();
+        win64::build(&root, &target, &packages)?;
+    }
     let out_dir = target.join("fmu");
     std::fs::create_dir_all(&out_dir).map_err(|e| e.to_string())?;
     let py = if validate { Some(python()?) } else { None };
@@ -215,11 +239,17 @@ fn package(validate: bool) -> Res {
         let so = target.join("release").join(format!("lib{}.so", f.identifier));
         check_ldd(&so)?;
         let binary = std::fs::read(&so).map_err(|e| format!("{}: {e}", so.display()))?;
-        let entries = vec![
+        let mut entries = vec![
             ("modelDescription.xml".to_string(), f.xml.as_bytes().to_vec(), 0o644),
             (format!("binaries/linux64/{}.so", f.identifier), binary, 0o755),
-            ("documentation/index.html".to_string(), documentation(f)?.into_bytes(), 0o644),
         ];
+        if win64 {
+            let dll = win64::dll_path(&target, f.identifier);
+            win64::check_imports(&dll)?;
+            win64::check_exports(&dll)?;
+            entries.push(win64::archive_entry(&target, f.identifier)?);
+        }
+        entries.push(("documentation/index.html".to_string(), documentation(f)?.into_bytes(), 0o644));
         let fmu_path = out_dir.join(format!("{}.fmu", f.identifier));
         zip_fmu(&fmu_path, &entries)?;
         if let Some(py) = &py {
@@ -233,7 +263,7 @@ fn package(validate: bool) -> Res {
 }
 
 fn demo(args: &[String]) -> Res {
-    package(true)?;
+    package(true, true)?;
     let py = python()?;
     run(Command::new(py).current_dir(root()).arg("tests/python/demo.py").args(args))
 }
@@ -241,11 +271,19 @@ fn demo(args: &[String]) -> Res {
 fn test() -> Res {
     // Unit and integration tests of every crate; the integration tests in tests/ load the packaged
     // FMUs, so package first.
-    package(true)?;
+    package(true, true)?;
     run(cargo().args(["test", "--workspace", "--release"]))?;
+    // The win64 DLLs under wine against the linux64 .so files, to the last bit.
+    match win64::available().and_then(|()| win64::wine().map(drop)) {
+        Err(e) => eprintln!("skipping the win64 comparison: {e}"),
+        Ok(()) => println!("{}", win64::compare_under_wine(&root(), &target_dir())?),
+    }
     // The controller crate as it is built for the ECU: no_std on a Cortex-M4F, no panic path.
     run(cargo().args(["build", "-p", "clutch-control", "--target", "thumbv7em-none-eabihf", "--release"]))?;
     run(Command::new("bash").current_dir(root()).arg("control/check-panic-free.sh"))?;
+    // The firmware on the same controller crate, under QEMU, against the packaged controller FMU.
+    std::env::set_var("PIL_SKIP_PACKAGE", "1");
+    pil::pil(&root())?;
     let py = python()?;
     run(Command::new(py).current_dir(root()).args(["-m", "pytest", "-q", "tests/python"]))
 }
@@ -257,10 +295,11 @@ fn bench() -> Res {
 fn main() {
     let cli = Cli::parse();
     let result = match cli.cmd {
-        Cmd::Package { no_validate } => package(!no_validate),
+        Cmd::Package { no_validate, no_win64 } => package(!no_validate, !no_win64),
         Cmd::Demo { args } => demo(&args),
         Cmd::Test => test(),
         Cmd::Bench => bench(),
+        Cmd::Pil => pil::pil(&root()),
     };
     if let Err(e) = result {
         eprintln!("error: {e}");
