@@ -430,8 +430,8 @@ fn bad_inputs_harness() {
 
 /// A huge communication step. With no stop time the standard gives no limit, but a call must
 /// return: each case runs in a child process (this binary, `huge_step_worker`) with a time limit.
-/// A case that does not return within the limit is printed as a FINDING (not a failure, since
-/// FMI 2.0 prescribes no status for it); a crash fails the test.
+/// The FMUs bound the work of one step and refuse longer ones with fmi2Error and a message; a
+/// hang or a crash fails the test.
 #[test]
 fn huge_step_sizes_return() {
     let limit = Duration::from_secs(2);
@@ -469,7 +469,10 @@ fn huge_step_sizes_return() {
         };
         let text = std::fs::read_to_string(&out).unwrap_or_default();
         match exit {
-            Some(s) if s.success() => rows.push(format!("{id}: fmi2DoStep(t = 1e-3, h = {step}), no stop time: returned {}", text.trim())),
+            Some(s) if s.success() => {
+                rows.push(format!("{id}: fmi2DoStep(t = 1e-3, h = {step}), no stop time: returned {}", text.trim()));
+                assert!(text.starts_with("Error") && text.contains("per step"), "{id}, h = {step}: {text}");
+            }
             Some(s) => panic!("{id}: fmi2DoStep(h = {step}) crashed the host ({s}): {text}"),
             None => {
                 rows.push(format!("{id}: fmi2DoStep(t = 1e-3, h = {step}), no stop time: did not return within {} s (HANG)", limit.as_secs()));
@@ -482,9 +485,7 @@ fn huge_step_sizes_return() {
         }
     }
     println!("{}", rows.join("\n"));
-    for f in &findings {
-        println!("FINDING: {f}");
-    }
+    assert!(findings.is_empty(), "{}", findings.join("\n"));
 }
 
 /// The worker of the test above; does nothing unless started by it.

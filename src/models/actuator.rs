@@ -16,6 +16,9 @@ persist_struct!(cp::PlantState {
     exhaust_frac0, exhaust_t0, cmd_supply, cmd_exhaust, pending,
 });
 
+/// Most integrator sub-steps one communication step may take (1e9: ~6 h of plant time at 20 us).
+const MAX_SUBSTEPS_PER_STEP: f64 = 1e9;
+
 #[derive(Clone, Debug)]
 pub struct Actuator {
     params: cp::Params,
@@ -194,6 +197,11 @@ impl Model for Actuator {
 
     fn do_step(&mut self, _t: f64, h: f64, _log: &Log) -> Result<(), String> {
         let plant = self.plant.as_mut().ok_or("the plant was not initialised")?;
+        // Bounded work: the integrator takes h/substep RK4 steps; refuse a step that would take hours.
+        let substeps = h / plant.params().substep;
+        if substeps > MAX_SUBSTEPS_PER_STEP {
+            return Err(format!("a step of {h} s is {substeps:e} integrator sub-steps; at most {MAX_SUBSTEPS_PER_STEP:e} per step"));
+        }
         plant.set_valves(self.valve_supply, self.valve_exhaust);
         plant.advance(h).map_err(|e| e.to_string())
     }

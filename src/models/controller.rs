@@ -57,6 +57,9 @@ fn fault_from_i32(c: i32) -> Option<Option<cc::FaultCode>> {
     }
 }
 
+/// Most controller samples one communication step may take.
+const MAX_SAMPLES_PER_STEP: f64 = 1e8;
+
 /// Tolerance of the sample grid against the master's rounding of t + h, as a fraction of Ts.
 const GRID_TOL: f64 = 1e-6;
 
@@ -347,8 +350,18 @@ impl Model for Controller {
         let ts = self.cfg.params.Ts;
         let m = self.measurement();
         let x1_ref = self.position_ref;
-        let ctrl = self.ctrl.as_mut().ok_or("the controller was not initialised")?;
         let end = t + h - GRID_TOL * ts;
+        // Bounded work: a step longer than MAX_SAMPLES_PER_STEP samples (1e8 samples: a day of
+        // controller time) is refused rather than computed for hours; and the sample counter must
+        // be where the time says (it is, unless a forged FMU state was loaded).
+        let due = libm::ceil(end / ts) - self.next_sample as f64;
+        if (self.next_sample - self.first_sample(t)).abs() > 1 {
+            return Err(format!("the controller's sample counter {} does not match the time {t} s", self.next_sample));
+        }
+        if due > MAX_SAMPLES_PER_STEP {
+            return Err(format!("a step of {h} s is {due:e} controller samples; at most {MAX_SAMPLES_PER_STEP:e} per step"));
+        }
+        let ctrl = self.ctrl.as_mut().ok_or("the controller was not initialised")?;
         while (self.next_sample as f64) * ts < end {
             let before = self.out.map(|o| (o.mode, o.fault));
             let o = ctrl.step(m, x1_ref);
