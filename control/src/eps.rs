@@ -185,6 +185,12 @@ impl EpsTable {
         EpsTable { values, stroke: p.stroke }
     }
 
+    /// A table from precomputed values (those of [`EpsTable::new`] for the same `Params`,
+    /// e.g. computed at build time) and the stroke they span.
+    pub fn from_values(values: [f64; TABLE_LEN], stroke: f64) -> EpsTable {
+        EpsTable { values, stroke }
+    }
+
     /// The tabulated values (x1* = stroke·i/(TABLE_LEN−1)).
     pub fn values(&self) -> &[f64; TABLE_LEN] {
         &self.values

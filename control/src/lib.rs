@@ -23,6 +23,7 @@
 #![deny(clippy::unwrap_used, clippy::expect_used, clippy::indexing_slicing, clippy::panic)]
 
 pub mod adapt;
+mod cache;
 pub mod deactivation;
 pub mod eps;
 mod error;
@@ -44,6 +45,7 @@ use deactivation::Thresholds;
 use eps::EpsTable;
 use error::{non_negative, positive};
 use adapt::RestDetector;
+use cache::{Consts, SetPoint, Shared};
 use filter::VelocityFilter;
 use pwm::{PwmGains, PwmPid};
 use valve::ValveDriver;
@@ -561,6 +563,11 @@ pub struct Controller {
     rest: RestDetector,
     pwm_gains: PwmGains,
     pwm: PwmPid,
+    /// Parameter products and quotients used every sample (from `cfg`).
+    consts: Consts,
+    /// Values that depend only on x1* (derived state, see [`cache`]): not in
+    /// [`ControllerState`]; `restore` invalidates it.
+    setpoint: SetPoint,
 }
 
 /// ceil(t/ts) as u32 (inputs validated: finite, ≥ 0, ≤ 1e6 samples).
@@ -574,10 +581,29 @@ impl Controller {
     /// ([`eps::TABLE_LEN`] × [`eps::compute_eps`], bounded time).
     pub fn new(cfg: &Config) -> Result<Controller, ConfigError> {
         cfg.validate()?;
+        Ok(Controller::build(cfg, EpsTable::new(&cfg.params)))
+    }
+
+    /// Validate `cfg` and build the controller around a precomputed eps table (the values
+    /// [`Controller::eps_table`] of `Controller::new(cfg)` returns, e.g. computed at build
+    /// time for firmware, where `new` costs about 6·10⁹ soft-float instructions). The table
+    /// must belong to `cfg` (x1* = stroke·i/(TABLE_LEN−1)); that is not checked (it would
+    /// cost what `new` costs), only that every value is finite and non-negative (error
+    /// field `eps_table`). With the table of `new` the controller is identical to `new`'s.
+    pub fn with_eps_table(cfg: &Config, table: &[f64; eps::TABLE_LEN]) -> Result<Controller, ConfigError> {
+        cfg.validate()?;
+        if !table.iter().all(|v| v.is_finite() && *v >= 0.0) {
+            return Err(ConfigError::new("eps_table", "values must be finite and >= 0"));
+        }
+        Ok(Controller::build(cfg, EpsTable::from_values(*table, cfg.params.stroke)))
+    }
+
+    /// The controller for a validated `cfg` and its eps table.
+    fn build(cfg: &Config, eps: EpsTable) -> Controller {
         let p = &cfg.params;
-        Ok(Controller {
+        Controller {
             cfg: *cfg,
-            eps: EpsTable::new(p),
+            eps,
             thresholds: Thresholds {
                 c1: cfg.c1,
                 c2: cfg.c2,
@@ -613,7 +639,9 @@ impl Controller {
                 i_max: cfg.pid_i_max,
             },
             pwm: PwmPid::default(),
-        })
+            consts: Consts::new(p),
+            setpoint: SetPoint::INVALID,
+        }
     }
 
     /// The current load estimate (all zero corrections = the nominal curve).
@@ -710,6 +738,8 @@ impl Controller {
         self.pwm.on = s.pwm_on;
         self.pwm.dir = s.pwm_dir;
         self.pwm.integral = s.pid_integral;
+        // Derived state: recomputed from cfg and x1* by the next step.
+        self.setpoint = SetPoint::INVALID;
     }
 
     /// One rest sample of learning (position x1, reference xr, air x3 [J]). Returns true
@@ -782,7 +812,7 @@ impl Controller {
         // than the dead time, inside the pressure window where an open valve must move it.
         let valve_open_long =
             self.driver.valve != Valve::Closed && self.driver.held > self.dead_samples;
-        let in_window = m.pressure > 1.05 * p.P0 && m.pressure < 0.95 * p.PS;
+        let in_window = m.pressure > self.consts.stuck_lo && m.pressure < self.consts.stuck_hi;
         if valve_open_long && in_window && m.pressure.to_bits() == self.prev_pressure.to_bits() {
             self.stuck_count = self.stuck_count.saturating_add(1);
         } else {
@@ -820,8 +850,13 @@ impl Controller {
         let fault = self.check(&m, x1_ref);
         let p = self.cfg.params;
         let xr = if x1_ref.is_finite() { x1_ref.max(0.0).min(p.stroke) } else { 0.0 };
-        let eps = self.eps.eval(xr);
-        let x3_meas = filter::x3_from_measurement(&p, m.position, m.pressure);
+        self.setpoint.update(&p, &self.consts, &self.eps, xr);
+        let sp = self.setpoint;
+        let c = self.consts;
+        let eps = sp.eps;
+        // V(x1), shared by x3 = p·V (filter::x3_from_measurement), z3 and ln(V/V*).
+        let v_x1 = model::volume(&p, m.position);
+        let x3_meas = m.pressure * v_x1;
         let x3_est = if x3_meas.is_finite() { x3_meas } else { 0.0 };
 
         if let Some(code) = fault {
@@ -909,24 +944,27 @@ impl Controller {
             self.load.update(&p, x1, force, 0.5 * self.cfg.adapt_gain, self.cfg.adapt_bound);
             learning = true;
         }
-        let (z, sv, v2, fl_ref) = if adaptive {
-            let fl_x1 = self.load.fl(&p, x1);
-            let fl_ref = self.load.fl(&p, xr);
-            let fl_int = self.load.fl_integral(&p, x1) - self.load.fl_integral(&p, xr);
+        // z (eq. 5), s (eq. 11) and V2 (eq. 12) as local::z_fl, global::s_fl and
+        // global::V2_fl compute them (same operations, same bits), with e^(−Ll·x1) and
+        // ln(V(x1)/V(x1*)) evaluated once and the x1*-only terms from the cache.
+        let sh = Shared::new(&p, &sp, x1, v_x1);
+        let fl_x1_nom = cache::fl_e(&p, x1, sh.e);
+        let F_x1_nom = cache::fl_integral_e(&p, &c, x1, sh.e);
+        let (fl_x1, fl_ref, fl_int, x3s) = if adaptive {
+            let fl_ref = sp.fl + self.load.correction(&p, xr);
             (
-                local::z_fl(&p, x1, x2, x3_law, xr, fl_x1),
-                global::s_fl(&p, x1, x3_law, xr, fl_ref),
-                global::V2_fl(&p, x1, x2, x3_law, xr, fl_ref, fl_int),
+                fl_x1_nom + self.load.correction(&p, x1),
                 fl_ref,
+                (F_x1_nom + self.load.correction_integral(&p, x1))
+                    - (sp.F + self.load.correction_integral(&p, xr)),
+                sp.vr_a * (fl_ref + c.ap0),
             )
         } else {
-            (
-                local::z(&p, x1, x2, x3_law, xr),
-                global::s(&p, x1, x3_law, xr),
-                global::V2(&p, x1, x2, x3_law, xr),
-                model::fl(&p, xr),
-            )
+            (fl_x1_nom, sp.fl, F_x1_nom - sp.F, sp.x3s)
         };
+        let z = cache::z(&p, &c, x1, x2, x3_law, xr, sh.v, fl_x1);
+        let sv = cache::s(&p, &c, x3_law, x3s, sh.ln);
+        let v2 = cache::V2(&c, x1, x2, x3_law, xr, x3s, fl_int, sh.ln);
         let v1 = local::V1(&p, &z);
         // Boundary layer with hysteresis: w = 0 once the switching variable is within
         // ±boundary_layer; the valves stay closed until it leaves ±boundary_layer_leave,

@@ -1,0 +1,162 @@
+//! Shared evaluation for [`crate::Controller::step`] (issue 6: step cost on the MCU, where
+//! f64 and libm run in software).
+//!
+//! The formulas of [`crate::model`], [`crate::local`] and [`crate::global`] evaluate
+//! e^(−Ll·x1) twice, e^(−Ll·x1*) four times and ln(V(x1)/V(x1*)) twice per sample, and
+//! recompute quotients of parameters every time. Here each is computed once, **with the same
+//! f64 operations in the same order**, so the results are bit for bit those of the formulas
+//! (tests/golden.rs checks every output bit of closed loops against the straightforward
+//! evaluation):
+//!
+//! - [`Consts`]: products and quotients of parameters only (D·k, A·P0, α2/M, …), computed
+//!   once by the constructor;
+//! - [`SetPoint`]: everything that depends only on the clamped set point x1* (eps(x1*),
+//!   V(x1*), V(x1*)/A, fl(x1*), F(x1*), x3*(x1*)), recomputed only when the bits of x1*
+//!   change. It is derived state: not part of [`crate::ControllerState`];
+//!   [`crate::Controller::restore`] invalidates it and the next step recomputes it;
+//! - [`Shared`]: e^(−Ll·x1), V(x1) and ln(V(x1)/V(x1*)) of the sample, each computed once
+//!   and used by fl(x1), F(x1), z3, s and V2.
+#![allow(non_snake_case)]
+
+use crate::eps::EpsTable;
+use crate::params::Params;
+use libm::{exp, log};
+
+/// Products and quotients of parameters that the formulas recompute every sample.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) struct Consts {
+    /// D·k (bracket of eq. 5).
+    pub dk: f64,
+    /// A·P0.
+    pub ap0: f64,
+    /// M·k (bracket of eq. 5).
+    pub mk: f64,
+    /// α2/M (eqs. 11-12).
+    pub a2m: f64,
+    /// Kl/Ll (antiderivative F).
+    pub kl_ll: f64,
+    /// 0.5·Ml (antiderivative F).
+    pub half_ml: f64,
+    /// 0.5·β2 (eq. 12).
+    pub half_b2: f64,
+    /// 0.5·λ2 (eq. 12).
+    pub half_l2: f64,
+    /// 1.05·P0 and 0.95·PS (stuck-pressure window).
+    pub stuck_lo: f64,
+    pub stuck_hi: f64,
+}
+
+impl Consts {
+    pub fn new(p: &Params) -> Consts {
+        Consts {
+            dk: p.D * p.k,
+            ap0: p.A * p.P0,
+            mk: p.M * p.k,
+            a2m: p.alpha2 / p.M,
+            kl_ll: p.Kl / p.Ll,
+            half_ml: 0.5 * p.Ml,
+            half_b2: 0.5 * p.beta2,
+            half_l2: 0.5 * p.lambda2,
+            stuck_lo: 1.05 * p.P0,
+            stuck_hi: 0.95 * p.PS,
+        }
+    }
+}
+
+/// Everything that depends only on the clamped set point x1* (and the configuration).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) struct SetPoint {
+    /// x1*.to_bits() the values belong to (meaningful only if `valid`).
+    key: u64,
+    valid: bool,
+    /// eps(x1*) from the table.
+    pub eps: f64,
+    /// V(x1*).
+    pub vr: f64,
+    /// V(x1*)/A.
+    pub vr_a: f64,
+    /// Nominal fl(x1*).
+    pub fl: f64,
+    /// Nominal antiderivative F(x1*).
+    pub F: f64,
+    /// Nominal x3*(x1*).
+    pub x3s: f64,
+}
+
+impl SetPoint {
+    /// An empty cache (the next [`SetPoint::update`] computes).
+    pub const INVALID: SetPoint =
+        SetPoint { key: 0, valid: false, eps: 0.0, vr: 0.0, vr_a: 0.0, fl: 0.0, F: 0.0, x3s: 0.0 };
+
+    /// Make the cache hold the values for `xr` (recomputed only if its bits changed).
+    pub fn update(&mut self, p: &Params, c: &Consts, table: &EpsTable, xr: f64) {
+        if self.valid && self.key == xr.to_bits() {
+            return;
+        }
+        let e = exp(-p.Ll * xr);
+        let fl = fl_e(p, xr, e);
+        let vr = p.A * xr + p.V0;
+        let vr_a = vr / p.A;
+        *self = SetPoint {
+            key: xr.to_bits(),
+            valid: true,
+            eps: table.eval(xr),
+            vr,
+            vr_a,
+            fl,
+            F: fl_integral_e(p, c, xr, e),
+            x3s: vr_a * (fl + c.ap0),
+        };
+    }
+}
+
+/// fl(x) = Kl·(1 − e) − Ml·x with e = e^(−Ll·x) (same operations as [`crate::model::fl`]).
+pub(crate) fn fl_e(p: &Params, x: f64, e: f64) -> f64 {
+    p.Kl * (1.0 - e) - p.Ml * x
+}
+
+/// F(x) = Kl·x + (Kl/Ll)·e − Ml·x²/2 with e = e^(−Ll·x) (as [`crate::model::fl_integral`]).
+pub(crate) fn fl_integral_e(p: &Params, c: &Consts, x: f64, e: f64) -> f64 {
+    p.Kl * x + c.kl_ll * e - c.half_ml * x * x
+}
+
+/// The sample's shared transcendental values.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Shared {
+    /// e^(−Ll·x1).
+    pub e: f64,
+    /// V(x1).
+    pub v: f64,
+    /// ln(V(x1)/V(x1*)), 0 if a volume is not positive (as `model::ln_volume_ratio`).
+    pub ln: f64,
+}
+
+impl Shared {
+    pub fn new(p: &Params, sp: &SetPoint, x1: f64, v: f64) -> Shared {
+        let ln = if v > 0.0 && sp.vr > 0.0 { log(v / sp.vr) } else { 0.0 };
+        Shared { e: exp(-p.Ll * x1), v, ln }
+    }
+}
+
+/// z of eq. 5 ([`crate::local::z_fl`], same operations) with V(x1) given.
+pub(crate) fn z(p: &Params, c: &Consts, x1: f64, x2: f64, x3: f64, xr: f64, v: f64, fl_x1: f64) -> crate::local::Z {
+    let z1 = x1 - xr;
+    let z2 = x2 + p.k * z1;
+    let bracket = fl_x1 - c.dk * z1 + c.ap0 - c.mk * z2;
+    let z3 = x3 - v / p.A * bracket;
+    crate::local::Z { z1, z2, z3 }
+}
+
+/// s of eq. 11 ([`crate::global::s_fl`], same operations) with x3*(x1*) and the log given.
+pub(crate) fn s(p: &Params, c: &Consts, x3: f64, x3s: f64, ln: f64) -> f64 {
+    p.lambda2 * (x3 - x3s) - c.a2m * ln
+}
+
+/// V2 of eq. 12 ([`crate::global::V2_fl`], same operations) with x3*(x1*), the load
+/// integral and the log given.
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn V2(c: &Consts, x1: f64, x2: f64, x3: f64, xr: f64, x3s: f64, fl_int: f64, ln: f64) -> f64 {
+    let x3e = x3 - x3s;
+    let integral = fl_int + c.ap0 * (x1 - xr) - x3 * ln;
+    c.a2m * integral + c.half_b2 * x2 * x2 + c.half_l2 * x3e * x3e
+}
