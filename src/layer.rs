@@ -34,6 +34,11 @@ pub trait Model: Clone + 'static {
     fn set_real(&mut self, v: <Self::Real as Var>::In, x: f64);
     fn set_integer(&mut self, v: <Self::Integer as Var>::In, x: i32);
     fn set_boolean(&mut self, v: <Self::Boolean as Var>::In, x: bool);
+    /// NaN and Inf are refused with fmi2Error, except for an input the model handles itself as
+    /// a sensor fault (fmi2Warning then): the controller's measurements, when it is asked to.
+    fn non_finite_is_sensor_fault(&self, _v: <Self::Real as Var>::In) -> bool {
+        false
+    }
     /// Initialisation mode: make the outputs reflect the current parameters and inputs.
     fn update_initial(&mut self, start_time: f64) -> Result<(), String>;
     /// fmi2ExitInitializationMode: build the model from the parameters; outputs valid afterwards.
@@ -576,9 +581,11 @@ unsafe fn set<M: Model, V: Var, T: Copy>(
     n: usize,
     values: *const T,
     check: impl Fn(T) -> Result<f64, String>,
+    sensor_fault: impl Fn(&M, V::In) -> bool,
     write: impl Fn(&mut M, V::In, T),
 ) -> fmi2Status {
     call::<M>(c, func, allowed::SET, |inst| {
+        let mut status = fmi2Status::OK;
         let (vrs, vals) = slices(vr, n, values, std::marker::PhantomData::<()>)?;
         let vars = resolve::<V>(vrs).map_err(|m| explain_type::<M>(m, vrs))?;
         let mut settable = Vec::with_capacity(n);
@@ -591,7 +598,17 @@ unsafe fn set<M: Model, V: Var, T: Copy>(
             if after_init && meta.causality == Causality::Parameter && meta.variability == Variability::Fixed {
                 return Err(format!("{} is a fixed parameter and cannot be set after initialisation", meta.name));
             }
-            let value = check(x).map_err(|e| format!("{}: {e}", meta.name))?;
+            let value = match check(x) {
+                Ok(value) => value,
+                // A measurement the model itself treats as a sensor fault (only when asked to).
+                Err(e) if sensor_fault(&inst.model, s) => {
+                    inst.log.warning(&format!("{func}: {}: {e}; accepted as a sensor fault", meta.name));
+                    status = fmi2Status::Warning;
+                    settable.push((s, x));
+                    continue;
+                }
+                Err(e) => return Err(format!("{}: {e}", meta.name)),
+            };
             if !in_range(meta, value) {
                 return Err(format!(
                     "{} = {value} is outside its range [{}, {}] {}",
@@ -606,7 +623,7 @@ unsafe fn set<M: Model, V: Var, T: Copy>(
         for (s, x) in settable {
             write(&mut inst.model, s, x);
         }
-        Ok(fmi2Status::OK)
+        Ok(status)
     })
 }
 
@@ -621,13 +638,13 @@ pub unsafe fn get_boolean<M: Model>(c: fmi2Component, vr: *const fmi2ValueRefere
 }
 pub unsafe fn set_real<M: Model>(c: fmi2Component, vr: *const fmi2ValueReference, n: usize, v: *const f64) -> fmi2Status {
     let finite = |x: f64| if x.is_finite() { Ok(x) } else { Err(format!("{x} is not a valid value (NaN and Inf are refused)")) };
-    set::<M, M::Real, f64>(c, "fmi2SetReal", vr, n, v, finite, |m, s, x| m.set_real(s, x))
+    set::<M, M::Real, f64>(c, "fmi2SetReal", vr, n, v, finite, |m, s| m.non_finite_is_sensor_fault(s), |m, s, x| m.set_real(s, x))
 }
 pub unsafe fn set_integer<M: Model>(c: fmi2Component, vr: *const fmi2ValueReference, n: usize, v: *const fmi2Integer) -> fmi2Status {
-    set::<M, M::Integer, fmi2Integer>(c, "fmi2SetInteger", vr, n, v, |x| Ok(f64::from(x)), |m, s, x| m.set_integer(s, x))
+    set::<M, M::Integer, fmi2Integer>(c, "fmi2SetInteger", vr, n, v, |x| Ok(f64::from(x)), |_, _| false, |m, s, x| m.set_integer(s, x))
 }
 pub unsafe fn set_boolean<M: Model>(c: fmi2Component, vr: *const fmi2ValueReference, n: usize, v: *const fmi2Boolean) -> fmi2Status {
-    set::<M, M::Boolean, fmi2Boolean>(c, "fmi2SetBoolean", vr, n, v, |x| Ok(f64::from(x)), |m, s, x| m.set_boolean(s, x != FMI2_FALSE))
+    set::<M, M::Boolean, fmi2Boolean>(c, "fmi2SetBoolean", vr, n, v, |x| Ok(f64::from(x)), |_, _| false, |m, s, x| m.set_boolean(s, x != FMI2_FALSE))
 }
 
 /// Neither FMU has String variables: any value reference is unknown.
@@ -822,14 +839,14 @@ fn serialize_snapshot<M: Model>(s: &Snapshot<M>) -> Vec<u8> {
     w.opt_f64(s.stop_time);
     w.f64(s.time);
     // Inputs and parameters first, generically from the variable tables; then the model's dynamics.
-    for &v in <M::Real as Var>::SETTABLE {
-        w.f64(s.model.get_real(M::Real::of(v)));
-    }
     for &v in <M::Integer as Var>::SETTABLE {
         w.i32(s.model.get_integer(M::Integer::of(v)));
     }
     for &v in <M::Boolean as Var>::SETTABLE {
         w.bool(s.model.get_boolean(M::Boolean::of(v)));
+    }
+    for &v in <M::Real as Var>::SETTABLE {
+        w.f64(s.model.get_real(M::Real::of(v)));
     }
     s.model.save(&mut w);
     w.finish(M::GUID)
@@ -849,13 +866,6 @@ fn deserialize_snapshot<M: Model>(bytes: &[u8]) -> Result<Snapshot<M>, StateErro
     }
     let mut model = M::new();
     let out_of_range = |name: &str| StateError(format!("serialized FMU state has an invalid value for {name}"));
-    for &v in <M::Real as Var>::SETTABLE {
-        let x = r.f64()?;
-        if !in_range(M::Real::of(v).meta(), x) {
-            return Err(out_of_range(M::Real::of(v).meta().name));
-        }
-        model.set_real(v, x);
-    }
     for &v in <M::Integer as Var>::SETTABLE {
         let x = r.i32()?;
         if !in_range(M::Integer::of(v).meta(), f64::from(x)) {
@@ -865,6 +875,15 @@ fn deserialize_snapshot<M: Model>(bytes: &[u8]) -> Result<Snapshot<M>, StateErro
     }
     for &v in <M::Boolean as Var>::SETTABLE {
         model.set_boolean(v, r.bool()?);
+    }
+    // Reals last: whether a non-finite measurement is acceptable depends on the flags above.
+    for &v in <M::Real as Var>::SETTABLE {
+        let x = r.f64()?;
+        let acceptable = in_range(M::Real::of(v).meta(), x) || (!x.is_finite() && model.non_finite_is_sensor_fault(v));
+        if !acceptable {
+            return Err(out_of_range(M::Real::of(v).meta().name));
+        }
+        model.set_real(v, x);
     }
     model.load(&mut r)?;
     r.finish()?;

@@ -71,6 +71,8 @@ pub struct Controller {
     deactivation: i32,
     stuck_samples: i32,
     recovery_samples: i32,
+    /// NaN/Inf measurements are sensor faults rather than errors (parameter nan_is_sensor_fault).
+    nan_is_sensor_fault: bool,
     position_ref: f64,
     position: f64,
     pressure: f64,
@@ -156,6 +158,7 @@ impl Model for Controller {
             deactivation: 0,
             stuck_samples: 0,
             recovery_samples: 1,
+            nan_is_sensor_fault: false,
             position_ref: 0.0,
             position: 0.0,
             pressure: 0.0,
@@ -312,6 +315,7 @@ impl Model for Controller {
             Boolean::adaptive => self.cfg.adaptive,
             Boolean::adapt_moving => self.cfg.adapt_moving,
             Boolean::x3_average => self.cfg.x3_average,
+            Boolean::nan_is_sensor_fault => self.nan_is_sensor_fault,
         }
     }
 
@@ -320,7 +324,12 @@ impl Model for Controller {
             BooleanIn::adaptive => self.cfg.adaptive = x,
             BooleanIn::adapt_moving => self.cfg.adapt_moving = x,
             BooleanIn::x3_average => self.cfg.x3_average = x,
+            BooleanIn::nan_is_sensor_fault => self.nan_is_sensor_fault = x,
         }
+    }
+
+    fn non_finite_is_sensor_fault(&self, v: RealIn) -> bool {
+        self.nan_is_sensor_fault && matches!(v, RealIn::position | RealIn::pressure)
     }
 
     fn update_initial(&mut self, start_time: f64) -> Result<(), String> {
