@@ -258,6 +258,87 @@ class CoSimulation:
         self.close()
 
 
+class JacobiCoSimulation(CoSimulation):
+    """The closed loop in Jacobi order, as SSP masters step it (libcosim's fixed-step algorithm,
+    fmpy.ssp.simulate_ssp): in step i both FMUs step from t_i with the values the connections carried
+    at the end of step i-1, so the plant applies each valve command one communication step later than
+    in CoSimulation's Gauss-Seidel order (the sensor path is the same: the controller reads the plant
+    at t_i).
+
+    fmpy_ssp=True also reproduces simulate_ssp's other choices: every connection holds 0 (0.0/False)
+    before the first step instead of the initial outputs, no input is set in initialisation mode,
+    setupExperiment gets no stop time, the system input reaches the controller one step late (its
+    connection is copied after the steps too), and time is accumulated (t += h) rather than i*h.
+    ns_time=True passes the communication points as libcosim does: t_i = (integer nanoseconds) / 1e9
+    and the step size t_{i+1} - t_i in double (both differ from i*h and h in the last bit at some
+    steps).
+    Row i of the recorded signals: the plant at t_i and the command the controller decided in step i.
+    """
+
+    def __init__(self, *args, fmpy_ssp: bool = False, ns_time: bool = False, **kwargs):
+        super().__init__(*args, **kwargs)
+        self.fmpy_ssp = fmpy_ssp
+        self.ns_time = ns_time
+        self._time = 0.0
+
+    def initialize(self):
+        if not self.fmpy_ssp:
+            super().initialize()
+            self._valves = tuple(self.ctrl.boolean("valve_supply", "valve_exhaust"))
+        else:
+            for f in (self.ctrl, self.act):
+                f.slave.setupExperiment(startTime=0.0)
+            self.act.set(**self.plant)
+            self.ctrl.set(**self.controller)
+            for f in (self.ctrl, self.act):
+                f.slave.enterInitializationMode()
+                f.slave.exitInitializationMode()
+            self._valves = (False, False)
+            self._ctrl_in = (0.0, 0.0, 0.0)  # position, pressure, position_ref
+            self.i = 0
+        self._time = 0.0
+        return self
+
+    def step(self):
+        i, h = self.i, self.h
+        t = self._time if self.fmpy_ssp else (i * round(h * 1e9)) / 1e9 if self.ns_time else i * h
+        dt = ((i + 1) * round(h * 1e9)) / 1e9 - t if self.ns_time else h
+        if self.fmpy_ssp:
+            pos, pres, ref = self._ctrl_in
+        else:
+            (pos, pres), ref = self.act.real("position", "pressure"), self.ref[i]
+        self.ctrl.set(position=pos, pressure=pres, position_ref=ref)
+        self.act.set(valve_supply=self._valves[0], valve_exhaust=self._valves[1])
+        if self.fmpy_ssp:
+            self._record(i)  # the plant at t_i, before it steps
+        self.ctrl.slave.doStep(t, dt)
+        if not self.fmpy_ssp:
+            self._record(i)
+        self.act.slave.doStep(t, dt)
+        if self.fmpy_ssp:
+            for k, v in zip(CONTROLLER_SIGNALS, self.ctrl.real(*CONTROLLER_SIGNALS)):
+                self.cols[k][i] = v
+            for names, get in ((CONTROLLER_INTS, self.ctrl.integer), (CONTROLLER_BOOLS, self.ctrl.boolean)):
+                for k, v in zip(names, get(*names)):
+                    self.cols[k][i] = v
+            self._ctrl_in = (*self.act.real("position", "pressure"), self.reference(t))
+        self._valves = tuple(self.ctrl.boolean("valve_supply", "valve_exhaust"))
+        self._time = t + h
+        self.i = i + 1
+
+
+def cosimulate_jacobi(reference=clutch_sequence, t_end: float = 3.0, h: float = 1e-3,
+                      controller: dict | None = None, plant: dict | None = None,
+                      start_position: float | None = None, fmpy_ssp: bool = False,
+                      ns_time: bool = False) -> Result:
+    """cosimulate() in Jacobi order (see JacobiCoSimulation)."""
+    with JacobiCoSimulation(reference, t_end, h, controller, plant, start_position, fmpy_ssp=fmpy_ssp,
+                            ns_time=ns_time) as sim:
+        sim.initialize()
+        sim.run()
+        return sim.result()
+
+
 def cosimulate(
     reference=clutch_sequence,
     t_end: float = 3.0,
