@@ -31,5 +31,43 @@ pub mod valves;
 
 pub use clutch_control;
 
+use clutch_control::{Config, ConfigError, Controller};
+
+/// The eps table of `Config::default()`, computed at build time on the host (`build.rs`).
+pub mod eps_table {
+    include!(concat!(env!("OUT_DIR"), "/eps_table.rs"));
+}
+
+/// The controller both images run: `Config::default()` (the FMU's defaults) with the
+/// build-time eps table, i.e. `Controller::new(&Config::default())` without tabulating eps at
+/// boot. (The table holds the host's bits, which are the FMU's.)
+pub fn default_controller() -> Result<Controller, ConfigError> {
+    Controller::with_eps_table(&Config::default(), &eps_table::EPS_TABLE)
+}
+
 #[cfg(all(target_arch = "arm", target_os = "none"))]
 pub mod board;
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clutch_control::Measurement;
+
+    #[test]
+    fn build_time_eps_table_is_the_one_new_computes() {
+        let cfg = Config::default();
+        let fresh = Controller::new(&cfg).unwrap();
+        let built = default_controller().unwrap();
+        for (a, b) in fresh.eps_table().iter().zip(built.eps_table()) {
+            assert_eq!(a.to_bits(), b.to_bits());
+        }
+        // And the controllers step identically (every Output field, bit for bit via PartialEq
+        // on non-NaN values).
+        let (mut a, mut b) = (fresh, built);
+        for i in 0..500 {
+            let m = Measurement { position: 0.004 + 3e-5 * i as f64, pressure: 1.6e5 + 211.0 * i as f64, age: 0 };
+            let xr = if i < 250 { 0.012 } else { 0.003 + 1e-5 * i as f64 };
+            assert_eq!(a.step(m, xr), b.step(m, xr));
+        }
+    }
+}

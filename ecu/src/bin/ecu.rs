@@ -16,7 +16,7 @@ use cortex_m_rt::{entry, exception};
 use cortex_m_semihosting::hprintln;
 
 use clutch_ecu::board::{self, CmsdkWatchdog, LedValves};
-use clutch_ecu::clutch_control::{Config, Controller, Valve};
+use clutch_ecu::clutch_control::Valve;
 use clutch_ecu::hal::{RawSample, Sensors};
 use clutch_ecu::task::{ControlTask, TaskConfig};
 
@@ -102,7 +102,7 @@ fn stack_used(lo: usize) -> usize {
 fn main() -> ! {
     let painted = paint_stack();
     let mut cp = cortex_m::Peripherals::take().unwrap_or_else(|| board::exit(false));
-    let Ok(ctrl) = Controller::new(&Config::default()) else { board::exit(false) };
+    let Ok(ctrl) = clutch_ecu::default_controller() else { board::exit(false) };
     let cfg = TaskConfig::default();
     let adc = StubAdc { period: 0, pos: cfg.position.counts_of(0.010), pres: cfg.pressure.counts_of(2.6e5) };
     let app = App {

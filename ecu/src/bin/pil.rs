@@ -2,8 +2,8 @@
 //!
 //! Reads `trace0.bin`, `trace1.bin`, … (see `clutch_ecu::trace`) from QEMU's working
 //! directory through semihosting, builds the controller once with `Config::default()` (the
-//! FMU's defaults), and for each trace runs the control task in the 1 kHz SysTick interrupt,
-//! one trace sample per period, through `ControlTask::step_si` (the path after the ADC
+//! FMU's defaults) and the build-time eps table (`clutch_ecu::default_controller`), and for
+//! each trace runs the control task in the 1 kHz SysTick interrupt, one trace sample per period, through `ControlTask::step_si` (the path after the ADC
 //! conversion stage: the trace's f64 position/pressure bits go to the controller unchanged).
 //! Each period's coils, mode, fault code and fault flags go to `decisions<k>.bin`; timing
 //! lines `STAT ...` go to stdout. Run with `-icount shift=3` (see README).
@@ -17,7 +17,6 @@ use cortex_m_rt::{entry, exception};
 use cortex_m_semihosting::hprintln;
 
 use clutch_ecu::board::{self, hostfs, CmsdkWatchdog, LedValves};
-use clutch_ecu::clutch_control::{Config, Controller};
 use clutch_ecu::task::{ControlTask, SiSample, TaskConfig};
 use clutch_ecu::trace;
 
@@ -79,11 +78,13 @@ fn main() -> ! {
     let cal = stopwatch_read() - t0;
     hprintln!("STAT calibration_instructions=1000000 calibration_ticks={}", cal);
 
+    // Boot cost of the controller: Config::default() with the build-time eps table
+    // (clutch_ecu::default_controller; `cargo xtask pil` reads the key controller_new_ticks).
     let t0 = stopwatch_read();
-    let ctrl = match Controller::new(&Config::default()) {
+    let ctrl = match clutch_ecu::default_controller() {
         Ok(c) => c,
         Err(_) => {
-            hprintln!("ERROR Controller::new rejected Config::default()");
+            hprintln!("ERROR Controller::with_eps_table rejected Config::default() or the table");
             board::exit(false)
         }
     };
