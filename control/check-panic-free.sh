@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Prove that Controller::step (and Controller::new) cannot reach panic machinery on the MCU.
+# Prove that Controller::step (and Controller::new, Controller::with_eps_table) cannot reach panic machinery on the MCU.
 #
 # What it checks, precisely:
 #  1. Builds clutch-control for thumbv7em-none-eabihf in release.
@@ -101,7 +101,7 @@ def demangle(names):
         return dict(zip(names, out))
     except Exception:
         return {n: n for n in names}
-roots = [s for s in graph if re.search(r"Controller\d*(4step|3new)", s)]
+roots = [s for s in graph if re.search(r"Controller\d*(4step|3new|14with_eps_table)", s)]
 if not any("4step" in r for r in roots):
     print("FAIL: Controller::step symbol not found in the rlib"); sys.exit(1)
 seen, stack = set(), list(roots)

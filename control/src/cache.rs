@@ -14,8 +14,9 @@
 //!   V(x1*), V(x1*)/A, fl(x1*), F(x1*), x3*(x1*)), recomputed only when the bits of x1*
 //!   change. It is derived state: not part of [`crate::ControllerState`];
 //!   [`crate::Controller::restore`] invalidates it and the next step recomputes it;
-//! - [`Shared`]: e^(−Ll·x1), V(x1) and ln(V(x1)/V(x1*)) of the sample, each computed once
-//!   and used by fl(x1), F(x1), z3, s and V2.
+//! - e^(−Ll·x1), V(x1) and ln(V(x1)/V(x1*)) of the sample are each computed once and used
+//!   by fl(x1), F(x1), z3, s and V2 (and, with [`crate::Controller::set_full_outputs`]
+//!   `false`, only if the decision needs them).
 #![allow(non_snake_case)]
 
 use crate::eps::EpsTable;
@@ -64,49 +65,74 @@ impl Consts {
 }
 
 /// Everything that depends only on the clamped set point x1* (and the configuration).
+/// Two parts: eps and V(x1*) (cheap, always), and the load terms fl, F, x3* at x1*
+/// (one exp), computed on first use after x1* changed ([`SetPoint::load`]).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub(crate) struct SetPoint {
     /// x1*.to_bits() the values belong to (meaningful only if `valid`).
     key: u64,
     valid: bool,
+    load_valid: bool,
     /// eps(x1*) from the table.
     pub eps: f64,
     /// V(x1*).
     pub vr: f64,
     /// V(x1*)/A.
     pub vr_a: f64,
-    /// Nominal fl(x1*).
+    /// Nominal fl(x1*) (valid after [`SetPoint::load`]).
     pub fl: f64,
-    /// Nominal antiderivative F(x1*).
+    /// Nominal antiderivative F(x1*) (valid after [`SetPoint::load`]).
     pub F: f64,
-    /// Nominal x3*(x1*).
+    /// Nominal x3*(x1*) (valid after [`SetPoint::load`]).
     pub x3s: f64,
 }
 
 impl SetPoint {
     /// An empty cache (the next [`SetPoint::update`] computes).
-    pub const INVALID: SetPoint =
-        SetPoint { key: 0, valid: false, eps: 0.0, vr: 0.0, vr_a: 0.0, fl: 0.0, F: 0.0, x3s: 0.0 };
+    pub const INVALID: SetPoint = SetPoint {
+        key: 0,
+        valid: false,
+        load_valid: false,
+        eps: 0.0,
+        vr: 0.0,
+        vr_a: 0.0,
+        fl: 0.0,
+        F: 0.0,
+        x3s: 0.0,
+    };
 
-    /// Make the cache hold the values for `xr` (recomputed only if its bits changed).
-    pub fn update(&mut self, p: &Params, c: &Consts, table: &EpsTable, xr: f64) {
+    /// Make the cache hold eps and V for `xr` (recomputed only if its bits changed; the
+    /// load part is then invalid until [`SetPoint::load`]).
+    pub fn update(&mut self, p: &Params, table: &EpsTable, xr: f64) {
         if self.valid && self.key == xr.to_bits() {
             return;
         }
-        let e = exp(-p.Ll * xr);
-        let fl = fl_e(p, xr, e);
         let vr = p.A * xr + p.V0;
-        let vr_a = vr / p.A;
         *self = SetPoint {
             key: xr.to_bits(),
             valid: true,
+            load_valid: false,
             eps: table.eval(xr),
             vr,
-            vr_a,
-            fl,
-            F: fl_integral_e(p, c, xr, e),
-            x3s: vr_a * (fl + c.ap0),
+            vr_a: vr / p.A,
+            fl: 0.0,
+            F: 0.0,
+            x3s: 0.0,
         };
+    }
+
+    /// Make fl, F and x3* at the cached x1* valid (one exp if not yet computed).
+    pub fn load(&mut self, p: &Params, c: &Consts) {
+        if self.load_valid {
+            return;
+        }
+        let xr = f64::from_bits(self.key);
+        let e = exp(-p.Ll * xr);
+        let fl = fl_e(p, xr, e);
+        self.fl = fl;
+        self.F = fl_integral_e(p, c, xr, e);
+        self.x3s = self.vr_a * (fl + c.ap0);
+        self.load_valid = true;
     }
 }
 
@@ -120,21 +146,18 @@ pub(crate) fn fl_integral_e(p: &Params, c: &Consts, x: f64, e: f64) -> f64 {
     p.Kl * x + c.kl_ll * e - c.half_ml * x * x
 }
 
-/// The sample's shared transcendental values.
-#[derive(Clone, Copy, Debug)]
-pub(crate) struct Shared {
-    /// e^(−Ll·x1).
-    pub e: f64,
-    /// V(x1).
-    pub v: f64,
-    /// ln(V(x1)/V(x1*)), 0 if a volume is not positive (as `model::ln_volume_ratio`).
-    pub ln: f64,
+/// e^(−Ll·x1) (shared by fl(x1) and F(x1)).
+pub(crate) fn exp_x1(p: &Params, x1: f64) -> f64 {
+    exp(-p.Ll * x1)
 }
 
-impl Shared {
-    pub fn new(p: &Params, sp: &SetPoint, x1: f64, v: f64) -> Shared {
-        let ln = if v > 0.0 && sp.vr > 0.0 { log(v / sp.vr) } else { 0.0 };
-        Shared { e: exp(-p.Ll * x1), v, ln }
+/// ln(V(x1)/V(x1*)), 0 if a volume is not positive (as `model::ln_volume_ratio`), with the
+/// volumes given.
+pub(crate) fn ln_ratio(v: f64, vr: f64) -> f64 {
+    if v > 0.0 && vr > 0.0 {
+        log(v / vr)
+    } else {
+        0.0
     }
 }
 

@@ -45,7 +45,7 @@ use deactivation::Thresholds;
 use eps::EpsTable;
 use error::{non_negative, positive};
 use adapt::RestDetector;
-use cache::{Consts, SetPoint, Shared};
+use cache::{Consts, SetPoint};
 use filter::VelocityFilter;
 use pwm::{PwmGains, PwmPid};
 use valve::ValveDriver;
@@ -568,6 +568,9 @@ pub struct Controller {
     /// Values that depend only on x1* (derived state, see [`cache`]): not in
     /// [`ControllerState`]; `restore` invalidates it.
     setpoint: SetPoint,
+    /// Compute V1, V2 and fl_ref every sample (default) or only when the decision needs
+    /// them ([`Controller::set_full_outputs`]).
+    full_outputs: bool,
 }
 
 /// ceil(t/ts) as u32 (inputs validated: finite, ≥ 0, ≤ 1e6 samples).
@@ -641,7 +644,27 @@ impl Controller {
             pwm: PwmPid::default(),
             consts: Consts::new(p),
             setpoint: SetPoint::INVALID,
+            full_outputs: true,
         }
+    }
+
+    /// `true` (the default): every [`Output`] field is computed every sample. `false`:
+    /// [`Controller::step`] evaluates only what this sample's decision needs, i.e. the
+    /// law's switching variable (z3 with V1 for the local and combined laws, s for the
+    /// global one) and V1/V2 only for the Lyapunov deactivation, nothing of the laws while
+    /// a position deactivation holds (without a boundary layer); then `Output::V1`,
+    /// `Output::V2` and `Output::fl_ref` are NaN in the samples where they were not needed.
+    /// Everything else (valve, w, mode, fault, eps, every state field) is bit for bit the
+    /// same as with `true` (tests/golden.rs). Meant for firmware, where f64 and exp/ln are
+    /// software: it saves up to one exp, one ln and their arithmetic per sample. Not part of
+    /// [`ControllerState`] (a property of the instance, like its configuration).
+    pub fn set_full_outputs(&mut self, full: bool) {
+        self.full_outputs = full;
+    }
+
+    /// See [`Controller::set_full_outputs`].
+    pub fn full_outputs(&self) -> bool {
+        self.full_outputs
     }
 
     /// The current load estimate (all zero corrections = the nominal curve).
@@ -850,10 +873,9 @@ impl Controller {
         let fault = self.check(&m, x1_ref);
         let p = self.cfg.params;
         let xr = if x1_ref.is_finite() { x1_ref.max(0.0).min(p.stroke) } else { 0.0 };
-        self.setpoint.update(&p, &self.consts, &self.eps, xr);
-        let sp = self.setpoint;
+        self.setpoint.update(&p, &self.eps, xr);
         let c = self.consts;
-        let eps = sp.eps;
+        let eps = self.setpoint.eps;
         // V(x1), shared by x3 = p·V (filter::x3_from_measurement), z3 and ln(V/V*).
         let v_x1 = model::volume(&p, m.position);
         let x3_meas = m.pressure * v_x1;
@@ -946,36 +968,80 @@ impl Controller {
         }
         // z (eq. 5), s (eq. 11) and V2 (eq. 12) as local::z_fl, global::s_fl and
         // global::V2_fl compute them (same operations, same bits), with e^(−Ll·x1) and
-        // ln(V(x1)/V(x1*)) evaluated once and the x1*-only terms from the cache.
-        let sh = Shared::new(&p, &sp, x1, v_x1);
-        let fl_x1_nom = cache::fl_e(&p, x1, sh.e);
-        let F_x1_nom = cache::fl_integral_e(&p, &c, x1, sh.e);
-        let (fl_x1, fl_ref, fl_int, x3s) = if adaptive {
-            let fl_ref = sp.fl + self.load.correction(&p, xr);
-            (
-                fl_x1_nom + self.load.correction(&p, x1),
-                fl_ref,
-                (F_x1_nom + self.load.correction_integral(&p, x1))
-                    - (sp.F + self.load.correction_integral(&p, xr)),
-                sp.vr_a * (fl_ref + c.ap0),
-            )
+        // ln(V(x1)/V(x1*)) evaluated once and the x1*-only terms from the cache. Without
+        // full outputs only what the decision needs (NaN stands for "not computed").
+        let law = self.cfg.law;
+        let lyap = self.cfg.deactivation == DeactivationMode::Lyapunov;
+        let layer_in = self.cfg.boundary_layer;
+        let full = self.full_outputs;
+        // The rules that do not read V1/V2 are decided first (deactivate only touches
+        // deact_latched, which nothing below reads); the Lyapunov rule after V1/V2.
+        let off_pre = if law != Law::PwmPid && !lyap {
+            Some(deactivation::deactivate(
+                self.cfg.deactivation,
+                &self.thresholds,
+                x1,
+                xr,
+                f64::NAN,
+                f64::NAN,
+                &mut self.deact_latched,
+            ))
         } else {
-            (fl_x1_nom, sp.fl, F_x1_nom - sp.F, sp.x3s)
+            None
         };
-        let z = cache::z(&p, &c, x1, x2, x3_law, xr, sh.v, fl_x1);
-        let sv = cache::s(&p, &c, x3_law, x3s, sh.ln);
-        let v2 = cache::V2(&c, x1, x2, x3_law, xr, x3s, fl_int, sh.ln);
-        let v1 = local::V1(&p, &z);
+        // Is this sample's switching variable used (for w, or by the boundary layer, whose
+        // hold state is updated whatever the law or deactivation)?
+        let need_sw = layer_in > 0.0 || (law != Law::PwmPid && off_pre != Some(true));
+        let need_v1 = full || lyap || (law == Law::Combined && need_sw);
+        let need_z = need_v1 || (law == Law::Local && need_sw);
+        let need_v2 = full || lyap;
+        let e1 = if need_z || need_v2 { cache::exp_x1(&p, x1) } else { f64::NAN };
+        let z = if need_z {
+            let fl_nom = cache::fl_e(&p, x1, e1);
+            let fl_x1 = if adaptive { fl_nom + self.load.correction(&p, x1) } else { fl_nom };
+            cache::z(&p, &c, x1, x2, x3_law, xr, v_x1, fl_x1)
+        } else {
+            local::Z { z1: f64::NAN, z2: f64::NAN, z3: f64::NAN }
+        };
+        let v1 = if need_v1 { local::V1(&p, &z) } else { f64::NAN };
+        let use_local = match law {
+            Law::Local => true,
+            Law::Combined => v1 <= eps,
+            _ => false,
+        };
+        let need_s = need_v2 || (need_sw && !use_local);
+        let (sv, v2, fl_ref) = if need_s {
+            self.setpoint.load(&p, &c);
+            let sp = self.setpoint;
+            let ln = cache::ln_ratio(v_x1, sp.vr);
+            let (fl_ref, x3s) = if adaptive {
+                let fl_ref = sp.fl + self.load.correction(&p, xr);
+                (fl_ref, sp.vr_a * (fl_ref + c.ap0))
+            } else {
+                (sp.fl, sp.x3s)
+            };
+            let sv = cache::s(&p, &c, x3_law, x3s, ln);
+            let v2 = if need_v2 {
+                let F_x1 = cache::fl_integral_e(&p, &c, x1, e1);
+                let fl_int = if adaptive {
+                    (F_x1 + self.load.correction_integral(&p, x1))
+                        - (sp.F + self.load.correction_integral(&p, xr))
+                } else {
+                    F_x1 - sp.F
+                };
+                cache::V2(&c, x1, x2, x3_law, xr, x3s, fl_int, ln)
+            } else {
+                f64::NAN
+            };
+            (sv, v2, fl_ref)
+        } else {
+            (f64::NAN, f64::NAN, f64::NAN)
+        };
         // Boundary layer with hysteresis: w = 0 once the switching variable is within
         // ±boundary_layer; the valves stay closed until it leaves ±boundary_layer_leave,
         // and not before the averaged air has MIN_LAYER_SAMPLES samples.
         let layer_in = self.cfg.boundary_layer;
         let layer_out = self.cfg.boundary_layer_leave.max(layer_in);
-        let use_local = match self.cfg.law {
-            Law::Local => true,
-            Law::Combined => v1 <= eps,
-            _ => false,
-        };
         let sw = if use_local { z.z3 } else { sv };
         let layer_off = if layer_in > 0.0 {
             let off = if self.layer_off {
@@ -1012,16 +1078,21 @@ impl Controller {
                 (f64::from(d) * p.Umax, Mode::Pwm)
             }
         };
-        let off = self.cfg.law != Law::PwmPid
-            && deactivation::deactivate(
-                self.cfg.deactivation,
-                &self.thresholds,
-                x1,
-                xr,
-                v1,
-                v2,
-                &mut self.deact_latched,
-            );
+        let off = match off_pre {
+            Some(off) => off,
+            None => {
+                law != Law::PwmPid
+                    && deactivation::deactivate(
+                        self.cfg.deactivation,
+                        &self.thresholds,
+                        x1,
+                        xr,
+                        v1,
+                        v2,
+                        &mut self.deact_latched,
+                    )
+            }
+        };
         let (w, mode) = if off { (0.0, Mode::Deactivated) } else { (w_law, mode) };
         let valve = self.driver.apply(Valve::from_w(w), self.dwell_samples, false);
         Output {

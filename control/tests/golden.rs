@@ -56,10 +56,35 @@ fn reference(t: f64) -> f64 {
     }
 }
 
-/// Closed loop of `n` samples; returns the hash of all outputs.
-fn run(cfg: &Config, n: usize) -> u64 {
+/// `lean` (full_outputs false) decides exactly as `full`; V1, V2 and fl_ref are either NaN
+/// (not needed) or the same bits.
+fn same_decisions(full: &Output, lean: &Output, k: usize) {
+    let b = |v: f64| v.to_bits();
+    assert_eq!(full.valve, lean.valve, "sample {k}");
+    assert_eq!(b(full.w), b(lean.w), "sample {k}");
+    assert_eq!(full.mode, lean.mode, "sample {k}");
+    assert_eq!(full.fault, lean.fault, "sample {k}");
+    assert_eq!(b(full.velocity_est), b(lean.velocity_est), "sample {k}");
+    assert_eq!(b(full.x3_est), b(lean.x3_est), "sample {k}");
+    assert_eq!(full.switch_count, lean.switch_count, "sample {k}");
+    assert_eq!(b(full.x1_ref), b(lean.x1_ref), "sample {k}");
+    assert_eq!(b(full.eps), b(lean.eps), "sample {k}");
+    assert_eq!(full.learning, lean.learning, "sample {k}");
+    for (f, l) in [(full.V1, lean.V1), (full.V2, lean.V2), (full.fl_ref, lean.fl_ref)] {
+        assert!(l.is_nan() || b(f) == b(l), "sample {k}: {f} vs {l}");
+    }
+}
+
+/// Closed loop of `n` samples; returns the hash of all outputs. With `check_lean`, a second
+/// controller with full_outputs false is stepped with the same inputs and must decide the same.
+fn run_with(cfg: &Config, n: usize, check_lean: bool) -> u64 {
     let p = cfg.params;
     let mut ctl = Controller::new(cfg).expect("valid config");
+    let mut lean = check_lean.then(|| {
+        let mut l = Controller::with_eps_table(cfg, ctl.eps_table()).expect("valid table");
+        l.set_full_outputs(false);
+        l
+    });
     let mut x = [0.006, 0.0, model::x3_star(&p, 0.006)];
     let sub = 20;
     let h = p.Ts / sub as f64;
@@ -84,9 +109,18 @@ fn run(cfg: &Config, n: usize) -> u64 {
             let mut other = Controller::new(cfg).expect("valid config");
             other.restore(&s);
             ctl = other;
+            if let Some(l) = lean.as_mut() {
+                let s = l.state();
+                l.restore(&s);
+            }
         }
         let o = ctl.step(m, xr);
         hash.out(&o);
+        if let Some(l) = lean.as_mut() {
+            let ol = l.step(m, xr);
+            same_decisions(&o, &ol, k);
+            assert_eq!(ctl.state(), l.state(), "sample {k}: state differs with full_outputs false");
+        }
         let w = pending;
         pending = o.valve.flow(p.Umax);
         for _ in 0..sub {
@@ -94,6 +128,10 @@ fn run(cfg: &Config, n: usize) -> u64 {
         }
     }
     hash.0
+}
+
+fn run(cfg: &Config, n: usize) -> u64 {
+    run_with(cfg, n, false)
 }
 
 fn configs() -> Vec<(&'static str, Config)> {
@@ -141,4 +179,33 @@ fn step_outputs_bit_identical_to_reference() {
     for (i, (g, e)) in got.iter().zip(EXPECTED).enumerate() {
         assert_eq!(g, e, "config {} ({}) differs from the reference", i, configs()[i].0);
     }
+}
+
+#[test]
+fn lean_outputs_decide_bit_identically() {
+    for (name, c) in configs() {
+        println!("{name}");
+        run_with(&c, 1800, true);
+    }
+}
+
+#[test]
+fn with_eps_table_equals_new_and_checks_the_table() {
+    let cfg = Config::default();
+    let a = Controller::new(&cfg).unwrap();
+    let t = *a.eps_table();
+    let b = Controller::with_eps_table(&cfg, &t).unwrap();
+    assert_eq!(a.eps_table(), b.eps_table());
+    assert!(b.full_outputs());
+    for bad in [f64::NAN, f64::INFINITY, -1e-9] {
+        let mut t2 = t;
+        t2[7] = bad;
+        let e = Controller::with_eps_table(&cfg, &t2).unwrap_err();
+        assert_eq!(e.field, "eps_table");
+    }
+    let mut bad_cfg = cfg;
+    bad_cfg.params.A = -1.0;
+    assert_eq!(Controller::with_eps_table(&bad_cfg, &t).unwrap_err().field, "params.A");
+    // Zero is a valid level (an empty Omega1: the global law everywhere).
+    assert!(Controller::with_eps_table(&cfg, &[0.0; clutch_control::eps::TABLE_LEN]).is_ok());
 }

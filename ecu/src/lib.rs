@@ -40,9 +40,14 @@ pub mod eps_table {
 
 /// The controller both images run: `Config::default()` (the FMU's defaults) with the
 /// build-time eps table, i.e. `Controller::new(&Config::default())` without tabulating eps at
-/// boot. (The table holds the host's bits, which are the FMU's.)
+/// boot (the table holds the host's bits, which are the FMU's), and with
+/// `set_full_outputs(false)`: the step evaluates only what the decision needs, so
+/// `Output::V1`/`V2`/`fl_ref` are NaN in samples that did not need them (the firmware does
+/// not use them); valve, mode, fault and all controller state are bit for bit the FMU's.
 pub fn default_controller() -> Result<Controller, ConfigError> {
-    Controller::with_eps_table(&Config::default(), &eps_table::EPS_TABLE)
+    let mut c = Controller::with_eps_table(&Config::default(), &eps_table::EPS_TABLE)?;
+    c.set_full_outputs(false);
+    Ok(c)
 }
 
 #[cfg(all(target_arch = "arm", target_os = "none"))]
@@ -61,13 +66,22 @@ mod tests {
         for (a, b) in fresh.eps_table().iter().zip(built.eps_table()) {
             assert_eq!(a.to_bits(), b.to_bits());
         }
-        // And the controllers step identically (every Output field, bit for bit via PartialEq
-        // on non-NaN values).
+        assert!(!built.full_outputs());
+        // The same decisions and state; V1/V2/fl_ref either not computed (NaN) or the same.
         let (mut a, mut b) = (fresh, built);
+        let mut skipped = 0;
         for i in 0..500 {
             let m = Measurement { position: 0.004 + 3e-5 * i as f64, pressure: 1.6e5 + 211.0 * i as f64, age: 0 };
             let xr = if i < 250 { 0.012 } else { 0.003 + 1e-5 * i as f64 };
-            assert_eq!(a.step(m, xr), b.step(m, xr));
+            let (oa, ob) = (a.step(m, xr), b.step(m, xr));
+            assert_eq!((oa.valve, oa.w.to_bits(), oa.mode, oa.fault), (ob.valve, ob.w.to_bits(), ob.mode, ob.fault));
+            assert_eq!((oa.eps.to_bits(), oa.x3_est.to_bits(), oa.velocity_est.to_bits()), (ob.eps.to_bits(), ob.x3_est.to_bits(), ob.velocity_est.to_bits()));
+            for (x, y) in [(oa.V1, ob.V1), (oa.V2, ob.V2), (oa.fl_ref, ob.fl_ref)] {
+                assert!(y.is_nan() || x.to_bits() == y.to_bits());
+            }
+            skipped += usize::from(ob.V2.is_nan());
+            assert_eq!(a.state(), b.state());
         }
+        assert!(skipped > 0);
     }
 }
