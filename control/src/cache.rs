@@ -162,6 +162,7 @@ pub(crate) fn ln_ratio(v: f64, vr: f64) -> f64 {
 }
 
 /// z of eq. 5 ([`crate::local::z_fl`], same operations) with V(x1) given.
+#[allow(clippy::too_many_arguments)]
 pub(crate) fn z(p: &Params, c: &Consts, x1: f64, x2: f64, x3: f64, xr: f64, v: f64, fl_x1: f64) -> crate::local::Z {
     let z1 = x1 - xr;
     let z2 = x2 + p.k * z1;
