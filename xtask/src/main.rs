@@ -8,6 +8,7 @@
 //! - `bench`: the benchmarks of the control and plant crates.
 
 mod pil;
+mod ssp;
 mod win64;
 
 use clap::{Parser, Subcommand};
@@ -45,6 +46,12 @@ enum Cmd {
     Bench,
     /// Processor-in-the-loop: the ECU firmware under QEMU against the controller FMU, sample by sample
     Pil,
+    /// Package, then run a Monte Carlo or grid campaign of co-simulations on Dask (tests/python/sweep.py)
+    Sweep {
+        /// Arguments for tests/python/sweep.py (e.g. --runs 64 --workers 2 --scheduler tcp://host:8786)
+        #[arg(trailing_var_arg = true, allow_hyphen_values = true)]
+        args: Vec<String>,
+    },
 }
 
 /// One FMU to package: its cargo package, modelIdentifier, shipped XML, and any documentation
@@ -259,7 +266,16 @@ fn package(validate: bool, want_win64: bool) -> Res {
         }
         println!("wrote {} ({} bytes){}", fmu_path.display(), std::fs::metadata(&fmu_path).map(|m| m.len()).unwrap_or(0), if validate { ", validated by fmpy" } else { "" });
     }
+    // The closed loop as an SSP 1.0 system, for tools that import systems rather than FMUs.
+    let ssp_path = out_dir.join("ClutchSystem.ssp");
+    ssp::write_ssp(&out_dir, &ssp_path, FMUS[0].xml, FMUS[1].xml)?;
+    println!("wrote {}", ssp_path.display());
     Ok(())
+}
+
+fn sweep(args: &[String]) -> Res {
+    package(true, true)?;
+    run(Command::new(python()?).current_dir(root()).arg("tests/python/sweep.py").args(args))
 }
 
 fn demo(args: &[String]) -> Res {
@@ -300,6 +316,7 @@ fn main() {
         Cmd::Test => test(),
         Cmd::Bench => bench(),
         Cmd::Pil => pil::pil(&root()),
+        Cmd::Sweep { args } => sweep(&args),
     };
     if let Err(e) = result {
         eprintln!("error: {e}");
