@@ -142,12 +142,17 @@ class CoSimulation:
     outputs at t_i and steps (taking its samples in [t_i, t_i + h)), then the plant gets the valve
     commands and integrates across the step. Row i of the recorded signals holds the plant at t_i
     and the command applied over [t_i, t_i + h].
+
+    `sensor`, if given, is a function (t, position, pressure) -> (position, pressure) applied in
+    step() between reading the plant's sensor outputs and setting the controller's inputs (sensor
+    fault injection); the recorded plant signals stay the plant's own.
     """
 
     def __init__(self, reference=clutch_sequence, t_end: float = 3.0, h: float = 1e-3,
                  controller: dict | None = None, plant: dict | None = None,
-                 start_position: float | None = None):
+                 start_position: float | None = None, sensor=None):
         self.reference = reference
+        self.sensor = sensor
         self.h = h
         self.n = int(round(t_end / h))
         self.controller = dict(controller or {})
@@ -194,6 +199,8 @@ class CoSimulation:
         i, h = self.i, self.h
         t = i * h
         pos, pres = self.act.real("position", "pressure")
+        if self.sensor is not None:
+            pos, pres = self.sensor(t, pos, pres)
         self.ctrl.set(position=pos, pressure=pres, position_ref=self.ref[i])
         self.ctrl.slave.doStep(t, h)
         # The valve commands valid over [t, t+h] are the ones decided at the samples in it.
