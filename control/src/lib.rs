@@ -126,6 +126,13 @@ pub enum FaultCode {
     ReferenceInvalid = 7,
     /// A restored [`ControllerState`] carried an unknown fault code.
     InvalidState = 8,
+    /// Position moved more than `max_position_jump` in one sample (a spike).
+    PositionJump = 9,
+    /// Pressure moved more than `max_pressure_jump` in one sample (a spike).
+    PressureJump = 10,
+    /// Position bit-identical for `stuck_samples` samples while a valve was open, away
+    /// from the end stops.
+    PositionStuck = 11,
 }
 
 impl FaultCode {
@@ -144,6 +151,9 @@ impl FaultCode {
             6 => Some(FaultCode::PressureStuck),
             7 => Some(FaultCode::ReferenceInvalid),
             8 => Some(FaultCode::InvalidState),
+            9 => Some(FaultCode::PositionJump),
+            10 => Some(FaultCode::PressureJump),
+            11 => Some(FaultCode::PositionStuck),
             _ => None,
         }
     }
@@ -158,6 +168,9 @@ impl FaultCode {
             FaultCode::PressureStuck => "pressure stuck while a valve is open",
             FaultCode::ReferenceInvalid => "reference is NaN/Inf",
             FaultCode::InvalidState => "restored state had an unknown fault code",
+            FaultCode::PositionJump => "position jumped more than max_position_jump in one sample",
+            FaultCode::PressureJump => "pressure jumped more than max_pressure_jump in one sample",
+            FaultCode::PositionStuck => "position stuck while a valve is open, away from the end stops",
         }
     }
 }
@@ -215,7 +228,19 @@ pub struct Config {
     /// (a few ADC counts) in that window, so a real sensor changes; a noise-free
     /// simulation at rest has the valves closed and cannot trigger it, and near P0/PS
     /// (where the flow can vanish) it is not evaluated.
+    /// The same count also applies to the position: bit-identical for this many samples
+    /// while a valve has been open longer than the dead time is a stuck sensor, unless the
+    /// piston is within `stop_margin` of an end stop (where it rests legitimately).
     pub stuck_samples: u32,
+    /// Spike detector [m]: fault if the position moves more than this in one sample;
+    /// 0 = off. Default 1e-3 (1 m/s; the piston's fastest moves are about 0.3 mm per sample).
+    pub max_position_jump: f64,
+    /// Spike detector [Pa]: fault if the pressure moves more than this in one sample;
+    /// 0 = off. Default 1e5 (filling changes it by about 1 kPa per sample, a fast stroke
+    /// by a few kPa through the volume).
+    pub max_pressure_jump: f64,
+    /// End-stop margin of the stuck-position detector [m]. Default 0.5e-3.
+    pub stop_margin: f64,
     /// Valve dead time assumed by the stuck detector [s]. Default 1e-3 (section IV.A).
     pub valve_dead_time: f64,
     /// Recovery: consecutive good samples before leaving the fault hold. Default 10.
@@ -323,6 +348,9 @@ impl Default for Config {
             p_max: 12e5,
             max_age: 5,
             stuck_samples: 20,
+            max_position_jump: 1e-3,
+            max_pressure_jump: 1e5,
+            stop_margin: 0.5e-3,
             valve_dead_time: 1e-3,
             recovery_samples: 10,
             adaptive: false,
@@ -404,6 +432,9 @@ impl Config {
         if self.p_max <= self.p_min {
             return Err(ConfigError::new("p_max", "must be > p_min"));
         }
+        non_negative("max_position_jump", self.max_position_jump)?;
+        non_negative("max_pressure_jump", self.max_pressure_jump)?;
+        non_negative("stop_margin", self.stop_margin)?;
         non_negative("valve_dead_time", self.valve_dead_time)?;
         if self.valve_dead_time / self.params.Ts > MAX_SAMPLES {
             return Err(ConfigError::new("valve_dead_time", "must be <= 1e6 samples"));
@@ -515,6 +546,10 @@ pub struct ControllerState {
     pub prev_pressure: f64,
     /// Consecutive samples of bit-identical pressure with a valve open.
     pub stuck_count: u32,
+    /// Last position sample [m] (NaN before the first).
+    pub prev_position: f64,
+    /// Consecutive samples of bit-identical position with a valve open, off the stops.
+    pub stuck_position_count: u32,
     /// Load estimate: corrections at the knots [N] ([`LoadEstimate::c`]).
     pub load_c: [f64; adapt::KNOTS],
     /// Rest detector: consecutive samples within the position tolerance.
@@ -554,6 +589,8 @@ pub struct Controller {
     good_count: u32,
     prev_pressure: f64,
     stuck_count: u32,
+    prev_position: f64,
+    stuck_position_count: u32,
     settle_samples: u32,
     move_samples: u32,
     x3_sum: f64,
@@ -624,6 +661,8 @@ impl Controller {
             good_count: 0,
             prev_pressure: f64::NAN,
             stuck_count: 0,
+            prev_position: f64::NAN,
+            stuck_position_count: 0,
             settle_samples: samples(cfg.adapt_settle, p.Ts),
             move_samples: samples(cfg.adapt_move_settle, p.Ts),
             x3_sum: 0.0,
@@ -716,6 +755,8 @@ impl Controller {
             good_count: self.good_count,
             prev_pressure: self.prev_pressure,
             stuck_count: self.stuck_count,
+            prev_position: self.prev_position,
+            stuck_position_count: self.stuck_position_count,
             load_c: self.load.c,
             rest_still: self.rest.still,
             rest_n: self.rest.n,
@@ -748,6 +789,8 @@ impl Controller {
         self.good_count = s.good_count;
         self.prev_pressure = s.prev_pressure;
         self.stuck_count = s.stuck_count;
+        self.prev_position = s.prev_position;
+        self.stuck_position_count = s.stuck_position_count;
         // Exact copy: restore(state()) is the identity (also for non-finite knots, which
         // a later update or the law tolerates; use set_load_estimate to sanitise).
         self.load.c = s.load_c;
@@ -841,9 +884,23 @@ impl Controller {
         } else {
             self.stuck_count = 0;
         }
+        // The same for the position, away from the end stops where the piston rests
+        // against the stop whatever the pressure does.
+        let off_stops = m.position > self.cfg.stop_margin && m.position < p.stroke - self.cfg.stop_margin;
+        if valve_open_long && off_stops && m.position.to_bits() == self.prev_position.to_bits() {
+            self.stuck_position_count = self.stuck_position_count.saturating_add(1);
+        } else {
+            self.stuck_position_count = 0;
+        }
+        // Spikes: a change between two samples that the physics cannot produce. NaN
+        // differences (first sample, after a NaN) compare false and are not spikes.
+        let jump = |limit: f64, now: f64, before: f64| limit > 0.0 && (now - before).abs() > limit;
+        let position_jump = jump(self.cfg.max_position_jump, m.position, self.prev_position);
+        let pressure_jump = jump(self.cfg.max_pressure_jump, m.pressure, self.prev_pressure);
         self.prev_pressure = m.pressure;
+        self.prev_position = m.position;
 
-        if !x1_ref.is_finite() {
+        let fault = if !x1_ref.is_finite() {
             Some(FaultCode::ReferenceInvalid)
         } else if !m.position.is_finite() {
             Some(FaultCode::PositionInvalid)
@@ -857,9 +914,22 @@ impl Controller {
             Some(FaultCode::PressureOutOfRange)
         } else if self.cfg.stuck_samples > 0 && self.stuck_count >= self.cfg.stuck_samples {
             Some(FaultCode::PressureStuck)
+        } else if position_jump {
+            Some(FaultCode::PositionJump)
+        } else if pressure_jump {
+            Some(FaultCode::PressureJump)
+        } else if self.cfg.stuck_samples > 0 && self.stuck_position_count >= self.cfg.stuck_samples {
+            Some(FaultCode::PositionStuck)
         } else {
             None
+        };
+        if fault.is_some() {
+            // A bad sample is no reference for the next one: the return from a spike or an
+            // out-of-range value is not itself a spike.
+            self.prev_position = f64::NAN;
+            self.prev_pressure = f64::NAN;
         }
+        fault
     }
 
     /// One sample: measurement and reference x1* [m] in, valve command out.

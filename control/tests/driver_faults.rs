@@ -2,7 +2,7 @@
 //! Valve interlock, dwell, switch counting, sensor faults and recovery, state
 //! save/restore, configuration validation.
 
-use clutch_control::{model, Config, Controller, FaultCode, Law, DeactivationMode, Measurement, Mode, Valve};
+use clutch_control::{ControllerState, model, Config, Controller, FaultCode, Law, DeactivationMode, Measurement, Mode, Valve};
 
 struct Rng(u64);
 impl Rng {
@@ -230,11 +230,14 @@ fn state_restore_is_exact() {
     }
     let mut fresh = Controller::new(&cfg).unwrap();
     fresh.restore(&saved);
-    assert_eq!(fresh.state(), saved);
+    // Compared through Debug, which is exact for every f64 and equal for NaN (a faulty sample
+    // leaves prev_position/prev_pressure NaN, and NaN != NaN under PartialEq).
+    let same = |a: &ControllerState, b: &ControllerState| format!("{a:?}") == format!("{b:?}");
+    assert!(same(&fresh.state(), &saved));
     for (m, o) in inputs.iter().zip(&outs) {
         assert_eq!(fresh.step(*m, 0.012), *o);
     }
-    assert_eq!(fresh.state(), copy.state());
+    assert!(same(&fresh.state(), &copy.state()));
 }
 
 #[test]

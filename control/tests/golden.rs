@@ -119,7 +119,8 @@ fn run_with(cfg: &Config, n: usize, check_lean: bool) -> u64 {
         if let Some(l) = lean.as_mut() {
             let ol = l.step(m, xr);
             same_decisions(&o, &ol, k);
-            assert_eq!(ctl.state(), l.state(), "sample {k}: state differs with full_outputs false");
+            // Debug is exact for f64 and equal for NaN (faulty samples leave prev_* NaN).
+            assert_eq!(format!("{:?}", ctl.state()), format!("{:?}", l.state()), "sample {k}: state differs with full_outputs false");
         }
         let w = pending;
         pending = o.valve.flow(p.Umax);
