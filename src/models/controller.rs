@@ -18,7 +18,7 @@ use clutch_control as cc;
 
 persist_struct!(cc::ControllerState {
     filter_x, filter_v, filter_ready, valve, valve_held, switch_count, deact_latched, fault, good_count,
-    prev_pressure, stuck_count, load_c, rest_still, rest_n, rest_anchor, x3_sum, x3_n, layer_off, pwm_phase,
+    prev_pressure, stuck_count, prev_position, stuck_position_count, load_c, rest_still, rest_n, rest_anchor, x3_sum, x3_n, layer_off, pwm_phase,
     pwm_on, pwm_dir, pid_integral,
 });
 persist_struct!(cc::Output {
@@ -201,6 +201,9 @@ impl Model for Controller {
             Real::p_min => c.p_min,
             Real::p_max => c.p_max,
             Real::valve_dead_time => c.valve_dead_time,
+            Real::max_position_jump => c.max_position_jump,
+            Real::max_pressure_jump => c.max_pressure_jump,
+            Real::stop_margin => c.stop_margin,
             Real::adapt_gain => c.adapt_gain,
             Real::boundary_layer => c.boundary_layer,
             Real::boundary_layer_leave => c.boundary_layer_leave,
@@ -251,6 +254,9 @@ impl Model for Controller {
             RealIn::p_min => &mut c.p_min,
             RealIn::p_max => &mut c.p_max,
             RealIn::valve_dead_time => &mut c.valve_dead_time,
+            RealIn::max_position_jump => &mut c.max_position_jump,
+            RealIn::max_pressure_jump => &mut c.max_pressure_jump,
+            RealIn::stop_margin => &mut c.stop_margin,
             RealIn::adapt_gain => &mut c.adapt_gain,
             RealIn::boundary_layer => &mut c.boundary_layer,
             RealIn::boundary_layer_leave => &mut c.boundary_layer_leave,
