@@ -201,23 +201,25 @@ def run_campaign(rows: list[dict], client, t_end: float = 3.0, h: float = 1e-3, 
     out, killed = [], []
 
     def record(fut, r):
+        # run_one never raises for a model error (it returns status "failed"), so an exception
+        # here is the cluster's: a killed worker, or a run that lost its inputs with it.
         if fut.status == "finished":
-            out.append(fut.result())
-            return True
-        exc = fut.exception()
-        if type(exc).__name__ == "KilledWorker":
-            return False
-        out.append({**r, "status": "failed", "error": f"{type(exc).__name__}: {exc}", "worker": ""})
-        return True
+            try:
+                out.append(fut.result())
+                return True
+            except Exception:  # noqa: BLE001  the result was lost with its worker
+                return False
+        return False
 
     for fut in as_completed(futures):
         if not record(fut, futures[fut]):
             killed.append(futures[fut])
         fut.release()
-    # A dying worker takes the runs queued on it along; those are run again one at a time, so only
-    # the run that kills its worker again is recorded as crashed.
+    # A dying worker takes the runs queued on it along (and the FMU bytes scattered to it); those
+    # are run again one at a time with the bytes sent along, so only the run that kills its worker
+    # again is recorded as crashed.
     for r in sorted(killed, key=lambda r: r["run"]):
-        fut = client.submit(run_one, r, fmus, t_end, h, key=f"clutch-rerun-{r['run']}-{time.time_ns()}", pure=False)
+        fut = client.submit(run_one, r, payload, t_end, h, key=f"clutch-rerun-{r['run']}-{time.time_ns()}", pure=False)
         try:
             fut.result()
         except Exception:  # noqa: BLE001  recorded below
