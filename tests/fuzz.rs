@@ -1467,3 +1467,73 @@ fn fuzzer_model_agrees_on_a_plain_life_cycle() {
     i.must("step after restore", i.do_step(1e-3, 1e-3));
     i.must("free", i.free_state(&mut s));
 }
+
+/// Runs the test `worker` of this binary in a child process (CLUTCH_FUZZ_CHILD=1 set) and
+/// returns its exit status (None if it did not finish within `limit`: killed) and stdout.
+fn in_child(worker: &str, limit: Duration) -> (Option<std::process::ExitStatus>, String) {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out");
+    let mut child = std::process::Command::new(std::env::current_exe().unwrap())
+        .args(["--exact", worker, "--nocapture", "--test-threads=1"])
+        .env("CLUTCH_FUZZ_CHILD", "1")
+        .stdout(std::fs::File::create(&out).unwrap())
+        .stderr(std::process::Stdio::inherit())
+        .spawn()
+        .unwrap();
+    let t0 = Instant::now();
+    loop {
+        if let Some(st) = child.try_wait().unwrap() {
+            return (Some(st), std::fs::read_to_string(&out).unwrap_or_default());
+        }
+        if t0.elapsed() > limit {
+            child.kill().ok();
+            child.wait().ok();
+            return (None, std::fs::read_to_string(&out).unwrap_or_default());
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+/// Found by `fuzz_call_sequences` (seed 0xC1C7F02220240007, ClutchActuator sequence 335):
+/// fmi2DoStep never returns when the start time is so large that the plant's integration substep
+/// (2e-5 s) is below half an ulp of the time (ulp(4.5e15) = 0.5): t + substep == t, the substep
+/// loop makes no progress. Minimal sequence: fmi2SetupExperiment(start 4.5e15), enter, exit,
+/// fmi2DoStep(4.5e15, 0.62). Expected: the call returns (fmi2Error with a message, or a
+/// computed step), never a hang. The controller gets the same sequence.
+#[test]
+fn regression_step_at_a_huge_start_time_returns() {
+    let limit = Duration::from_secs(5);
+    match in_child("regression_step_at_a_huge_start_time_worker", limit) {
+        (None, out) => panic!(
+            "a step at a huge start time did not return within {} s (HANG; the last line is the call):\n{out}",
+            limit.as_secs()
+        ),
+        (Some(st), out) => {
+            println!("{out}");
+            assert!(st.success(), "the worker failed ({st}):\n{out}");
+        }
+    }
+}
+
+#[test]
+fn regression_step_at_a_huge_start_time_worker() {
+    if std::env::var_os("CLUTCH_FUZZ_CHILD").is_none() {
+        return;
+    }
+    for id in [CONTROLLER, ACTUATOR] {
+        let l = Loaded::new(id);
+        for (start, h) in [(4.5e15, 1e-3), (4.5e15, 0.62), (1e300, 1.0)] {
+            let i = l.inst("huge-start");
+            i.must("setup", i.setup(start, None));
+            i.must("enter", i.enter_init());
+            i.must("exit", i.exit_init());
+            println!("{id}: fmi2DoStep({start:e}, {h}) ...");
+            let n = i.sink.len();
+            let st = i.do_step(start, h);
+            let log = i.sink.since(n).iter().map(|l| l.text.clone()).collect::<Vec<_>>().join(" | ");
+            println!("{id}: fmi2DoStep({start:e}, {h}) = {} {log}", status_name(st));
+            assert!(matches!(st, OK | WARNING | DISCARD | ERROR), "{id}: status {}", status_name(st));
+            assert!(st != ERROR || !log.is_empty(), "{id}: fmi2Error without a message");
+        }
+    }
+}
