@@ -302,6 +302,10 @@ fn generate(module: &str, guid: &str, d: &Description, out: &mut String) {
         writeln!(out, "    ];").unwrap();
         writeln!(out, "    impl Var for {enum_name} {{").unwrap();
         writeln!(out, "        type In = {in_name};").unwrap();
+        writeln!(out, "        type Value = {rust_ty};").unwrap();
+        writeln!(out, "        fn start(v: {in_name}) -> {rust_ty} {{").unwrap();
+        writeln!(out, "            v.start()").unwrap();
+        writeln!(out, "        }}").unwrap();
         writeln!(out, "        const KIND: &'static str = {ty:?};").unwrap();
         write!(out, "        const ALL: &'static [Self] = &[").unwrap();
         for v in &vars {

@@ -18,9 +18,9 @@ use std::path::PathBuf;
 
 /// A model bound to the FMI layer: one implementation per FMU, in src/models/.
 pub trait Model: Clone + 'static {
-    type Real: Var;
-    type Integer: Var;
-    type Boolean: Var;
+    type Real: Var<Value = f64>;
+    type Integer: Var<Value = i32>;
+    type Boolean: Var<Value = bool>;
     const MODEL_IDENTIFIER: &'static str;
     const GUID: &'static str;
     const LOG_CATEGORIES: &'static [&'static str];
@@ -50,6 +50,20 @@ pub trait Model: Clone + 'static {
     fn save(&self, w: &mut Writer);
     /// The exact inverse of `save`; must validate what it reads.
     fn load(&mut self, r: &mut Reader) -> Result<(), StateError>;
+}
+
+/// Sets every input and parameter of `m` to its XML start value (the bindings' `new`).
+pub fn with_start_values<M: Model>(mut m: M) -> M {
+    for &v in <M::Real as Var>::SETTABLE {
+        m.set_real(v, M::Real::start(v));
+    }
+    for &v in <M::Integer as Var>::SETTABLE {
+        m.set_integer(v, M::Integer::start(v));
+    }
+    for &v in <M::Boolean as Var>::SETTABLE {
+        m.set_boolean(v, M::Boolean::start(v));
+    }
+    m
 }
 
 /// The standard's instance states (FMI 2.0 CS state machine).
@@ -677,6 +691,9 @@ pub unsafe fn do_step<M: Model>(c: fmi2Component, t: f64, h: f64, _no_set_prior:
         }
         // The master's time may differ from ours by rounding of its own sums, not by more.
         let tol = 1e-9 * (1.0 + inst.time.abs()) + 1e-6 * h;
+        if t + h == t {
+            return Err(format!("communicationStepSize {h} does not advance the time {t} (below its resolution)"));
+        }
         if !t.is_finite() || (t - inst.time).abs() > tol {
             return Err(format!("currentCommunicationPoint {t} is not the FMU's time {}", inst.time));
         }
@@ -743,48 +760,45 @@ fn out_ptr<T>(p: *mut T, what: &str) -> Result<*mut T, String> {
     }
 }
 
-pub unsafe fn get_status<M: Model>(c: fmi2Component, kind: fmi2StatusKind, value: *mut fmi2Status) -> fmi2Status {
-    call::<M>(c, "fmi2GetStatus", allowed::STATUS, |inst| {
-        out_ptr(value, "value")?;
-        inst.log.warning(&format!("fmi2GetStatus: status kind {kind} is not available (steps are synchronous)"));
-        Ok(fmi2Status::Discard)
+/// Shared body of fmi2Get*Status: `answer` gives the value of the kinds this FMU knows; the
+/// others are not available (steps are synchronous), which the standard answers with fmi2Discard.
+unsafe fn status<M: Model, T>(
+    c: fmi2Component,
+    func: &'static str,
+    kind: fmi2StatusKind,
+    value: *mut T,
+    answer: impl FnOnce(&Instance<M>, fmi2StatusKind) -> Option<T>,
+) -> fmi2Status {
+    call::<M>(c, func, allowed::STATUS, |inst| {
+        let value = out_ptr(value, "value")?;
+        match answer(inst, kind) {
+            Some(v) => {
+                *value = v;
+                Ok(fmi2Status::OK)
+            }
+            None => {
+                inst.log.warning(&format!("{func}: status kind {kind} is not available (steps are synchronous)"));
+                Ok(fmi2Status::Discard)
+            }
+        }
     })
+}
+
+pub unsafe fn get_status<M: Model>(c: fmi2Component, kind: fmi2StatusKind, value: *mut fmi2Status) -> fmi2Status {
+    status::<M, _>(c, "fmi2GetStatus", kind, value, |_, _| None)
 }
 pub unsafe fn get_real_status<M: Model>(c: fmi2Component, kind: fmi2StatusKind, value: *mut f64) -> fmi2Status {
-    call::<M>(c, "fmi2GetRealStatus", allowed::STATUS, |inst| {
-        let value = out_ptr(value, "value")?;
-        if kind == FMI2_LAST_SUCCESSFUL_TIME {
-            *value = inst.time;
-            return Ok(fmi2Status::OK);
-        }
-        inst.log.warning(&format!("fmi2GetRealStatus: status kind {kind} is not available"));
-        Ok(fmi2Status::Discard)
-    })
+    status::<M, _>(c, "fmi2GetRealStatus", kind, value, |inst, k| (k == FMI2_LAST_SUCCESSFUL_TIME).then_some(inst.time))
 }
 pub unsafe fn get_integer_status<M: Model>(c: fmi2Component, kind: fmi2StatusKind, value: *mut fmi2Integer) -> fmi2Status {
-    call::<M>(c, "fmi2GetIntegerStatus", allowed::STATUS, |inst| {
-        out_ptr(value, "value")?;
-        inst.log.warning(&format!("fmi2GetIntegerStatus: status kind {kind} is not available"));
-        Ok(fmi2Status::Discard)
-    })
+    status::<M, _>(c, "fmi2GetIntegerStatus", kind, value, |_, _| None)
 }
 pub unsafe fn get_boolean_status<M: Model>(c: fmi2Component, kind: fmi2StatusKind, value: *mut fmi2Boolean) -> fmi2Status {
-    call::<M>(c, "fmi2GetBooleanStatus", allowed::STATUS, |inst| {
-        let value = out_ptr(value, "value")?;
-        if kind == FMI2_TERMINATED {
-            *value = FMI2_FALSE; // the models never ask the master to stop
-            return Ok(fmi2Status::OK);
-        }
-        inst.log.warning(&format!("fmi2GetBooleanStatus: status kind {kind} is not available"));
-        Ok(fmi2Status::Discard)
-    })
+    // The models never ask the master to stop.
+    status::<M, _>(c, "fmi2GetBooleanStatus", kind, value, |_, k| (k == FMI2_TERMINATED).then_some(FMI2_FALSE))
 }
 pub unsafe fn get_string_status<M: Model>(c: fmi2Component, kind: fmi2StatusKind, value: *mut fmi2String) -> fmi2Status {
-    call::<M>(c, "fmi2GetStringStatus", allowed::STATUS, |inst| {
-        out_ptr(value, "value")?;
-        inst.log.warning(&format!("fmi2GetStringStatus: status kind {kind} is not available"));
-        Ok(fmi2Status::Discard)
-    })
+    status::<M, _>(c, "fmi2GetStringStatus", kind, value, |_, _| None)
 }
 
 pub unsafe fn get_fmu_state<M: Model>(c: fmi2Component, state: *mut fmi2FMUstate) -> fmi2Status {

@@ -31,6 +31,10 @@ pub struct VarMeta {
 pub trait Var: Copy + 'static {
     /// The enum of the settable subset (inputs and parameters).
     type In: Copy;
+    /// The Rust type of the values (f64, i32, bool).
+    type Value: Copy;
+    /// The XML's start value of a settable variable.
+    fn start(v: Self::In) -> Self::Value;
     /// "Real", "Integer" or "Boolean", for messages.
     const KIND: &'static str;
     const ALL: &'static [Self];

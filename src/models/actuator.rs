@@ -7,7 +7,6 @@ use crate::generated::actuator::{Boolean, BooleanIn, Integer, IntegerIn, Real, R
 use crate::layer::{Log, Model};
 use crate::persist_struct;
 use crate::state_bytes::{Persist, Reader, StateError, Writer};
-use crate::vars::Var;
 use clutch_plant as cp;
 
 persist_struct!(cp::ValveEvent { time, supply, exhaust });
@@ -50,7 +49,7 @@ impl Model for Actuator {
     const LOG_CATEGORIES: &'static [&'static str] = LOG_CATEGORIES;
 
     fn new() -> Self {
-        let mut m = Actuator {
+        crate::layer::with_start_values(Actuator {
             params: cp::Params::default(),
             flow_model: 0,
             noise_seed: 0,
@@ -58,17 +57,7 @@ impl Model for Actuator {
             valve_supply: false,
             valve_exhaust: false,
             plant: None,
-        };
-        for &v in Real::SETTABLE {
-            m.set_real(v, v.start());
-        }
-        for &v in Integer::SETTABLE {
-            m.set_integer(v, v.start());
-        }
-        for &v in Boolean::SETTABLE {
-            m.set_boolean(v, v.start());
-        }
-        m
+        })
     }
 
     fn get_real(&self, v: Real) -> f64 {
@@ -198,9 +187,14 @@ impl Model for Actuator {
     fn do_step(&mut self, _t: f64, h: f64, _log: &Log) -> Result<(), String> {
         let plant = self.plant.as_mut().ok_or("the plant was not initialised")?;
         // Bounded work: the integrator takes h/substep RK4 steps; refuse a step that would take hours.
-        let substeps = h / plant.params().substep;
+        let substep = plant.params().substep;
+        let substeps = h / substep;
         if substeps > MAX_SUBSTEPS_PER_STEP {
             return Err(format!("a step of {h} s is {substeps:e} integrator sub-steps; at most {MAX_SUBSTEPS_PER_STEP:e} per step"));
+        }
+        let end = plant.time() + h;
+        if end + substep == end {
+            return Err(format!("at t = {end:e} s the time resolution is coarser than the {substep} s integrator sub-step"));
         }
         plant.set_valves(self.valve_supply, self.valve_exhaust);
         plant.advance(h).map_err(|e| e.to_string())

@@ -13,13 +13,12 @@ use crate::generated::controller::{
 use crate::layer::{Log, Model};
 use crate::persist_struct;
 use crate::state_bytes::{Persist, Reader, StateError, Writer};
-use crate::vars::Var;
 use clutch_control as cc;
 
 persist_struct!(cc::ControllerState {
     filter_x, filter_v, filter_ready, valve, valve_held, switch_count, deact_latched, fault, good_count,
     prev_pressure, stuck_count, prev_position, stuck_position_count, load_c, rest_still, rest_n, rest_anchor, x3_sum, x3_n, layer_off, pwm_phase,
-    pwm_on, pwm_dir, pid_integral,
+    pwm_on, pwm_dir, pid_integral, sp_bias, sp_ref,
 });
 persist_struct!(cc::Output {
     valve, w, mode, V1, V2, velocity_est, x3_est, switch_count, fault, x1_ref, eps, fl_ref, learning,
@@ -152,7 +151,7 @@ impl Model for Controller {
     const LOG_CATEGORIES: &'static [&'static str] = LOG_CATEGORIES;
 
     fn new() -> Self {
-        let mut m = Controller {
+        crate::layer::with_start_values(Controller {
             cfg: cc::Config::default(),
             law: 0,
             deactivation: 0,
@@ -166,17 +165,7 @@ impl Model for Controller {
             pristine: None,
             out: None,
             next_sample: 0,
-        };
-        for &v in Real::SETTABLE {
-            m.set_real(v, v.start());
-        }
-        for &v in Integer::SETTABLE {
-            m.set_integer(v, v.start());
-        }
-        for &v in Boolean::SETTABLE {
-            m.set_boolean(v, v.start());
-        }
-        m
+        })
     }
 
     fn get_real(&self, v: Real) -> f64 {
