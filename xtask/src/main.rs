@@ -68,7 +68,7 @@ fn fault_code_table() -> String {
     let mut rows = String::from("<h2>Fault codes (output <code>fault_code</code>)</h2>\n<table><tr><th>code</th><th>meaning</th></tr>\n<tr><td>0</td><td>no fault</td></tr>\n");
     for code in 1.. {
         let Some(f) = clutch_control::FaultCode::from_i32(code) else { break };
-        rows.push_str(&format!("<tr><td>{code}</td><td>{:?}: {}</td></tr>\n", f, html_escape(f.description())));
+        rows.push_str(&format!("<tr><td>{code}</td><td>{:?}: {}</td></tr>\n", f, xml_escape(f.description())));
     }
     rows + "</table>\n"
 }
@@ -139,20 +139,12 @@ fn documentation(fmu: &Fmu) -> Res<String> {
         match reader.read_event().map_err(|e| e.to_string())? {
             quick_xml::events::Event::Start(e) | quick_xml::events::Event::Empty(e) => {
                 let name = String::from_utf8_lossy(e.name().as_ref()).into_owned();
-                let attrs: Vec<(String, String)> = e
-                    .attributes()
-                    .filter_map(|a| a.ok())
-                    .map(|a| {
-                        let k = String::from_utf8_lossy(a.key.as_ref()).into_owned();
-                        let v = a.unescape_value().map(|v| v.into_owned()).unwrap_or_default();
-                        (k, v)
-                    })
-                    .collect();
+                let attrs = xml_attrs(&e);
                 if name == "ScalarVariable" {
                     current = attrs;
                 } else if ["Real", "Integer", "Boolean"].contains(&name.as_str()) && !current.is_empty() {
                     let get = |list: &[(String, String)], k: &str| {
-                        list.iter().find(|(a, _)| a == k).map(|(_, v)| html_escape(v)).unwrap_or_default()
+                        list.iter().find(|(a, _)| a == k).map(|(_, v)| xml_escape(v)).unwrap_or_default()
                     };
                     rows.push_str(&format!(
                         "<tr><td><code>{}</code></td><td>{}</td><td>{}</td><td>{name}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td></tr>\n",
@@ -179,7 +171,20 @@ fn documentation(fmu: &Fmu) -> Res<String> {
     ))
 }
 
-fn html_escape(s: &str) -> String {
+/// The attributes of an XML element as (name, unescaped value) pairs.
+fn xml_attrs(e: &quick_xml::events::BytesStart) -> Vec<(String, String)> {
+    e.attributes()
+        .filter_map(|a| a.ok())
+        .map(|a| {
+            let k = String::from_utf8_lossy(a.key.as_ref()).into_owned();
+            let v = a.unescape_value().map(|v| v.into_owned()).unwrap_or_default();
+            (k, v)
+        })
+        .collect()
+}
+
+/// Text escaped for an XML or HTML attribute or element.
+fn xml_escape(s: &str) -> String {
     s.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;").replace('"', "&quot;")
 }
 

@@ -15,6 +15,7 @@
 //! Files go to `$CARGO_TARGET_DIR/pil` (default `target/pil`). Uses only std.
 
 use std::collections::BTreeMap;
+use super::run;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
@@ -104,15 +105,6 @@ fn read_decisions(path: &Path, magic: &[u8; 8]) -> Result<Vec<Decision>, String>
     Ok((0..n).map(|i| b[16 + 4 * i..20 + 4 * i].try_into().expect("4 bytes")).collect())
 }
 
-fn run(cmd: &mut Command) -> Result<(), String> {
-    eprintln!("+ {cmd:?}");
-    let status = cmd.status().map_err(|e| format!("cannot start {cmd:?}: {e}"))?;
-    if status.success() {
-        Ok(())
-    } else {
-        Err(format!("{cmd:?} failed with {status}"))
-    }
-}
 
 fn valve_name(code: u8) -> &'static str {
     match code {

@@ -15,6 +15,7 @@
 //! interface change that breaks the system fails the packaging instead of the importer.
 
 use std::path::Path;
+use super::{xml_attrs, xml_escape};
 
 /// (component name in the SSD, modelIdentifier, which modelDescription).
 const CONTROLLER: (&str, &str) = ("controller", "ClutchController");
@@ -67,17 +68,6 @@ impl Model {
     }
 }
 
-fn attrs(e: &quick_xml::events::BytesStart) -> Vec<(String, String)> {
-    e.attributes()
-        .filter_map(|a| a.ok())
-        .map(|a| {
-            let k = String::from_utf8_lossy(a.key.as_ref()).into_owned();
-            let v = a.unescape_value().map(|v| v.into_owned()).unwrap_or_default();
-            (k, v)
-        })
-        .collect()
-}
-
 fn get(list: &[(String, String)], k: &str) -> Option<String> {
     list.iter().find(|(a, _)| a == k).map(|(_, v)| v.clone())
 }
@@ -90,7 +80,7 @@ fn parse(xml: &str) -> Result<Model, String> {
         match reader.read_event().map_err(|e| e.to_string())? {
             quick_xml::events::Event::Start(e) | quick_xml::events::Event::Empty(e) => {
                 let name = String::from_utf8_lossy(e.name().as_ref()).into_owned();
-                let a = attrs(&e);
+                let a = xml_attrs(&e);
                 match name.as_str() {
                     "ScalarVariable" => current = Some(a),
                     "Real" | "Integer" | "Boolean" | "String" | "Enumeration" => {
@@ -124,17 +114,13 @@ fn parse(xml: &str) -> Result<Model, String> {
     Ok(model)
 }
 
-fn esc(s: &str) -> String {
-    s.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;").replace('"', "&quot;")
-}
-
 /// ssc/ssv type element for a connector or a parameter value.
 fn type_element(prefix: &str, ty: &str, value: Option<&str>) -> Result<String, String> {
     if !["Real", "Integer", "Boolean", "String"].contains(&ty) {
         return Err(format!("type {ty} is not supported in the SSP"));
     }
     Ok(match value {
-        Some(v) => format!("<{prefix}:{ty} value=\"{}\"/>", esc(v)),
+        Some(v) => format!("<{prefix}:{ty} value=\"{}\"/>", xml_escape(v)),
         None => format!("<{prefix}:{ty}/>"),
     })
 }
@@ -155,7 +141,7 @@ fn documents(controller_xml: &str, actuator_xml: &str) -> Result<(String, String
         for v in m.vars.iter().filter(|v| v.causality == "input" || v.causality == "output") {
             elements.push_str(&format!(
                 "          <ssd:Connector name=\"{}\" kind=\"{}\">{}</ssd:Connector>\n",
-                esc(&v.name),
+                xml_escape(&v.name),
                 v.causality,
                 type_element("ssc", &v.ty, None)?
             ));
@@ -240,9 +226,9 @@ fn documents(controller_xml: &str, actuator_xml: &str) -> Result<(String, String
 </ssd:SystemStructureDescription>
 "#,
         in_type = type_element("ssc", in_ty, None)?,
-        start = esc(&controller.start_time),
-        stop = esc(&controller.stop_time),
-        step = esc(&controller.step_size),
+        start = xml_escape(&controller.start_time),
+        stop = xml_escape(&controller.stop_time),
+        step = xml_escape(&controller.step_size),
     );
     Ok((ssd, ssv))
 }

@@ -12,6 +12,7 @@
 //! Self-contained (std and the zip crate only), so it can be used from `main.rs` as `mod win64;`.
 
 use std::io::Read as _;
+use super::run;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};
 use std::time::Instant;
@@ -43,15 +44,6 @@ fn output(cmd: &mut Command) -> Res<Output> {
     cmd.output().map_err(|e| format!("cannot start {:?}: {e}", cmd.get_program()))
 }
 
-fn run(cmd: &mut Command) -> Res {
-    eprintln!("+ {cmd:?}");
-    let status = cmd.status().map_err(|e| format!("cannot start {cmd:?}: {e}"))?;
-    if status.success() {
-        Ok(())
-    } else {
-        Err(format!("{cmd:?} failed with {status}"))
-    }
-}
 
 /// Ok if the win64 binaries can be built and checked here: the Rust standard library for
 /// `x86_64-pc-windows-gnu` (`rustup target add x86_64-pc-windows-gnu`) and the MinGW-w64 linker
