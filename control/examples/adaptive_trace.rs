@@ -1,4 +1,4 @@
-//! Debug trace of one adaptive run: `--example adaptive_trace -- KL LL ML [t0 t1]`.
+//! Debug trace of one adaptive run: `--example adaptive_trace -- KL LL ML [t0 t1 every seed]`.
 #[path = "../tests/plant_sim/mod.rs"]
 mod plant_sim;
 use clutch_control::{Config, Controller, Measurement};
@@ -9,7 +9,7 @@ fn main() {
     let a: Vec<f64> = std::env::args().skip(1).map(|s| s.parse().unwrap()).collect();
     let sc = [a[0], a[1], a[2]];
     let (t0, t1, every) = (a.get(3).copied().unwrap_or(0.0), a.get(4).copied().unwrap_or(6.0), a.get(5).copied().unwrap_or(10.0) as usize);
-    let pp = plant_params(sc, 7);
+    let pp = plant_params(sc, a.get(6).map_or(7, |&s| s as u64));
     let cfg = Config::adaptive();
     let mut ctl = Controller::new(&cfg).unwrap();
     let mut plant = Plant::new(pp.clone(), Init::AtRest { x1: 6e-3 }, 0.0).unwrap();

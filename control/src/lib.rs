@@ -314,6 +314,24 @@ pub struct Config {
     /// (away from the stop): the stop force hides the load, only its sign is known.
     /// Default 300.
     pub adapt_stop_step: f64,
+    /// Set-point integral action (issue 8, `adaptive` only): a bounded load offset
+    /// `sp_bias` [N] added to the estimate at x1* in x3*(x1*) (global law, V2, `fl_ref`).
+    /// While x1* is held (within [`SP_TOL`]), the set-point load fl_est(x1*) + bias is
+    /// frozen against the data updates (what they move at x1* is subtracted from the bias:
+    /// the data go to the curve, for the next time), and once per `adapt_integral_period`
+    /// of rest with the piston further than `band_enter` from x1* (and the position rule
+    /// not latched) the bias steps by −K·(x1 − x1*), K = (fl + A·P0)·A/V(x1*) + fl_nom'(x1*)
+    /// the rest stiffness of x3*(x1*), plus `adapt_stop_step` toward x1* at an end stop.
+    /// Bounded by ±`adapt_bound`, reset when x1* moves. Replaces the extrapolation of the
+    /// rest force to x1* in the curve (which fights the data on the shared knots). Why it
+    /// is needed: the curve is piecewise linear (2.08 mm knots) and learnt only where the
+    /// piston rests, so at a set point it has not rested at, or between data points, its
+    /// value is off by its slope error times the distance (tens of N, 0.1-0.4 mm of rest
+    /// position), and the law rests there inside its boundary layer. Default false.
+    pub adapt_integral: bool,
+    /// Rest samples between two integral steps [s] (the first comes 5 samples into a rest
+    /// phase). Default 0.025.
+    pub adapt_integral_period: f64,
     /// PWM period of [`Law::PwmPid`] [s] (rounded up to whole samples). Default 0.01.
     pub pwm_period: f64,
     /// PID proportional gain [1/m] (duty per metre of error). Default 1000.
@@ -367,6 +385,8 @@ impl Default for Config {
             x3_average: false,
             adapt_tol: 10.0,
             adapt_stop_step: 300.0,
+            adapt_integral: false,
+            adapt_integral_period: 0.025,
             pwm_period: 0.01,
             pid_kp: 1000.0,
             pid_ki: 0.0,
@@ -390,6 +410,8 @@ impl Config {
             x3_average: true,
             adapt_moving: true,
             adapt_gain: 0.1,
+            adapt_integral: true,
+            adapt_move_v_max: 0.06,
             ..Config::default()
         }
     }
@@ -402,6 +424,14 @@ impl Config {
 
 /// Averaged air samples before a boundary-layer hold may end (noise of the mean).
 const MIN_LAYER_SAMPLES: u32 = 4;
+
+/// Set-point tolerance of the integral action [m]: x1* moving further than this from the
+/// set point the bias belongs to resets the bias (a new hold, or a ramp).
+pub const SP_TOL: f64 = 1e-6;
+
+/// Rest samples before the first integral step of a rest phase (the data update at the
+/// rest position has settled).
+const SP_FIRST: u32 = 5;
 
 /// Largest duration, in samples, accepted for dwell and dead time.
 const MAX_SAMPLES: f64 = 1.0e6;
@@ -462,6 +492,10 @@ impl Config {
         non_negative("boundary_layer_leave", self.boundary_layer_leave)?;
         non_negative("adapt_tol", self.adapt_tol)?;
         non_negative("adapt_stop_step", self.adapt_stop_step)?;
+        non_negative("adapt_integral_period", self.adapt_integral_period)?;
+        if self.adapt_integral_period / self.params.Ts > MAX_SAMPLES {
+            return Err(ConfigError::new("adapt_integral_period", "must be <= 1e6 samples"));
+        }
         positive("pwm_period", self.pwm_period)?;
         if self.pwm_period / self.params.Ts > MAX_SAMPLES {
             return Err(ConfigError::new("pwm_period", "must be <= 1e6 samples"));
@@ -572,6 +606,13 @@ pub struct ControllerState {
     pub pwm_dir: i32,
     /// PWM baseline: integrator [-].
     pub pid_integral: f64,
+    /// Set-point integral action: load offset at x1* [N] (`adapt_integral`).
+    pub sp_bias: f64,
+    /// Set-point integral action: the x1* the offset belongs to [m] (−1: none).
+    pub sp_ref: f64,
+    /// Set-point integral action: the piston has rested in this hold (the set-point load
+    /// is frozen against data updates from then on).
+    pub sp_engaged: bool,
 }
 
 /// The controller. `Copy` on purpose: the FMU previews a sample on a copy.
@@ -600,6 +641,10 @@ pub struct Controller {
     rest: RestDetector,
     pwm_gains: PwmGains,
     pwm: PwmPid,
+    sp_bias: f64,
+    sp_ref: f64,
+    sp_engaged: bool,
+    integral_samples: u32,
     /// Parameter products and quotients used every sample (from `cfg`).
     consts: Consts,
     /// Values that depend only on x1* (derived state, see [`cache`]): not in
@@ -681,6 +726,10 @@ impl Controller {
                 i_max: cfg.pid_i_max,
             },
             pwm: PwmPid::default(),
+            sp_bias: 0.0,
+            sp_ref: -1.0,
+            sp_engaged: false,
+            integral_samples: samples(cfg.adapt_integral_period, p.Ts).max(1),
             consts: Consts::new(p),
             setpoint: SetPoint::INVALID,
             full_outputs: true,
@@ -768,6 +817,9 @@ impl Controller {
             pwm_on: self.pwm.on,
             pwm_dir: self.pwm.dir,
             pid_integral: self.pwm.integral,
+            sp_bias: self.sp_bias,
+            sp_ref: self.sp_ref,
+            sp_engaged: self.sp_engaged,
         }
     }
 
@@ -804,8 +856,50 @@ impl Controller {
         self.pwm.on = s.pwm_on;
         self.pwm.dir = s.pwm_dir;
         self.pwm.integral = s.pid_integral;
+        self.sp_bias = s.sp_bias;
+        self.sp_ref = s.sp_ref;
+        self.sp_engaged = s.sp_engaged;
         // Derived state: recomputed from cfg and x1* by the next step.
         self.setpoint = SetPoint::INVALID;
+    }
+
+    /// Set-point integral action ([`Config::adapt_integral`]): keep fl_est(x1*) + bias
+    /// unchanged by this sample's data updates (`corr_before`: the correction at x1* before
+    /// them) and, at rest far from x1*, step the bias toward the set point.
+    // max/min instead of f64::clamp (clamp asserts min <= max: a panic path).
+    #[allow(clippy::manual_clamp)]
+    fn integral_step(&mut self, x1: f64, xr: f64, corr_before: f64, rest: bool) {
+        let p = self.cfg.params;
+        let bound = if self.cfg.adapt_bound.is_finite() { self.cfg.adapt_bound } else { 0.0 };
+        let moved = if self.sp_engaged { self.load.correction(&p, xr) - corr_before } else { 0.0 };
+        let mut b = self.sp_bias - moved;
+        let n = self.rest.n;
+        let due = rest && n >= SP_FIRST && n.saturating_sub(SP_FIRST).checked_rem(self.integral_samples) == Some(0);
+        let margin = self.cfg.adapt_margin;
+        let d = x1 - xr;
+        if due
+            && !self.deact_latched
+            && libm::fabs(d) > self.cfg.band_enter
+            && xr >= margin
+            && xr <= p.stroke - margin
+        {
+            let vr = model::volume(&p, xr);
+            let f_ref = self.load.fl(&p, xr) + b;
+            let k = (f_ref + p.A * p.P0) * p.A / vr + model::fl_prime(&p, xr);
+            // A stiffness below the air's alone is not physical (NaN fails too).
+            let k_air = p.A * p.P0 * p.A / vr;
+            let k = if k > k_air { k } else { k_air };
+            let mut step = -k * d;
+            if x1 > p.stroke - margin && d > 0.0 {
+                step -= self.cfg.adapt_stop_step;
+            } else if x1 < margin && d < 0.0 {
+                step += self.cfg.adapt_stop_step;
+            }
+            b += step;
+            // Let the law act on the new set-point load at once (enter threshold).
+            self.layer_off = false;
+        }
+        self.sp_bias = if b.is_finite() { b.max(-bound).min(bound) } else { 0.0 };
     }
 
     /// One rest sample of learning (position x1, reference xr, air x3 [J]). Returns true
@@ -827,6 +921,15 @@ impl Controller {
     fn learn(&mut self, x1: f64, xr: f64, x3: f64, at_eq: bool) -> bool {
         let p = self.cfg.params;
         let g = self.cfg.adapt_gain;
+        // With the integral action the rest force is averaged over the rest phase (gain
+        // 1/n, at least adapt_gain): x3 is already the closed-valve mean, so the first
+        // rest samples carry nearly all the information.
+        let g = if self.cfg.adapt_integral && self.rest.n > 0 {
+            let inv = 1.0 / f64::from(self.rest.n);
+            if inv > g { inv } else { g }
+        } else {
+            g
+        };
         let bound = self.cfg.adapt_bound;
         let margin = self.cfg.adapt_margin;
         let v = model::volume(&p, x1);
@@ -843,7 +946,7 @@ impl Controller {
         }
         let far = libm::fabs(x1 - xr) > self.cfg.band_leave;
         let xr_inside = xr >= margin && xr <= p.stroke - margin;
-        if far && xr_inside && at_eq {
+        if far && xr_inside && at_eq && !self.cfg.adapt_integral {
             // The nominal slope between x1 and x1* (secant of the nominal curve): the
             // slope of the learnt correction is not reliable (a knot learnt from data next
             // to one moved by this very extrapolation), and feeding it back diverges.
@@ -1017,6 +1120,19 @@ impl Controller {
         );
         let mut learning = adaptive && rest;
         let mut learn_hold = false;
+        let integral = adaptive && self.cfg.adapt_integral;
+        if integral && !(libm::fabs(xr - self.sp_ref) <= SP_TOL) {
+            // A new set point (or a moving one): no offset.
+            self.sp_bias = 0.0;
+            self.sp_ref = xr;
+            self.sp_engaged = false;
+        }
+        if integral && rest {
+            // The set-point load that brought the piston to this rest is what the integral
+            // steps correct: from now on in this hold, data updates do not move it.
+            self.sp_engaged = true;
+        }
+        let corr_before = if integral { self.load.correction(&p, xr) } else { 0.0 };
         if learning {
             // The law is at its own equilibrium if its boundary-layer hold was on.
             let at_eq = self.layer_off;
@@ -1035,6 +1151,9 @@ impl Controller {
             let force = p.A * (m.pressure - p.P0) - p.D * x2;
             self.load.update(&p, x1, force, 0.5 * self.cfg.adapt_gain, self.cfg.adapt_bound);
             learning = true;
+        }
+        if integral {
+            self.integral_step(x1, xr, corr_before, rest && !learn_hold);
         }
         // z (eq. 5), s (eq. 11) and V2 (eq. 12) as local::z_fl, global::s_fl and
         // global::V2_fl compute them (same operations, same bits), with e^(−Ll·x1) and
@@ -1068,7 +1187,12 @@ impl Controller {
         let e1 = if need_z || need_v2 { cache::exp_x1(&p, x1) } else { f64::NAN };
         let z = if need_z {
             let fl_nom = cache::fl_e(&p, x1, e1);
-            let fl_x1 = if adaptive { fl_nom + self.load.correction(&p, x1) } else { fl_nom };
+            let fl_x1 = if adaptive {
+                let bias = if integral { self.sp_bias } else { 0.0 };
+                fl_nom + self.load.correction(&p, x1) + bias
+            } else {
+                fl_nom
+            };
             cache::z(&p, &c, x1, x2, x3_law, xr, v_x1, fl_x1)
         } else {
             local::Z { z1: f64::NAN, z2: f64::NAN, z3: f64::NAN }
@@ -1085,7 +1209,8 @@ impl Controller {
             let sp = self.setpoint;
             let ln = cache::ln_ratio(v_x1, sp.vr);
             let (fl_ref, x3s) = if adaptive {
-                let fl_ref = sp.fl + self.load.correction(&p, xr);
+                let bias = if integral { self.sp_bias } else { 0.0 };
+                let fl_ref = sp.fl + self.load.correction(&p, xr) + bias;
                 (fl_ref, sp.vr_a * (fl_ref + c.ap0))
             } else {
                 (sp.fl, sp.x3s)

@@ -136,7 +136,10 @@ fn run(cfg: &Config, n: usize) -> u64 {
 }
 
 fn configs() -> Vec<(&'static str, Config)> {
-    let mut v = vec![("default", Config::default()), ("adaptive", Config::adaptive()), ("pwm_pid", Config::pwm_pid())];
+    // "adaptive": Config::adaptive() as recorded before the set-point integral action
+    // (adapt_integral = false keeps it bit-identical); "adaptive_integral" at the end.
+    let pre_integral = Config { adapt_integral: false, ..Config::adaptive() };
+    let mut v = vec![("default", Config::default()), ("adaptive", pre_integral), ("pwm_pid", Config::pwm_pid())];
     for law in [Law::Local, Law::Global, Law::Combined] {
         for d in [
             DeactivationMode::None,
@@ -153,11 +156,15 @@ fn configs() -> Vec<(&'static str, Config)> {
     let mut c = Config::adaptive();
     c.law = Law::Global;
     c.deactivation = DeactivationMode::Lyapunov;
+    // As recorded before the set-point integral action existed (bit-identical).
+    c.adapt_integral = false;
     v.push(("adaptive_global_lyapunov", c));
     let mut c = Config::default();
     c.min_dwell = 3e-3;
     c.boundary_layer = 0.3;
     v.push(("dwell_layer", c));
+    // Config::adaptive() with the set-point integral action (hash recorded when it was added).
+    v.push(("adaptive_integral", Config::adaptive()));
     v
 }
 
@@ -166,7 +173,7 @@ const EXPECTED: &[u64] = &[
     0xaedcd061c8e23fb9, 0xc9573a349face9f0, 0xa6401043220fa227, 0x974b0c8cf90cd238, 0x270ac671871d197e,
     0xda21129233556c40, 0xd4315195a510a8c3, 0xc7c95f24becbbc42, 0x1b8b15b9175661e0, 0x9abf357531c09b45,
     0x991de162b9573bf8, 0x76cf63fea0f2310e, 0x78b3dba56556fd5a, 0xe3138515ec930f40, 0xaedcd061c8e23fb9,
-    0x482b88225ff2f708, 0x1acf9509a184a5d7,
+    0x482b88225ff2f708, 0x1acf9509a184a5d7, 0x9c3b23deb5cfcc91,
 ];
 
 #[test]
