@@ -127,7 +127,9 @@ fn logs(dir: &Path, prefix: &str) -> Result<String, String> {
     Ok(text)
 }
 
-fn valgrind(dir: &Path, prefix: &str, cmd: Command) -> Result<(), String> {
+/// Runs `cmd` under valgrind; `done` must appear in its stdout (the program itself succeeded:
+/// valgrind's --error-exitcode=1 hides the program's own exit code).
+fn valgrind(dir: &Path, prefix: &str, cmd: Command, done: &str) -> Result<(), String> {
     let program = cmd.get_program().to_owned();
     let args: Vec<_> = cmd.get_args().map(|a| a.to_owned()).collect();
     let mut vg = Command::new("valgrind");
@@ -146,22 +148,15 @@ fn valgrind(dir: &Path, prefix: &str, cmd: Command) -> Result<(), String> {
     }
     eprintln!("+ {vg:?}");
     let out = vg.output().map_err(|e| format!("cannot start valgrind (scripts/setup.sh installs it): {e}"))?;
-    if !out.status.success() {
-        // Exit 1 is valgrind's own --error-exitcode (judged from the log below, since third-party
-        // leaks also trigger it); anything else is the program failing.
-        let ours = out.status.code() == Some(1) && logs(dir, prefix).is_ok();
-        if !ours {
-            return Err(format!(
-                "{prefix} under valgrind failed ({}):\n{}\n{}",
-                out.status,
-                String::from_utf8_lossy(&out.stdout),
-                String::from_utf8_lossy(&out.stderr)
-            ));
-        }
-    }
+    // Exit 1 may be valgrind's own --error-exitcode (judged from the log, since third-party leaks
+    // trigger it too); whether the program itself succeeded is told by its output.
     let text = String::from_utf8_lossy(&out.stdout);
-    if prefix == "bad_inputs" && !text.contains("test result: ok") {
-        return Err(format!("the bad-input harness failed under valgrind:\n{text}\n{}", String::from_utf8_lossy(&out.stderr)));
+    if !text.contains(done) || !(out.status.success() || out.status.code() == Some(1)) {
+        return Err(format!(
+            "{prefix} under valgrind failed ({}):\n{text}\n{}",
+            out.status,
+            String::from_utf8_lossy(&out.stderr)
+        ));
     }
     Ok(())
 }
@@ -234,7 +229,7 @@ pub fn memcheck(root: &Path) -> Result<(), String> {
     let t0 = Instant::now();
     let mut cmd = Command::new(&exe);
     cmd.current_dir(root).args(["--exact", "bad_inputs_harness", "--test-threads=1"]);
-    valgrind(&dir, "bad_inputs", cmd)?;
+    valgrind(&dir, "bad_inputs", cmd, "test result: ok. 1 passed")?;
     let log = logs(&dir, "bad_inputs")?;
     loaded_both(&log, "the bad-input harness")?;
     let r = parse(&log, true);
@@ -249,7 +244,7 @@ pub fn memcheck(root: &Path) -> Result<(), String> {
     let t0 = Instant::now();
     let mut cmd = Command::new(&py);
     cmd.current_dir(root.join("tests/python")).args(["-c", script]).env("PYTHONMALLOC", "malloc");
-    valgrind(&dir, "python", cmd)?;
+    valgrind(&dir, "python", cmd, "cosimulate ok")?;
     let log = logs(&dir, "python")?;
     loaded_both(&log, "the fmpy co-simulation")?;
     let r = parse(&log, false);
