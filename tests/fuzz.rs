@@ -1499,7 +1499,8 @@ fn in_child(worker: &str, limit: Duration) -> (Option<std::process::ExitStatus>,
 /// (2e-5 s) is below half an ulp of the time (ulp(4.5e15) = 0.5): t + substep == t, the substep
 /// loop makes no progress. Minimal sequence: fmi2SetupExperiment(start 4.5e15), enter, exit,
 /// fmi2DoStep(4.5e15, 0.62). Expected: the call returns (fmi2Error with a message, or a
-/// computed step), never a hang. The controller gets the same sequence.
+/// computed step), never a hang. The controller gets the same sequence. Fixed in c3e2ed7 (both
+/// FMUs refuse a step that cannot advance the time, the plant a sub-step below the resolution).
 #[test]
 fn regression_step_at_a_huge_start_time_returns() {
     let limit = Duration::from_secs(5);
