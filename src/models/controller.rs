@@ -200,6 +200,7 @@ impl Model for Controller {
             Real::pid_kp => c.pid_kp,
             Real::pid_ki => c.pid_ki,
             Real::pid_kd => c.pid_kd,
+            Real::adapt_integral_period => c.adapt_integral_period,
             Real::Ts => p.Ts,
             Real::delta => p.delta,
             Real::k => p.k,
@@ -253,6 +254,7 @@ impl Model for Controller {
             RealIn::pid_kp => &mut c.pid_kp,
             RealIn::pid_ki => &mut c.pid_ki,
             RealIn::pid_kd => &mut c.pid_kd,
+            RealIn::adapt_integral_period => &mut c.adapt_integral_period,
             RealIn::Ts => &mut p.Ts,
             RealIn::delta => &mut p.delta,
             RealIn::k => &mut p.k,
@@ -309,6 +311,7 @@ impl Model for Controller {
             Boolean::learning => self.out.is_some_and(|o| o.learning),
             Boolean::adaptive => self.cfg.adaptive,
             Boolean::adapt_moving => self.cfg.adapt_moving,
+            Boolean::adapt_integral => self.cfg.adapt_integral,
             Boolean::x3_average => self.cfg.x3_average,
             Boolean::nan_is_sensor_fault => self.nan_is_sensor_fault,
         }
@@ -318,6 +321,7 @@ impl Model for Controller {
         match v {
             BooleanIn::adaptive => self.cfg.adaptive = x,
             BooleanIn::adapt_moving => self.cfg.adapt_moving = x,
+            BooleanIn::adapt_integral => self.cfg.adapt_integral = x,
             BooleanIn::x3_average => self.cfg.x3_average = x,
             BooleanIn::nan_is_sensor_fault => self.nan_is_sensor_fault = x,
         }
