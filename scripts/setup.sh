@@ -18,6 +18,8 @@ command -v qemu-system-arm >/dev/null 2>&1 || packages+=(qemu-system-arm)
 # mingw-w64 and wine: the win64 DLLs in the FMUs, and running them to compare with linux64.
 command -v x86_64-w64-mingw32-gcc >/dev/null 2>&1 || packages+=(gcc-mingw-w64-x86-64)
 command -v wine64 >/dev/null 2>&1 || command -v wine >/dev/null 2>&1 || packages+=(wine64)
+# valgrind: memcheck of the bad-input harness and of an fmpy co-simulation.
+command -v valgrind >/dev/null 2>&1 || packages+=(valgrind)
 # python3-venv: the test venv.
 python3 -c "import ensurepip" >/dev/null 2>&1 || packages+=(python3-venv)
 

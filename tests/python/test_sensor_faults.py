@@ -42,8 +42,6 @@ HOLD_T0 = 0.5  # the hold window starts here (the move is over by ~0.2 s)
 POSITION_INVALID, PRESSURE_INVALID, POSITION_OUT_OF_RANGE, PRESSURE_OUT_OF_RANGE, PRESSURE_STUCK = 1, 2, 3, 4, 6
 FAULT_MODE = 3
 
-PENDING = pytest.mark.xfail(reason="controller plausibility checks for jumps/stuck position pending", strict=True)
-
 
 def reference(t: float) -> float:
     return X_FROM if t < T_STEP else X_TO
@@ -242,9 +240,8 @@ def test_nan_status_depends_on_nan_is_sensor_fault(flag, status):
 
 
 # ------------------------------------------------------------------------------------------------
-# Not detected yet: stuck position while moving, spikes inside the plausible range
+# Stuck position while moving, spikes inside the plausible range (the plausibility checks)
 
-@PENDING
 def test_stuck_position_during_a_move_is_a_fault(windows):
     t0, t1 = windows["move"]
     res = run(stuck(t0, t1, "position"))
@@ -254,7 +251,6 @@ def test_stuck_position_during_a_move_is_a_fault(windows):
 SPIKES = [("position", 3e-3), ("pressure", 3e5)]
 
 
-@PENDING
 @pytest.mark.parametrize("where", ["hold", "move"])
 @pytest.mark.parametrize("which,jump", SPIKES, ids=[s[0] for s in SPIKES])
 def test_spikes_are_a_fault(windows, where, which, jump):

@@ -7,6 +7,7 @@
 //!   the fmpy suite, the thumbv7em build and its panic-freedom check).
 //! - `bench`: the benchmarks of the control and plant crates.
 
+mod memcheck;
 mod pil;
 mod ssp;
 mod win64;
@@ -46,6 +47,8 @@ enum Cmd {
     Bench,
     /// Processor-in-the-loop: the ECU firmware under QEMU against the controller FMU, sample by sample
     Pil,
+    /// Run the bad-input harness and an fmpy co-simulation under valgrind memcheck
+    Memcheck,
     /// Package, then run a Monte Carlo or grid campaign of co-simulations on Dask (tests/python/sweep.py)
     Sweep {
         /// Arguments for tests/python/sweep.py (e.g. --runs 64 --workers 2 --scheduler tcp://host:8786)
@@ -294,6 +297,8 @@ fn test() -> Res {
     // FMUs, so package first.
     package(true, true)?;
     run(cargo().args(["test", "--workspace", "--release"]))?;
+    // No memory errors or leaks of ours: the bad-input harness and an fmpy run under valgrind.
+    memcheck::memcheck(&root())?;
     // The win64 DLLs under wine against the linux64 .so files, to the last bit.
     match win64::available().and_then(|()| win64::wine().map(drop)) {
         Err(e) => eprintln!("skipping the win64 comparison: {e}"),
@@ -321,6 +326,7 @@ fn main() {
         Cmd::Test => test(),
         Cmd::Bench => bench(),
         Cmd::Pil => pil::pil(&root()),
+        Cmd::Memcheck => package(true, true).and_then(|()| memcheck::memcheck(&root())),
         Cmd::Sweep { args } => sweep(&args),
     };
     if let Err(e) = result {
