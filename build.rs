@@ -274,6 +274,14 @@ fn generate(module: &str, guid: &str, d: &Description, out: &mut String) {
             writeln!(out, "        {},", v.name).unwrap();
         }
         writeln!(out, "    }}").unwrap();
+        let out_name = format!("{enum_name}Out");
+        writeln!(out, "    /// The {ty} outputs.").unwrap();
+        writeln!(out, "    #[derive(Clone, Copy, Debug, PartialEq, Eq)]").unwrap();
+        writeln!(out, "    pub enum {out_name} {{").unwrap();
+        for v in vars.iter().filter(|v| v.causality == "output") {
+            writeln!(out, "        {},", v.name).unwrap();
+        }
+        writeln!(out, "    }}").unwrap();
         writeln!(out, "    static {}_META: [VarMeta; {}] = [", ty.to_uppercase(), vars.len()).unwrap();
         for v in &vars {
             let causality = match v.causality.as_str() {
@@ -302,6 +310,18 @@ fn generate(module: &str, guid: &str, d: &Description, out: &mut String) {
         writeln!(out, "    ];").unwrap();
         writeln!(out, "    impl Var for {enum_name} {{").unwrap();
         writeln!(out, "        type In = {in_name};").unwrap();
+        writeln!(out, "        type Out = {enum_name}Out;").unwrap();
+        writeln!(out, "        fn split(self) -> crate::vars::Split<{in_name}, {enum_name}Out> {{").unwrap();
+        writeln!(out, "            match self {{").unwrap();
+        for v in &vars {
+            if v.causality == "output" {
+                writeln!(out, "                Self::{0} => crate::vars::Split::Output({enum_name}Out::{0}),", v.name).unwrap();
+            } else {
+                writeln!(out, "                Self::{0} => crate::vars::Split::Settable({in_name}::{0}),", v.name).unwrap();
+            }
+        }
+        writeln!(out, "            }}").unwrap();
+        writeln!(out, "        }}").unwrap();
         writeln!(out, "        type Value = {rust_ty};").unwrap();
         writeln!(out, "        fn start(v: {in_name}) -> {rust_ty} {{").unwrap();
         writeln!(out, "            v.start()").unwrap();

@@ -11,7 +11,7 @@
 
 use crate::fmi2::*;
 use crate::state_bytes::{Reader, StateError, Writer};
-use crate::vars::{Causality, Var, Variability};
+use crate::vars::{Causality, Split, Var, Variability};
 use std::ffi::{c_char, CStr, CString};
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::path::PathBuf;
@@ -27,13 +27,37 @@ pub trait Model: Clone + 'static {
 
     /// A model holding the XML's start values (fmi2Instantiate and fmi2Reset).
     fn new() -> Self;
-    fn get_real(&self, v: Self::Real) -> f64;
-    fn get_integer(&self, v: Self::Integer) -> i32;
-    fn get_boolean(&self, v: Self::Boolean) -> bool;
+    /// Settable variables read back (the bindings write these with [`crate::settable_fields!`],
+    /// which also writes the setters from the same list).
+    fn get_real_in(&self, v: <Self::Real as Var>::In) -> f64;
+    fn get_integer_in(&self, v: <Self::Integer as Var>::In) -> i32;
+    fn get_boolean_in(&self, v: <Self::Boolean as Var>::In) -> bool;
+    /// The outputs.
+    fn get_real_out(&self, v: <Self::Real as Var>::Out) -> f64;
+    fn get_integer_out(&self, v: <Self::Integer as Var>::Out) -> i32;
+    fn get_boolean_out(&self, v: <Self::Boolean as Var>::Out) -> bool;
     /// Values arrive checked: finite, inside [min, max], the variable settable in this state.
     fn set_real(&mut self, v: <Self::Real as Var>::In, x: f64);
     fn set_integer(&mut self, v: <Self::Integer as Var>::In, x: i32);
     fn set_boolean(&mut self, v: <Self::Boolean as Var>::In, x: bool);
+    fn get_real(&self, v: Self::Real) -> f64 {
+        match v.split() {
+            Split::Settable(s) => self.get_real_in(s),
+            Split::Output(o) => self.get_real_out(o),
+        }
+    }
+    fn get_integer(&self, v: Self::Integer) -> i32 {
+        match v.split() {
+            Split::Settable(s) => self.get_integer_in(s),
+            Split::Output(o) => self.get_integer_out(o),
+        }
+    }
+    fn get_boolean(&self, v: Self::Boolean) -> bool {
+        match v.split() {
+            Split::Settable(s) => self.get_boolean_in(s),
+            Split::Output(o) => self.get_boolean_out(o),
+        }
+    }
     /// NaN and Inf are refused with fmi2Error, except for an input the model handles itself as
     /// a sensor fault (fmi2Warning then): the controller's measurements, when it is asked to.
     fn non_finite_is_sensor_fault(&self, _v: <Self::Real as Var>::In) -> bool {
@@ -50,6 +74,25 @@ pub trait Model: Clone + 'static {
     fn save(&self, w: &mut Writer);
     /// The exact inverse of `save`; must validate what it reads.
     fn load(&mut self, r: &mut Reader) -> Result<(), StateError>;
+}
+
+/// Writes a binding's getter and setter of its settable variables of one type from one list of
+/// `variable => field path` pairs, so each variable's field is named once. The match is
+/// exhaustive: a settable variable missing from the list, or one the XML lacks, fails to compile.
+#[macro_export]
+macro_rules! settable_fields {
+    ($get:ident, $set:ident, $In:ident, $T:ty { $($name:ident => $($field:ident).+),* $(,)? }) => {
+        fn $get(&self, v: $In) -> $T {
+            match v {
+                $($In::$name => self.$($field).+,)*
+            }
+        }
+        fn $set(&mut self, v: $In, x: $T) {
+            match v {
+                $($In::$name => self.$($field).+ = x,)*
+            }
+        }
+    };
 }
 
 /// Sets every input and parameter of `m` to its XML start value (the bindings' `new`).

@@ -27,10 +27,20 @@ pub struct VarMeta {
     pub unit: &'static str,
 }
 
+/// A variable is either settable (an input or a parameter) or an output.
+pub enum Split<I, O> {
+    Settable(I),
+    Output(O),
+}
+
 /// A generated variable enum (one per FMU and type).
 pub trait Var: Copy + 'static {
     /// The enum of the settable subset (inputs and parameters).
     type In: Copy;
+    /// The enum of the outputs.
+    type Out: Copy;
+    /// Which of the two this variable is.
+    fn split(self) -> Split<Self::In, Self::Out>;
     /// The Rust type of the values (f64, i32, bool).
     type Value: Copy;
     /// The XML's start value of a settable variable.

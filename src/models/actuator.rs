@@ -3,7 +3,10 @@
 //! The valve inputs are handed to the plant at the start of each step, as commands given at the
 //! current communication point; the plant applies its dead time and integrates across the step.
 
-use crate::generated::actuator::{Boolean, BooleanIn, Integer, IntegerIn, Real, RealIn, GUID, LOG_CATEGORIES, MODEL_IDENTIFIER};
+use crate::generated::actuator::{
+    Boolean, BooleanIn, BooleanOut, Integer, IntegerIn, IntegerOut, Real, RealIn, RealOut, GUID, LOG_CATEGORIES,
+    MODEL_IDENTIFIER,
+};
 use crate::layer::{Log, Model};
 use crate::persist_struct;
 use crate::state_bytes::{Persist, Reader, StateError, Writer};
@@ -60,109 +63,53 @@ impl Model for Actuator {
         })
     }
 
-    fn get_real(&self, v: Real) -> f64 {
-        let p = &self.params;
+    crate::settable_fields!(get_real_in, set_real, RealIn, f64 {
+        A => params.A, P0 => params.P0, T0 => params.T0, R => params.R, M => params.M, D => params.D,
+        Kl => params.Kl, Ll => params.Ll, Ml => params.Ml, V0 => params.V0, Umax => params.Umax,
+        PS => params.PS, stroke => params.stroke, valve_delay => params.valve_delay,
+        valve_open_time => params.valve_open_time, valve_close_time => params.valve_close_time,
+        supply_capacity => params.supply_capacity, exhaust_capacity => params.exhaust_capacity,
+        position_start => position_start, coulomb_friction => params.coulomb_friction,
+        static_friction => params.static_friction, position_quantum => params.position_quantum,
+        position_noise => params.position_noise, pressure_noise => params.pressure_noise,
+        sensor_period => params.sensor_period, substep => params.substep,
+    });
+    crate::settable_fields!(get_integer_in, set_integer, IntegerIn, i32 {
+        flow_model => flow_model, noise_seed => noise_seed,
+    });
+    crate::settable_fields!(get_boolean_in, set_boolean, BooleanIn, bool {
+        valve_supply => valve_supply, valve_exhaust => valve_exhaust,
+    });
+
+    fn get_real_out(&self, v: RealOut) -> f64 {
         // Before the plant exists (a failed initialisation), report the start state at rest.
-        let rest = || {
-            let x3 = cp::x3_at_rest(p, self.position_start);
-            (self.position_start, x3, x3 / cp::volume(p, self.position_start))
+        let Some(pl) = &self.plant else {
+            let x3 = cp::x3_at_rest(&self.params, self.position_start);
+            let p = x3 / cp::volume(&self.params, self.position_start);
+            return match v {
+                RealOut::position | RealOut::position_true => self.position_start,
+                RealOut::pressure | RealOut::pressure_true => p,
+                RealOut::x3 => x3,
+                RealOut::velocity | RealOut::mass_flow => 0.0,
+            };
         };
         match v {
-            Real::position => self.plant.as_ref().map_or(rest().0, |pl| pl.measured_position()),
-            Real::velocity => self.plant.as_ref().map_or(0.0, |pl| pl.x2()),
-            Real::pressure => self.plant.as_ref().map_or(rest().2, |pl| pl.measured_pressure()),
-            Real::x3 => self.plant.as_ref().map_or(rest().1, |pl| pl.x3()),
-            Real::mass_flow => self.plant.as_ref().map_or(0.0, |pl| pl.mass_flow()),
-            Real::position_true => self.plant.as_ref().map_or(rest().0, |pl| pl.x1()),
-            Real::pressure_true => self.plant.as_ref().map_or(rest().2, |pl| pl.pressure()),
-            Real::A => p.A,
-            Real::P0 => p.P0,
-            Real::T0 => p.T0,
-            Real::R => p.R,
-            Real::M => p.M,
-            Real::D => p.D,
-            Real::Kl => p.Kl,
-            Real::Ll => p.Ll,
-            Real::Ml => p.Ml,
-            Real::V0 => p.V0,
-            Real::Umax => p.Umax,
-            Real::PS => p.PS,
-            Real::stroke => p.stroke,
-            Real::valve_delay => p.valve_delay,
-            Real::valve_open_time => p.valve_open_time,
-            Real::valve_close_time => p.valve_close_time,
-            Real::supply_capacity => p.supply_capacity,
-            Real::exhaust_capacity => p.exhaust_capacity,
-            Real::position_start => self.position_start,
-            Real::coulomb_friction => p.coulomb_friction,
-            Real::static_friction => p.static_friction,
-            Real::position_quantum => p.position_quantum,
-            Real::position_noise => p.position_noise,
-            Real::pressure_noise => p.pressure_noise,
-            Real::sensor_period => p.sensor_period,
-            Real::substep => p.substep,
+            RealOut::position => pl.measured_position(),
+            RealOut::velocity => pl.x2(),
+            RealOut::pressure => pl.measured_pressure(),
+            RealOut::x3 => pl.x3(),
+            RealOut::mass_flow => pl.mass_flow(),
+            RealOut::position_true => pl.x1(),
+            RealOut::pressure_true => pl.pressure(),
         }
     }
 
-    fn set_real(&mut self, v: RealIn, x: f64) {
-        let p = &mut self.params;
-        let field = match v {
-            RealIn::A => &mut p.A,
-            RealIn::P0 => &mut p.P0,
-            RealIn::T0 => &mut p.T0,
-            RealIn::R => &mut p.R,
-            RealIn::M => &mut p.M,
-            RealIn::D => &mut p.D,
-            RealIn::Kl => &mut p.Kl,
-            RealIn::Ll => &mut p.Ll,
-            RealIn::Ml => &mut p.Ml,
-            RealIn::V0 => &mut p.V0,
-            RealIn::Umax => &mut p.Umax,
-            RealIn::PS => &mut p.PS,
-            RealIn::stroke => &mut p.stroke,
-            RealIn::valve_delay => &mut p.valve_delay,
-            RealIn::valve_open_time => &mut p.valve_open_time,
-            RealIn::valve_close_time => &mut p.valve_close_time,
-            RealIn::supply_capacity => &mut p.supply_capacity,
-            RealIn::exhaust_capacity => &mut p.exhaust_capacity,
-            RealIn::position_start => &mut self.position_start,
-            RealIn::coulomb_friction => &mut p.coulomb_friction,
-            RealIn::static_friction => &mut p.static_friction,
-            RealIn::position_quantum => &mut p.position_quantum,
-            RealIn::position_noise => &mut p.position_noise,
-            RealIn::pressure_noise => &mut p.pressure_noise,
-            RealIn::sensor_period => &mut p.sensor_period,
-            RealIn::substep => &mut p.substep,
-        };
-        *field = x;
+    fn get_integer_out(&self, v: IntegerOut) -> i32 {
+        match v {}
     }
 
-    fn get_integer(&self, v: Integer) -> i32 {
-        match v {
-            Integer::flow_model => self.flow_model,
-            Integer::noise_seed => self.noise_seed,
-        }
-    }
-
-    fn set_integer(&mut self, v: IntegerIn, x: i32) {
-        match v {
-            IntegerIn::flow_model => self.flow_model = x,
-            IntegerIn::noise_seed => self.noise_seed = x,
-        }
-    }
-
-    fn get_boolean(&self, v: Boolean) -> bool {
-        match v {
-            Boolean::valve_supply => self.valve_supply,
-            Boolean::valve_exhaust => self.valve_exhaust,
-        }
-    }
-
-    fn set_boolean(&mut self, v: BooleanIn, x: bool) {
-        match v {
-            BooleanIn::valve_supply => self.valve_supply = x,
-            BooleanIn::valve_exhaust => self.valve_exhaust = x,
-        }
+    fn get_boolean_out(&self, v: BooleanOut) -> bool {
+        match v {}
     }
 
     fn update_initial(&mut self, start_time: f64) -> Result<(), String> {

@@ -8,7 +8,8 @@
 //! with the inputs the master sets at the start time).
 
 use crate::generated::controller::{
-    Boolean, BooleanIn, Integer, IntegerIn, Real, RealIn, GUID, LOG_CATEGORIES, MODEL_IDENTIFIER,
+    Boolean, BooleanIn, BooleanOut, Integer, IntegerIn, IntegerOut, Real, RealIn, RealOut, GUID, LOG_CATEGORIES,
+    MODEL_IDENTIFIER,
 };
 use crate::layer::{Log, Model};
 use crate::persist_struct;
@@ -126,20 +127,6 @@ impl Controller {
             copy.step(self.measurement(), self.position_ref)
         });
     }
-
-    fn real_output(&self, v: Real) -> Option<f64> {
-        let o = self.out?;
-        Some(match v {
-            Real::flow_cmd => o.w,
-            Real::V1 => o.V1,
-            Real::V2 => o.V2,
-            Real::velocity_est => o.velocity_est,
-            Real::x3_est => o.x3_est,
-            Real::eps => o.eps,
-            Real::load_ref => o.fl_ref,
-            _ => return None,
-        })
-    }
 }
 
 impl Model for Controller {
@@ -168,162 +155,61 @@ impl Model for Controller {
         })
     }
 
-    fn get_real(&self, v: Real) -> f64 {
-        let c = &self.cfg;
-        let p = &c.params;
+    crate::settable_fields!(get_real_in, set_real, RealIn, f64 {
+        position_ref => position_ref, position => position, pressure => pressure,
+        c1 => cfg.c1, c2 => cfg.c2, band => cfg.band, band_enter => cfg.band_enter, band_leave => cfg.band_leave,
+        min_dwell => cfg.min_dwell, velocity_pole => cfg.velocity_pole, pos_margin => cfg.pos_margin,
+        p_min => cfg.p_min, p_max => cfg.p_max, valve_dead_time => cfg.valve_dead_time,
+        max_position_jump => cfg.max_position_jump, max_pressure_jump => cfg.max_pressure_jump,
+        stop_margin => cfg.stop_margin, adapt_gain => cfg.adapt_gain, boundary_layer => cfg.boundary_layer,
+        boundary_layer_leave => cfg.boundary_layer_leave, pwm_period => cfg.pwm_period, pid_kp => cfg.pid_kp,
+        pid_ki => cfg.pid_ki, pid_kd => cfg.pid_kd, adapt_integral_period => cfg.adapt_integral_period,
+        Ts => cfg.params.Ts, delta => cfg.params.delta, k => cfg.params.k, b => cfg.params.b,
+        alpha1 => cfg.params.alpha1, beta1 => cfg.params.beta1, lambda1 => cfg.params.lambda1,
+        alpha2 => cfg.params.alpha2, beta2 => cfg.params.beta2, lambda2 => cfg.params.lambda2,
+        A => cfg.params.A, P0 => cfg.params.P0, T0 => cfg.params.T0, R => cfg.params.R, M => cfg.params.M,
+        D => cfg.params.D, Kl => cfg.params.Kl, Ll => cfg.params.Ll, Ml => cfg.params.Ml, V0 => cfg.params.V0,
+        Umax => cfg.params.Umax, stroke => cfg.params.stroke,
+    });
+    crate::settable_fields!(get_integer_in, set_integer, IntegerIn, i32 {
+        law => law, deactivation => deactivation, stuck_samples => stuck_samples,
+        recovery_samples => recovery_samples,
+    });
+    crate::settable_fields!(get_boolean_in, set_boolean, BooleanIn, bool {
+        adaptive => cfg.adaptive, adapt_moving => cfg.adapt_moving, adapt_integral => cfg.adapt_integral,
+        x3_average => cfg.x3_average, nan_is_sensor_fault => nan_is_sensor_fault,
+    });
+
+    /// Before the first sample the valves are closed and nothing has been computed (zeros).
+    fn get_real_out(&self, v: RealOut) -> f64 {
+        let Some(o) = self.out else { return 0.0 };
         match v {
-            Real::position_ref => self.position_ref,
-            Real::position => self.position,
-            Real::pressure => self.pressure,
-            // Before the first sample the valves are closed and nothing has been computed.
-            Real::flow_cmd | Real::V1 | Real::V2 | Real::velocity_est | Real::x3_est | Real::eps | Real::load_ref => {
-                self.real_output(v).unwrap_or(0.0)
-            }
-            Real::c1 => c.c1,
-            Real::c2 => c.c2,
-            Real::band => c.band,
-            Real::band_enter => c.band_enter,
-            Real::band_leave => c.band_leave,
-            Real::min_dwell => c.min_dwell,
-            Real::velocity_pole => c.velocity_pole,
-            Real::pos_margin => c.pos_margin,
-            Real::p_min => c.p_min,
-            Real::p_max => c.p_max,
-            Real::valve_dead_time => c.valve_dead_time,
-            Real::max_position_jump => c.max_position_jump,
-            Real::max_pressure_jump => c.max_pressure_jump,
-            Real::stop_margin => c.stop_margin,
-            Real::adapt_gain => c.adapt_gain,
-            Real::boundary_layer => c.boundary_layer,
-            Real::boundary_layer_leave => c.boundary_layer_leave,
-            Real::pwm_period => c.pwm_period,
-            Real::pid_kp => c.pid_kp,
-            Real::pid_ki => c.pid_ki,
-            Real::pid_kd => c.pid_kd,
-            Real::adapt_integral_period => c.adapt_integral_period,
-            Real::Ts => p.Ts,
-            Real::delta => p.delta,
-            Real::k => p.k,
-            Real::b => p.b,
-            Real::alpha1 => p.alpha1,
-            Real::beta1 => p.beta1,
-            Real::lambda1 => p.lambda1,
-            Real::alpha2 => p.alpha2,
-            Real::beta2 => p.beta2,
-            Real::lambda2 => p.lambda2,
-            Real::A => p.A,
-            Real::P0 => p.P0,
-            Real::T0 => p.T0,
-            Real::R => p.R,
-            Real::M => p.M,
-            Real::D => p.D,
-            Real::Kl => p.Kl,
-            Real::Ll => p.Ll,
-            Real::Ml => p.Ml,
-            Real::V0 => p.V0,
-            Real::Umax => p.Umax,
-            Real::stroke => p.stroke,
+            RealOut::flow_cmd => o.w,
+            RealOut::V1 => o.V1,
+            RealOut::V2 => o.V2,
+            RealOut::velocity_est => o.velocity_est,
+            RealOut::x3_est => o.x3_est,
+            RealOut::eps => o.eps,
+            RealOut::load_ref => o.fl_ref,
         }
     }
 
-    fn set_real(&mut self, v: RealIn, x: f64) {
-        let c = &mut self.cfg;
-        let p = &mut c.params;
-        let field = match v {
-            RealIn::position_ref => &mut self.position_ref,
-            RealIn::position => &mut self.position,
-            RealIn::pressure => &mut self.pressure,
-            RealIn::c1 => &mut c.c1,
-            RealIn::c2 => &mut c.c2,
-            RealIn::band => &mut c.band,
-            RealIn::band_enter => &mut c.band_enter,
-            RealIn::band_leave => &mut c.band_leave,
-            RealIn::min_dwell => &mut c.min_dwell,
-            RealIn::velocity_pole => &mut c.velocity_pole,
-            RealIn::pos_margin => &mut c.pos_margin,
-            RealIn::p_min => &mut c.p_min,
-            RealIn::p_max => &mut c.p_max,
-            RealIn::valve_dead_time => &mut c.valve_dead_time,
-            RealIn::max_position_jump => &mut c.max_position_jump,
-            RealIn::max_pressure_jump => &mut c.max_pressure_jump,
-            RealIn::stop_margin => &mut c.stop_margin,
-            RealIn::adapt_gain => &mut c.adapt_gain,
-            RealIn::boundary_layer => &mut c.boundary_layer,
-            RealIn::boundary_layer_leave => &mut c.boundary_layer_leave,
-            RealIn::pwm_period => &mut c.pwm_period,
-            RealIn::pid_kp => &mut c.pid_kp,
-            RealIn::pid_ki => &mut c.pid_ki,
-            RealIn::pid_kd => &mut c.pid_kd,
-            RealIn::adapt_integral_period => &mut c.adapt_integral_period,
-            RealIn::Ts => &mut p.Ts,
-            RealIn::delta => &mut p.delta,
-            RealIn::k => &mut p.k,
-            RealIn::b => &mut p.b,
-            RealIn::alpha1 => &mut p.alpha1,
-            RealIn::beta1 => &mut p.beta1,
-            RealIn::lambda1 => &mut p.lambda1,
-            RealIn::alpha2 => &mut p.alpha2,
-            RealIn::beta2 => &mut p.beta2,
-            RealIn::lambda2 => &mut p.lambda2,
-            RealIn::A => &mut p.A,
-            RealIn::P0 => &mut p.P0,
-            RealIn::T0 => &mut p.T0,
-            RealIn::R => &mut p.R,
-            RealIn::M => &mut p.M,
-            RealIn::D => &mut p.D,
-            RealIn::Kl => &mut p.Kl,
-            RealIn::Ll => &mut p.Ll,
-            RealIn::Ml => &mut p.Ml,
-            RealIn::V0 => &mut p.V0,
-            RealIn::Umax => &mut p.Umax,
-            RealIn::stroke => &mut p.stroke,
-        };
-        *field = x;
-    }
-
-    fn get_integer(&self, v: Integer) -> i32 {
+    fn get_integer_out(&self, v: IntegerOut) -> i32 {
+        let Some(o) = self.out else { return 0 }; // mode 0: deactivated
         match v {
-            Integer::mode => self.out.map_or(cc::Mode::Deactivated as i32, |o| o.mode as i32),
-            Integer::switch_count => self.out.map_or(0, |o| i32::try_from(o.switch_count).unwrap_or(i32::MAX)),
-            Integer::fault_code => self.out.and_then(|o| o.fault).map_or(0, |f| f.code()),
-            Integer::law => self.law,
-            Integer::deactivation => self.deactivation,
-            Integer::stuck_samples => self.stuck_samples,
-            Integer::recovery_samples => self.recovery_samples,
+            IntegerOut::mode => o.mode as i32,
+            IntegerOut::switch_count => i32::try_from(o.switch_count).unwrap_or(i32::MAX),
+            IntegerOut::fault_code => o.fault.map_or(0, |f| f.code()),
         }
     }
 
-    fn set_integer(&mut self, v: IntegerIn, x: i32) {
+    fn get_boolean_out(&self, v: BooleanOut) -> bool {
+        let Some(o) = self.out else { return false }; // valves closed, no fault
         match v {
-            IntegerIn::law => self.law = x,
-            IntegerIn::deactivation => self.deactivation = x,
-            IntegerIn::stuck_samples => self.stuck_samples = x,
-            IntegerIn::recovery_samples => self.recovery_samples = x,
-        }
-    }
-
-    fn get_boolean(&self, v: Boolean) -> bool {
-        let valve = self.out.map_or(cc::Valve::Closed, |o| o.valve);
-        match v {
-            Boolean::valve_supply => valve.supply_open(),
-            Boolean::valve_exhaust => valve.exhaust_open(),
-            Boolean::fault => self.out.is_some_and(|o| o.fault.is_some()),
-            Boolean::learning => self.out.is_some_and(|o| o.learning),
-            Boolean::adaptive => self.cfg.adaptive,
-            Boolean::adapt_moving => self.cfg.adapt_moving,
-            Boolean::adapt_integral => self.cfg.adapt_integral,
-            Boolean::x3_average => self.cfg.x3_average,
-            Boolean::nan_is_sensor_fault => self.nan_is_sensor_fault,
-        }
-    }
-
-    fn set_boolean(&mut self, v: BooleanIn, x: bool) {
-        match v {
-            BooleanIn::adaptive => self.cfg.adaptive = x,
-            BooleanIn::adapt_moving => self.cfg.adapt_moving = x,
-            BooleanIn::adapt_integral => self.cfg.adapt_integral = x,
-            BooleanIn::x3_average => self.cfg.x3_average = x,
-            BooleanIn::nan_is_sensor_fault => self.nan_is_sensor_fault = x,
+            BooleanOut::valve_supply => o.valve.supply_open(),
+            BooleanOut::valve_exhaust => o.valve.exhaust_open(),
+            BooleanOut::fault => o.fault.is_some(),
+            BooleanOut::learning => o.learning,
         }
     }
 
