@@ -359,17 +359,6 @@ fn generate(module: &str, guid: &str, d: &Description, out: &mut String) {
         }
         writeln!(out, "            }}").unwrap();
         writeln!(out, "        }}").unwrap();
-        writeln!(out, "        fn settable(self) -> Option<{in_name}> {{").unwrap();
-        writeln!(out, "            match self {{").unwrap();
-        for v in &vars {
-            if settable.iter().any(|s| s.name == v.name) {
-                writeln!(out, "                Self::{0} => Some({in_name}::{0}),", v.name).unwrap();
-            } else {
-                writeln!(out, "                Self::{} => None,", v.name).unwrap();
-            }
-        }
-        writeln!(out, "            }}").unwrap();
-        writeln!(out, "        }}").unwrap();
         writeln!(out, "    }}").unwrap();
         writeln!(out, "    impl {in_name} {{").unwrap();
         writeln!(out, "        /// The start value from the XML.").unwrap();

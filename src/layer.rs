@@ -234,7 +234,8 @@ impl Log {
     }
 }
 
-/// What a saved FMU state holds: the layer's part and a copy of the model.
+/// Everything an FMU state holds: the layer's part of the instance and its model. The instance
+/// keeps its own as `core`, so saving is a clone and restoring an assignment.
 #[derive(Clone)]
 struct Snapshot<M> {
     state: State,
@@ -249,11 +250,7 @@ const INSTANCE_MAGIC: u64 = 0x434c_5554_4348_464d; // "CLUTCHFM"
 pub struct Instance<M: Model> {
     magic: u64,
     log: Log,
-    state: State,
-    start_time: f64,
-    stop_time: Option<f64>,
-    time: f64,
-    model: M,
+    core: Snapshot<M>,
     /// FMU states handed out by fmi2GetFMUstate/fmi2DeSerializeFMUstate and not yet freed: a
     /// pointer the host passes back is checked against this list before it is used.
     saved: Vec<*mut Snapshot<M>>,
@@ -262,22 +259,6 @@ pub struct Instance<M: Model> {
 }
 
 impl<M: Model> Instance<M> {
-    fn snapshot(&self) -> Snapshot<M> {
-        Snapshot {
-            state: self.state,
-            start_time: self.start_time,
-            stop_time: self.stop_time,
-            time: self.time,
-            model: self.model.clone(),
-        }
-    }
-    fn restore(&mut self, s: &Snapshot<M>) {
-        self.state = s.state;
-        self.start_time = s.start_time;
-        self.stop_time = s.stop_time;
-        self.time = s.time;
-        self.model = s.model.clone();
-    }
     fn owns(&self, p: fmi2FMUstate) -> bool {
         !p.is_null() && self.saved.contains(&(p as *mut Snapshot<M>))
     }
@@ -296,10 +277,10 @@ unsafe fn call<M: Model>(
     if inst.magic != INSTANCE_MAGIC {
         return fmi2Status::Error;
     }
-    if allowed & inst.state.bit() == 0 {
-        inst.log.error(&format!("{func}: illegal call sequence (the instance is in state {:?})", inst.state));
-        if inst.state != State::Fatal {
-            inst.state = State::Error;
+    if allowed & inst.core.state.bit() == 0 {
+        inst.log.error(&format!("{func}: illegal call sequence (the instance is in state {:?})", inst.core.state));
+        if inst.core.state != State::Fatal {
+            inst.core.state = State::Error;
         }
         return fmi2Status::Error;
     }
@@ -308,7 +289,7 @@ unsafe fn call<M: Model>(
         Ok(Ok(status)) => status,
         Ok(Err(message)) => {
             inst.log.error(&format!("{func}: {message}"));
-            inst.state = State::Error;
+            inst.core.state = State::Error;
             fmi2Status::Error
         }
         Err(panic) => {
@@ -318,7 +299,7 @@ unsafe fn call<M: Model>(
                 .or_else(|| panic.downcast_ref::<String>().cloned())
                 .unwrap_or_else(|| "unknown panic".into());
             inst.log.fatal(&format!("{func}: internal error, the instance cannot continue ({what})"));
-            inst.state = State::Fatal;
+            inst.core.state = State::Fatal;
             fmi2Status::Fatal
         }
     }
@@ -389,7 +370,7 @@ pub unsafe fn instantiate<M: Model>(
         name: cstring_lossy(&instance_name),
         on: logging_on != FMI2_FALSE,
         categories: M::LOG_CATEGORIES,
-        enabled: vec![true; M::LOG_CATEGORIES.len()],
+        enabled: vec![logging_on != FMI2_FALSE; M::LOG_CATEGORIES.len()],
     };
     let result = catch_unwind(AssertUnwindSafe(|| -> Result<Box<Instance<M>>, String> {
         if name.is_null() || instance_name.trim().is_empty() {
@@ -422,11 +403,7 @@ pub unsafe fn instantiate<M: Model>(
         Ok(Box::new(Instance {
             magic: INSTANCE_MAGIC,
             log: log.clone(),
-            state: State::Instantiated,
-            start_time: 0.0,
-            stop_time: None,
-            time: 0.0,
-            model: M::new(),
+            core: Snapshot { state: State::Instantiated, start_time: 0.0, stop_time: None, time: 0.0, model: M::new() },
             saved: Vec::new(),
             resource_dir,
         }))
@@ -515,43 +492,43 @@ pub unsafe fn setup_experiment<M: Model>(
         } else {
             None
         };
-        inst.start_time = start_time;
-        inst.stop_time = stop;
-        inst.time = start_time;
+        inst.core.start_time = start_time;
+        inst.core.stop_time = stop;
+        inst.core.time = start_time;
         Ok(fmi2Status::OK)
     })
 }
 
 pub unsafe fn enter_initialization_mode<M: Model>(c: fmi2Component) -> fmi2Status {
     call::<M>(c, "fmi2EnterInitializationMode", allowed::INSTANTIATED, |inst| {
-        inst.state = State::InitializationMode;
-        inst.time = inst.start_time;
+        inst.core.state = State::InitializationMode;
+        inst.core.time = inst.core.start_time;
         Ok(fmi2Status::OK)
     })
 }
 
 pub unsafe fn exit_initialization_mode<M: Model>(c: fmi2Component) -> fmi2Status {
     call::<M>(c, "fmi2ExitInitializationMode", allowed::INIT, |inst| {
-        inst.model.exit_initialization(inst.start_time, &inst.log)?;
-        inst.state = State::StepComplete;
+        inst.core.model.exit_initialization(inst.core.start_time, &inst.log)?;
+        inst.core.state = State::StepComplete;
         Ok(fmi2Status::OK)
     })
 }
 
 pub unsafe fn terminate<M: Model>(c: fmi2Component) -> fmi2Status {
     call::<M>(c, "fmi2Terminate", allowed::TERMINATE, |inst| {
-        inst.state = State::Terminated;
+        inst.core.state = State::Terminated;
         Ok(fmi2Status::OK)
     })
 }
 
 pub unsafe fn reset<M: Model>(c: fmi2Component) -> fmi2Status {
     call::<M>(c, "fmi2Reset", allowed::ALL_BUT_FATAL, |inst| {
-        inst.model = M::new();
-        inst.state = State::Instantiated;
-        inst.start_time = 0.0;
-        inst.stop_time = None;
-        inst.time = 0.0;
+        inst.core.model = M::new();
+        inst.core.state = State::Instantiated;
+        inst.core.start_time = 0.0;
+        inst.core.stop_time = None;
+        inst.core.time = 0.0;
         Ok(fmi2Status::OK)
     })
 }
@@ -562,34 +539,30 @@ fn in_range(meta: &crate::vars::VarMeta, value: f64) -> bool {
 }
 
 /// Resolves every value reference before anything is read or written, so a bad call changes nothing.
-fn resolve<V: Var>(vrs: &[fmi2ValueReference]) -> Result<Vec<V>, String> {
-    vrs.iter()
-        .map(|&vr| V::from_vr(vr).ok_or_else(|| format!("unknown {} value reference {vr}", V::KIND)))
-        .collect()
+fn resolve<M: Model, V: Var>(vrs: &[fmi2ValueReference]) -> Result<Vec<V>, String> {
+    vrs.iter().map(|&vr| V::from_vr(vr).ok_or_else(|| unknown_vr::<M>(V::KIND, vr))).collect()
 }
 
-/// Mentions the variable a wrongly typed value reference would have named.
-fn explain_type<M: Model>(message: String, vrs: &[fmi2ValueReference]) -> String {
-    for &vr in vrs {
-        let other = [
-            M::Real::from_vr(vr).map(|v| (M::Real::KIND, v.meta().name)),
-            M::Integer::from_vr(vr).map(|v| (M::Integer::KIND, v.meta().name)),
-            M::Boolean::from_vr(vr).map(|v| (M::Boolean::KIND, v.meta().name)),
-        ];
-        if let Some((kind, name)) = other.into_iter().flatten().next() {
-            if message.contains(&format!("reference {vr}")) && !message.contains(kind) {
-                return format!("{message} (value reference {vr} is the {kind} variable {name})");
-            }
+/// The message for a value reference that is no `kind` variable; it names the variable of another
+/// type the reference belongs to, if any (the usual mistake: the right name, the wrong function).
+fn unknown_vr<M: Model>(kind: &str, vr: fmi2ValueReference) -> String {
+    let other = [
+        M::Real::from_vr(vr).map(|v| (M::Real::KIND, v.meta().name)),
+        M::Integer::from_vr(vr).map(|v| (M::Integer::KIND, v.meta().name)),
+        M::Boolean::from_vr(vr).map(|v| (M::Boolean::KIND, v.meta().name)),
+    ];
+    match other.into_iter().flatten().next() {
+        Some((other_kind, name)) => {
+            format!("unknown {kind} value reference {vr} (value reference {vr} is the {other_kind} variable {name})")
         }
+        None => format!("unknown {kind} value reference {vr}"),
     }
-    message
 }
 
-unsafe fn slices<'a, T, U>(
+unsafe fn slices<'a, T>(
     vr: *const fmi2ValueReference,
     n: usize,
     values: *const T,
-    _marker: std::marker::PhantomData<U>,
 ) -> Result<(&'a [fmi2ValueReference], &'a [T]), String> {
     if n == 0 {
         return Ok((&[], &[]));
@@ -604,8 +577,8 @@ unsafe fn slices<'a, T, U>(
 }
 
 fn prepare_get<M: Model>(inst: &mut Instance<M>) -> Result<(), String> {
-    if inst.state == State::InitializationMode {
-        inst.model.update_initial(inst.start_time)?;
+    if inst.core.state == State::InitializationMode {
+        inst.core.model.update_initial(inst.core.start_time)?;
     }
     Ok(())
 }
@@ -620,11 +593,11 @@ unsafe fn get<M: Model, V: Var, T: Copy>(
     read: impl Fn(&M, V) -> T,
 ) -> fmi2Status {
     call::<M>(c, func, allowed::GET, |inst| {
-        let (vrs, _) = slices(vr, n, values as *const T, std::marker::PhantomData::<()>)?;
-        let vars = resolve::<V>(vrs).map_err(|m| explain_type::<M>(m, vrs))?;
+        let (vrs, _) = slices(vr, n, values as *const T)?;
+        let vars = resolve::<M, V>(vrs)?;
         prepare_get(inst)?;
         for (i, v) in vars.into_iter().enumerate() {
-            *values.add(i) = read(&inst.model, v);
+            *values.add(i) = read(&inst.core.model, v);
         }
         Ok(fmi2Status::OK)
     })
@@ -642,25 +615,25 @@ unsafe fn set<M: Model, V: Var, T: Copy>(
     write: impl Fn(&mut M, V::In, T),
 ) -> fmi2Status {
     call::<M>(c, func, allowed::SET, |inst| {
-        let mut status = fmi2Status::OK;
-        let (vrs, vals) = slices(vr, n, values, std::marker::PhantomData::<()>)?;
-        let vars = resolve::<V>(vrs).map_err(|m| explain_type::<M>(m, vrs))?;
+        // Reported only once every value has passed: a refused call changes and reports nothing else.
+        let mut warnings = Vec::new();
+        let (vrs, vals) = slices(vr, n, values)?;
+        let vars = resolve::<M, V>(vrs)?;
         let mut settable = Vec::with_capacity(n);
         for (&v, &x) in vars.iter().zip(vals) {
             let meta = v.meta();
             let Some(s) = v.settable() else {
                 return Err(format!("{} is an output and cannot be set", meta.name));
             };
-            let after_init = !matches!(inst.state, State::Instantiated | State::InitializationMode);
+            let after_init = !matches!(inst.core.state, State::Instantiated | State::InitializationMode);
             if after_init && meta.causality == Causality::Parameter && meta.variability == Variability::Fixed {
                 return Err(format!("{} is a fixed parameter and cannot be set after initialisation", meta.name));
             }
             let value = match check(x) {
                 Ok(value) => value,
                 // A measurement the model itself treats as a sensor fault (only when asked to).
-                Err(e) if sensor_fault(&inst.model, s) => {
-                    inst.log.warning(&format!("{func}: {}: {e}; accepted as a sensor fault", meta.name));
-                    status = fmi2Status::Warning;
+                Err(e) if sensor_fault(&inst.core.model, s) => {
+                    warnings.push(format!("{func}: {}: {e}; accepted as a sensor fault", meta.name));
                     settable.push((s, x));
                     continue;
                 }
@@ -678,9 +651,12 @@ unsafe fn set<M: Model, V: Var, T: Copy>(
             settable.push((s, x));
         }
         for (s, x) in settable {
-            write(&mut inst.model, s, x);
+            write(&mut inst.core.model, s, x);
         }
-        Ok(status)
+        for w in &warnings {
+            inst.log.warning(w);
+        }
+        Ok(if warnings.is_empty() { fmi2Status::OK } else { fmi2Status::Warning })
     })
 }
 
@@ -707,22 +683,22 @@ pub unsafe fn set_boolean<M: Model>(c: fmi2Component, vr: *const fmi2ValueRefere
 /// Neither FMU has String variables: any value reference is unknown.
 pub unsafe fn get_string<M: Model>(c: fmi2Component, vr: *const fmi2ValueReference, n: usize, v: *mut fmi2String) -> fmi2Status {
     call::<M>(c, "fmi2GetString", allowed::GET, |_| {
-        let (vrs, _) = slices(vr, n, v as *const fmi2String, std::marker::PhantomData::<()>)?;
+        let (vrs, _) = slices(vr, n, v as *const fmi2String)?;
         match vrs.first() {
             None => Ok(fmi2Status::OK),
-            Some(vr) => Err(explain_type::<M>(format!("unknown String value reference {vr}"), vrs)),
+            Some(&vr) => Err(unknown_vr::<M>("String", vr)),
         }
     })
 }
 pub unsafe fn set_string<M: Model>(c: fmi2Component, vr: *const fmi2ValueReference, n: usize, v: *const fmi2String) -> fmi2Status {
     call::<M>(c, "fmi2SetString", allowed::SET, |_| {
-        let (vrs, vals) = slices(vr, n, v, std::marker::PhantomData::<()>)?;
+        let (vrs, vals) = slices(vr, n, v)?;
         if vals.iter().any(|s| s.is_null()) {
             return Err("a string value is NULL".into());
         }
         match vrs.first() {
             None => Ok(fmi2Status::OK),
-            Some(vr) => Err(explain_type::<M>(format!("unknown String value reference {vr}"), vrs)),
+            Some(&vr) => Err(unknown_vr::<M>("String", vr)),
         }
     })
 }
@@ -733,22 +709,22 @@ pub unsafe fn do_step<M: Model>(c: fmi2Component, t: f64, h: f64, _no_set_prior:
             return Err(format!("communicationStepSize {h} must be positive and finite"));
         }
         // The master's time may differ from ours by rounding of its own sums, not by more.
-        let tol = 1e-9 * (1.0 + inst.time.abs()) + 1e-6 * h;
+        let tol = 1e-9 * (1.0 + inst.core.time.abs()) + 1e-6 * h;
         if t + h == t {
             return Err(format!("communicationStepSize {h} does not advance the time {t} (below its resolution)"));
         }
-        if !t.is_finite() || (t - inst.time).abs() > tol {
-            return Err(format!("currentCommunicationPoint {t} is not the FMU's time {}", inst.time));
+        if !t.is_finite() || (t - inst.core.time).abs() > tol {
+            return Err(format!("currentCommunicationPoint {t} is not the FMU's time {}", inst.core.time));
         }
-        if let Some(stop) = inst.stop_time {
+        if let Some(stop) = inst.core.stop_time {
             if t + h > stop + tol {
                 return Err(format!("the step to {} goes past the stop time {stop}", t + h));
             }
         }
-        if let Err(e) = inst.model.do_step(t, h, &inst.log) {
+        if let Err(e) = inst.core.model.do_step(t, h, &inst.log) {
             return Err(format!("step from t = {t} failed: {e}"));
         }
-        inst.time = t + h;
+        inst.core.time = t + h;
         Ok(fmi2Status::OK)
     })
 }
@@ -831,7 +807,7 @@ pub unsafe fn get_status<M: Model>(c: fmi2Component, kind: fmi2StatusKind, value
     status::<M, _>(c, "fmi2GetStatus", kind, value, |_, _| None)
 }
 pub unsafe fn get_real_status<M: Model>(c: fmi2Component, kind: fmi2StatusKind, value: *mut f64) -> fmi2Status {
-    status::<M, _>(c, "fmi2GetRealStatus", kind, value, |inst, k| (k == FMI2_LAST_SUCCESSFUL_TIME).then_some(inst.time))
+    status::<M, _>(c, "fmi2GetRealStatus", kind, value, |inst, k| (k == FMI2_LAST_SUCCESSFUL_TIME).then_some(inst.core.time))
 }
 pub unsafe fn get_integer_status<M: Model>(c: fmi2Component, kind: fmi2StatusKind, value: *mut fmi2Integer) -> fmi2Status {
     status::<M, _>(c, "fmi2GetIntegerStatus", kind, value, |_, _| None)
@@ -847,7 +823,7 @@ pub unsafe fn get_string_status<M: Model>(c: fmi2Component, kind: fmi2StatusKind
 pub unsafe fn get_fmu_state<M: Model>(c: fmi2Component, state: *mut fmi2FMUstate) -> fmi2Status {
     call::<M>(c, "fmi2GetFMUstate", allowed::ALL_BUT_FATAL, |inst| {
         let state = out_ptr(state, "FMUstate")?;
-        let snap = inst.snapshot();
+        let snap = inst.core.clone();
         if (*state).is_null() {
             let p = Box::into_raw(Box::new(snap));
             inst.saved.push(p);
@@ -866,8 +842,7 @@ pub unsafe fn set_fmu_state<M: Model>(c: fmi2Component, state: fmi2FMUstate) -> 
         if !inst.owns(state) {
             return Err("FMUstate is NULL or not a state of this instance".into());
         }
-        let snap = (*(state as *mut Snapshot<M>)).clone();
-        inst.restore(&snap);
+        inst.core = (*(state as *const Snapshot<M>)).clone();
         Ok(fmi2Status::OK)
     })
 }

@@ -54,5 +54,10 @@ pub trait Var: Copy + 'static {
     fn of(v: Self::In) -> Self;
     fn from_vr(vr: u32) -> Option<Self>;
     fn meta(self) -> &'static VarMeta;
-    fn settable(self) -> Option<Self::In>;
+    fn settable(self) -> Option<Self::In> {
+        match self.split() {
+            Split::Settable(s) => Some(s),
+            Split::Output(_) => None,
+        }
+    }
 }

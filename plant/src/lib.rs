@@ -549,7 +549,9 @@ enum Event {
     Release,
 }
 
-/// Safety bound of integration loop iterations per unit of `h/substep` (Zeno guard).
+/// Safety bound on the state events located within one `advance` call, whatever its length
+/// (Zeno guard): physical steps have a few per millisecond, so a master that takes very long
+/// communication steps with stick-slip friction may meet it and should take shorter ones.
 const MAX_EVENTS_PER_ADVANCE: usize = 10_000;
 
 impl Plant {
@@ -747,7 +749,10 @@ impl Plant {
         while self.t < tb {
             let rem = tb - self.t;
             let n = libm::ceil(rem / hmax - 1e-9);
-            let (t_next, hs) = if n <= 1.0 { (tb, rem) } else { let tn = self.t + rem / n; (tn, tn - self.t) };
+            // At a time so large that a sub-step is below its resolution, t + rem/n rounds back
+            // to t: take the rest of the segment in one step, so the loop always progresses.
+            let tn = self.t + rem / n;
+            let (t_next, hs) = if n <= 1.0 || tn <= self.t { (tb, rem) } else { (tn, tn - self.t) };
             let y0 = self.y;
             let y1 = self.rk4(self.t, &y0, hs);
             if self.crossed(&y1).is_some() {

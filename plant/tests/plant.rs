@@ -701,3 +701,22 @@ fn orifice_piston_hitting_lower_stop_with_momentum() {
     pl.advance(0.5).unwrap();
     assert!((pl.x1() - 0.001).abs() < 1e-6, "x1 = {}", pl.x1());
 }
+
+/// At a time so large that a sub-step is at most an ulp of it, the integrator still progresses
+/// (found in review: t = 1.5e11 s with the 20 us sub-step, and t = 1e8 s with a 10 ns sub-step,
+/// never returned from `advance`).
+#[test]
+fn advance_progresses_at_huge_times() {
+    // (4.5e15: one ulp is 0.5 s, so the step must be longer than that to move the time at all.)
+    for (t0, substep, h) in [(1.5e11, 2e-5, 1e-3), (1e8, 1e-8, 1e-3), (4.5e15, 2e-5, 1.0)] {
+        let params = Params { substep, ..Params::default() };
+        let mut plant = Plant::new(params, Init::AtRest { x1: 0.01 }, t0).unwrap();
+        plant.set_valves(true, false);
+        for _ in 0..3 {
+            let before = plant.time();
+            plant.advance(h).unwrap();
+            assert!(plant.time() > before, "t0 = {t0}, substep = {substep}");
+        }
+        assert!(plant.x1().is_finite() && plant.x3().is_finite());
+    }
+}

@@ -139,10 +139,6 @@ impl Model for Actuator {
         if substeps > MAX_SUBSTEPS_PER_STEP {
             return Err(format!("a step of {h} s is {substeps:e} integrator sub-steps; at most {MAX_SUBSTEPS_PER_STEP:e} per step"));
         }
-        let end = plant.time() + h;
-        if end + substep == end {
-            return Err(format!("at t = {end:e} s the time resolution is coarser than the {substep} s integrator sub-step"));
-        }
         plant.set_valves(self.valve_supply, self.valve_exhaust);
         plant.advance(h).map_err(|e| e.to_string())
     }

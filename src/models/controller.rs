@@ -87,7 +87,7 @@ pub struct Controller {
 impl Controller {
     fn config(&self) -> Result<cc::Config, String> {
         let mut cfg = self.cfg;
-        cfg.law = cc::Law::from_i32(self.law).ok_or_else(|| format!("law {} is not 0, 1 or 2", self.law))?;
+        cfg.law = cc::Law::from_i32(self.law).ok_or_else(|| format!("law {} is not 0, 1, 2 or 3", self.law))?;
         cfg.deactivation = cc::DeactivationMode::from_i32(self.deactivation)
             .ok_or_else(|| format!("deactivation {} is not 0..3", self.deactivation))?;
         cfg.stuck_samples = u32::try_from(self.stuck_samples).map_err(|_| "stuck_samples must not be negative")?;
@@ -96,7 +96,7 @@ impl Controller {
         Ok(cfg)
     }
 
-    /// A freshly built controller (building tabulates eps, about 20 ms), reused while the
+    /// A freshly built controller (building tabulates eps, about 15 ms), reused while the
     /// configuration is unchanged: getters in initialisation mode ask for one repeatedly.
     fn build(&mut self) -> Result<cc::Controller, String> {
         let cfg = self.config()?;
@@ -249,7 +249,7 @@ impl Model for Controller {
         // controller time) is refused rather than computed for hours; and the sample counter must
         // be where the time says (it is, unless a forged FMU state was loaded).
         let due = libm::ceil(end / ts) - self.next_sample as f64;
-        if (self.next_sample - self.first_sample(t)).abs() > 1 {
+        if self.next_sample.checked_sub(self.first_sample(t)).is_none_or(|d| d.unsigned_abs() > 1) {
             return Err(format!("the controller's sample counter {} does not match the time {t} s", self.next_sample));
         }
         if due > MAX_SAMPLES_PER_STEP {
@@ -276,7 +276,8 @@ impl Model for Controller {
     }
 
     fn load(&mut self, r: &mut Reader) -> Result<(), StateError> {
-        self.next_sample = r.u64()? as i64;
+        self.next_sample = i64::try_from(r.u64()?)
+            .map_err(|_| StateError("serialized controller state has an invalid sample counter".into()))?;
         self.ctrl = match Option::<cc::ControllerState>::get(r)? {
             None => None,
             Some(s) => {

@@ -308,8 +308,7 @@ fn test() -> Res {
     run(cargo().args(["build", "-p", "clutch-control", "--target", "thumbv7em-none-eabihf", "--release"]))?;
     run(Command::new("bash").current_dir(root()).arg("control/check-panic-free.sh"))?;
     // The firmware on the same controller crate, under QEMU, against the packaged controller FMU.
-    std::env::set_var("PIL_SKIP_PACKAGE", "1");
-    pil::pil(&root())?;
+    pil::pil(&root(), false)?;
     let py = python()?;
     run(Command::new(py).current_dir(root()).args(["-m", "pytest", "-q", "tests/python"]))
 }
@@ -325,7 +324,7 @@ fn main() {
         Cmd::Demo { args } => demo(&args),
         Cmd::Test => test(),
         Cmd::Bench => bench(),
-        Cmd::Pil => pil::pil(&root()),
+        Cmd::Pil => pil::pil(&root(), true),
         Cmd::Memcheck => package(true, true).and_then(|()| memcheck::memcheck(&root())),
         Cmd::Sweep { args } => sweep(&args),
     };

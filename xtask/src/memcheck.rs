@@ -163,8 +163,7 @@ fn valgrind(dir: &Path, prefix: &str, cmd: Command, done: &str) -> Result<(), St
 
 /// Builds the bad_inputs test binary and returns its path (from cargo's JSON messages).
 fn harness_executable(root: &Path) -> Result<PathBuf, String> {
-    let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
-    let out = Command::new(cargo)
+    let out = super::cargo()
         .current_dir(root)
         .args(["test", "--release", "--no-run", "--test", "bad_inputs", "--message-format=json"])
         .output()
@@ -236,10 +235,7 @@ pub fn memcheck(root: &Path) -> Result<(), String> {
     lines.push(judge("bad-input harness (tests/bad_inputs.rs, bad_inputs_harness)", &r, t0.elapsed().as_secs_f64(), &mut failures));
 
     // 2. An fmpy co-simulation of the closed loop.
-    let py = root.join(".venv/bin/python");
-    if !py.is_file() {
-        return Err(format!("{} missing: the venv is made by `cargo xtask test` / python()", py.display()));
-    }
+    let py = super::python()?;
     let script = "import cosim; res = cosim.cosimulate(t_end=0.3); assert len(res.t) == 301; print('cosimulate ok')";
     let t0 = Instant::now();
     let mut cmd = Command::new(&py);

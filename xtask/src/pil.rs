@@ -1,6 +1,6 @@
 //! `cargo xtask pil`: processor-in-the-loop test of the ECU firmware (`ecu/`) under QEMU.
 //!
-//! 1. Package the FMUs (`cargo xtask package`, skipped with `PIL_SKIP_PACKAGE=1`).
+//! 1. Package the FMUs (`cargo xtask package`; `cargo xtask test` has done so already).
 //! 2. Record, with fmpy and `tests/python/cosim.py` (only `cosimulate` and `clutch_sequence`),
 //!    two closed-loop runs of the controller FMU with the actuator FMU: the clutch sequence
 //!    with the nominal plant, and the same sequence with a load-model error (plant Kl, Ll, Ml
@@ -16,7 +16,7 @@
 
 use std::collections::BTreeMap;
 use super::run;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
@@ -177,10 +177,8 @@ fn num(m: &BTreeMap<String, String>, k: &str) -> Result<f64, String> {
 }
 
 /// The PIL test (see the module docs).
-pub fn pil(root: &Path) -> Result<(), String> {
-    let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
-    let target = std::env::var("CARGO_TARGET_DIR").map(PathBuf::from).unwrap_or_else(|_| root.join("target"));
-    let dir = target.join("pil");
+pub fn pil(root: &Path, package_first: bool) -> Result<(), String> {
+    let dir = super::target_dir().join("pil");
     std::fs::create_dir_all(&dir).map_err(|e| format!("{}: {e}", dir.display()))?;
     for entry in std::fs::read_dir(&dir).map_err(|e| e.to_string())? {
         let p = entry.map_err(|e| e.to_string())?.path();
@@ -190,13 +188,10 @@ pub fn pil(root: &Path) -> Result<(), String> {
     }
 
     // 1. FMUs (and the venv with fmpy).
-    if std::env::var_os("PIL_SKIP_PACKAGE").is_none() {
-        run(Command::new(&cargo).current_dir(root).args(["run", "--quiet", "-p", "xtask", "--", "package"]))?;
+    if package_first {
+        super::package(true, true)?;
     }
-    let py = root.join(".venv/bin/python");
-    if !py.exists() {
-        return Err(format!("{} missing: run `cargo xtask package` first", py.display()));
-    }
+    let py = super::python()?;
 
     // 2. Record the traces.
     let script = dir.join("record_trace.py");
@@ -206,7 +201,7 @@ pub fn pil(root: &Path) -> Result<(), String> {
     // 3. Firmware: its own workspace and target dir, its own .cargo/config.toml (target, flags).
     let ecu = root.join("ecu");
     let ecu_target = ecu.join("target");
-    run(Command::new(&cargo)
+    run(super::cargo()
         .current_dir(&ecu)
         .env("CARGO_TARGET_DIR", &ecu_target)
         .env_remove("RUSTFLAGS")

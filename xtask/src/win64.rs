@@ -35,7 +35,7 @@ fn objdump() -> String {
 }
 
 fn cargo(root: &Path, target_dir: &Path) -> Command {
-    let mut c = Command::new(std::env::var("CARGO").unwrap_or_else(|_| "cargo".into()));
+    let mut c = super::cargo();
     c.current_dir(root).env("CARGO_TARGET_DIR", target_dir);
     c
 }
