@@ -207,3 +207,29 @@ pub fn known_loop(n: u32) {
         );
     }
 }
+
+/// The fault handlers both board images use: a watchdog timeout (its NMI), a HardFault and a panic
+/// end the run with a failure exit status that the PIL and image tests see. A macro, not functions
+/// in this library, so that the linker cannot drop them: each binary defines them itself.
+#[macro_export]
+macro_rules! board_fault_handlers {
+    () => {
+        #[cortex_m_rt::exception]
+        unsafe fn NonMaskableInt() {
+            cortex_m_semihosting::hprintln!("ERROR watchdog timeout (NMI)");
+            $crate::board::exit(false)
+        }
+
+        #[cortex_m_rt::exception]
+        unsafe fn HardFault(_ef: &cortex_m_rt::ExceptionFrame) -> ! {
+            cortex_m_semihosting::hprintln!("ERROR HardFault");
+            $crate::board::exit(false)
+        }
+
+        #[panic_handler]
+        fn panic(_: &core::panic::PanicInfo) -> ! {
+            cortex_m_semihosting::hprintln!("ERROR panic");
+            $crate::board::exit(false)
+        }
+    };
+}

@@ -256,20 +256,4 @@ fn SysTick() {
     });
 }
 
-#[exception]
-unsafe fn NonMaskableInt() {
-    hprintln!("ERROR watchdog timeout (NMI)");
-    board::exit(false)
-}
-
-#[exception]
-unsafe fn HardFault(_ef: &cortex_m_rt::ExceptionFrame) -> ! {
-    hprintln!("ERROR HardFault");
-    board::exit(false)
-}
-
-#[panic_handler]
-fn panic(_: &core::panic::PanicInfo) -> ! {
-    hprintln!("ERROR panic");
-    board::exit(false)
-}
+clutch_ecu::board_fault_handlers!();
