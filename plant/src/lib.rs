@@ -206,6 +206,14 @@ fn perr(field: &'static str, reason: &'static str) -> ParamError {
     ParamError { field, reason }
 }
 
+/// What a parameter must be besides finite (see [`Params::validate`]).
+#[derive(Clone, Copy)]
+enum Rule {
+    Any,
+    Positive,
+    NonNegative,
+}
+
 impl Params {
     /// The paper's model: ideal flow (eq. 2), no dead time, no ramps, no friction, no sensor
     /// effects. End stops stay (the stroke is a physical limit).
@@ -216,73 +224,43 @@ impl Params {
     /// Checks every field: finite, positive where a zero/negative value is unphysical, ordering
     /// constraints (PS > P0, static_friction >= coulomb_friction).
     pub fn validate(&self) -> Result<(), ParamError> {
-        let all: &[(&'static str, f64)] = &[
-            ("A", self.A),
-            ("P0", self.P0),
-            ("T0", self.T0),
-            ("R", self.R),
-            ("M", self.M),
-            ("PS", self.PS),
-            ("D", self.D),
-            ("Kl", self.Kl),
-            ("Ll", self.Ll),
-            ("Ml", self.Ml),
-            ("V0", self.V0),
-            ("Umax", self.Umax),
-            ("stroke", self.stroke),
-            ("supply_capacity", self.supply_capacity),
-            ("exhaust_capacity", self.exhaust_capacity),
-            ("valve_delay", self.valve_delay),
-            ("valve_open_time", self.valve_open_time),
-            ("valve_close_time", self.valve_close_time),
-            ("coulomb_friction", self.coulomb_friction),
-            ("static_friction", self.static_friction),
-            ("position_quantum", self.position_quantum),
-            ("position_noise", self.position_noise),
-            ("pressure_noise", self.pressure_noise),
-            ("sensor_period", self.sensor_period),
-            ("substep", self.substep),
+        // Every numeric field once, with what it must be besides finite.
+        use Rule::{Any, NonNegative, Positive};
+        let fields: &[(&'static str, f64, Rule)] = &[
+            ("A", self.A, Positive),
+            ("P0", self.P0, Positive),
+            ("T0", self.T0, Positive),
+            ("R", self.R, Positive),
+            ("M", self.M, Positive),
+            ("PS", self.PS, Positive),
+            ("D", self.D, NonNegative),
+            ("Kl", self.Kl, Any),
+            ("Ll", self.Ll, NonNegative),
+            ("Ml", self.Ml, Any),
+            ("V0", self.V0, Positive),
+            ("Umax", self.Umax, Positive),
+            ("stroke", self.stroke, Positive),
+            ("supply_capacity", self.supply_capacity, Positive),
+            ("exhaust_capacity", self.exhaust_capacity, Positive),
+            ("valve_delay", self.valve_delay, NonNegative),
+            ("valve_open_time", self.valve_open_time, NonNegative),
+            ("valve_close_time", self.valve_close_time, NonNegative),
+            ("coulomb_friction", self.coulomb_friction, NonNegative),
+            ("static_friction", self.static_friction, NonNegative),
+            ("position_quantum", self.position_quantum, NonNegative),
+            ("position_noise", self.position_noise, NonNegative),
+            ("pressure_noise", self.pressure_noise, NonNegative),
+            ("sensor_period", self.sensor_period, Positive),
+            ("substep", self.substep, Positive),
         ];
-        for (name, v) in all.iter() {
+        for &(name, v, rule) in fields {
             if !v.is_finite() {
                 return Err(perr(name, "must be finite (not NaN or infinite)"));
             }
-        }
-        let positive: &[(&'static str, f64)] = &[
-            ("A", self.A),
-            ("P0", self.P0),
-            ("T0", self.T0),
-            ("R", self.R),
-            ("M", self.M),
-            ("PS", self.PS),
-            ("V0", self.V0),
-            ("Umax", self.Umax),
-            ("stroke", self.stroke),
-            ("supply_capacity", self.supply_capacity),
-            ("exhaust_capacity", self.exhaust_capacity),
-            ("sensor_period", self.sensor_period),
-            ("substep", self.substep),
-        ];
-        for (name, v) in positive.iter() {
-            if *v <= 0.0 {
-                return Err(perr(name, "must be > 0"));
-            }
-        }
-        let nonneg: &[(&'static str, f64)] = &[
-            ("D", self.D),
-            ("Ll", self.Ll),
-            ("valve_delay", self.valve_delay),
-            ("valve_open_time", self.valve_open_time),
-            ("valve_close_time", self.valve_close_time),
-            ("coulomb_friction", self.coulomb_friction),
-            ("static_friction", self.static_friction),
-            ("position_quantum", self.position_quantum),
-            ("position_noise", self.position_noise),
-            ("pressure_noise", self.pressure_noise),
-        ];
-        for (name, v) in nonneg.iter() {
-            if *v < 0.0 {
-                return Err(perr(name, "must be >= 0"));
+            match rule {
+                Positive if v <= 0.0 => return Err(perr(name, "must be > 0")),
+                NonNegative if v < 0.0 => return Err(perr(name, "must be >= 0")),
+                _ => {}
             }
         }
         if self.PS <= self.P0 {
