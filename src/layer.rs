@@ -8,6 +8,12 @@
 //! - a panic (a bug of ours): fmi2Fatal, the instance enters the Fatal state (only free is allowed).
 //!
 //! Models know nothing of FMI: a binding (src/models/) implements [`Model`] for one model crate.
+//!
+//! # Safety
+//! Each `pub unsafe fn` here is the body of the fmi2 function of the same name and has that
+//! function's contract from the FMI 2.0 standard: the instance is one this library returned, and
+//! non-NULL pointers point to as many elements as the counts say. NULL pointers are checked.
+#![allow(clippy::missing_safety_doc)] // the contract is the standard's, stated once above
 
 use crate::fmi2::*;
 use crate::state_bytes::{Reader, StateError, Writer};
