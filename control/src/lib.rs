@@ -1207,7 +1207,9 @@ impl Controller {
         let (sv, v2, fl_ref) = if need_s {
             self.setpoint.load(&p, &c);
             let sp = self.setpoint;
-            let ln = cache::ln_ratio(v_x1, sp.vr);
+            // Lean mode without V2 and without the boundary layer needs only the sign of s
+            // (w2 = −Umax·sgn(s)): cache::s_sign decides it without the log when it can.
+            let sign_only = !need_v2 && !(layer_in > 0.0);
             let (fl_ref, x3s) = if adaptive {
                 let bias = if integral { self.sp_bias } else { 0.0 };
                 let fl_ref = sp.fl + self.load.correction(&p, xr) + bias;
@@ -1215,14 +1217,19 @@ impl Controller {
             } else {
                 (sp.fl, sp.x3s)
             };
-            let sv = cache::s(&p, &c, x3_law, x3s, ln);
+            let ln = if sign_only { f64::NAN } else { cache::ln_ratio(v_x1, sp.vr) };
+            let sv = if sign_only {
+                cache::s_sign(&p, &c, x3_law, x3s, v_x1, sp.vr)
+            } else {
+                cache::s(&p, &c, x3_law, x3s, ln)
+            };
             let v2 = if need_v2 {
                 let F_x1 = cache::fl_integral_e(&p, &c, x1, e1);
                 let fl_int = if adaptive {
                     (F_x1 + self.load.correction_integral(&p, x1))
-                        - (sp.F + self.load.correction_integral(&p, xr))
+                        - (cache::setpoint_F(&p, &c, &sp) + self.load.correction_integral(&p, xr))
                 } else {
-                    F_x1 - sp.F
+                    F_x1 - cache::setpoint_F(&p, &c, &sp)
                 };
                 cache::V2(&c, x1, x2, x3_law, xr, x3s, fl_int, ln)
             } else {
