@@ -1,12 +1,14 @@
 #!/usr/bin/env bash
-# Prove that Controller::step (and Controller::new, Controller::with_eps_table) cannot reach panic machinery on the MCU.
+# Prove that Controller::step (and Controller::new, Controller::with_eps_table), in f32 and in f64,
+# cannot reach panic machinery on the MCU.
 #
 # What it checks, precisely:
 #  1. Builds clutch-control for thumbv7em-none-eabihf in release.
 #  2. Disassembles every object of the clutch-control rlib and of the libm rlib with their
 #     relocations (llvm-objdump -dr), builds the call/reference graph between symbols
 #     (rustc puts every function in its own section, so each relocation belongs to one
-#     function), and walks it from every `Controller::step` and `Controller::new` symbol.
+#     function), and walks it from the monomorphic entry points `clutch_control::instances::
+#     {step,new,with_eps_table}_{f32,f64}` (generic code has machine code only where instantiated).
 #     Fails if any reachable symbol is panic machinery (core::panicking::*, panic_bounds_check,
 #     unwrap_failed, expect_failed, slice index failures, assert_failed, panic_fmt,
 #     core::fmt::*, core::result::unwrap_failed, ...).
@@ -101,9 +103,11 @@ def demangle(names):
         return dict(zip(names, out))
     except Exception:
         return {n: n for n in names}
-roots = [s for s in graph if re.search(r"Controller\d*(4step|3new|14with_eps_table)", s)]
-if not any("4step" in r for r in roots):
-    print("FAIL: Controller::step symbol not found in the rlib"); sys.exit(1)
+# Roots: the monomorphic entry points of both float types (clutch_control::instances).
+roots = [s for s in graph if re.search(r"9instances\d+(step|new|with_eps_table)_f(32|64)", s)]
+for want in ("step_f32", "step_f64", "new_f32", "new_f64"):
+    if not any(want in r for r in roots):
+        print(f"FAIL: clutch_control::instances::{want} not found in the rlib"); sys.exit(1)
 seen, stack = set(), list(roots)
 while stack:
     s = stack.pop()

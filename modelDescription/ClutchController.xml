@@ -124,6 +124,7 @@
     <ScalarVariable name="V0" valueReference="39" description="Chamber volume at x1 = 0 [m3] (appendix)" causality="parameter" variability="fixed" initial="exact"><Real unit="m3" start="0.000148" min="0"/></ScalarVariable>
     <ScalarVariable name="Umax" valueReference="40" description="Valve mass flow capacity [kg/s] (eq. 1, appendix)" causality="parameter" variability="fixed" initial="exact"><Real unit="kg/s" start="0.003" min="0"/></ScalarVariable>
     <ScalarVariable name="stroke" valueReference="41" description="Piston stroke [m]: the set point is clamped to [0, stroke]" causality="parameter" variability="fixed" initial="exact"><Real unit="m" start="0.025" min="0"/></ScalarVariable>
+    <ScalarVariable name="precision" valueReference="114" description="Float type the controller computes in: 0 double (f64), 1 single (f32, the arithmetic of the Cortex-M4F ECU firmware, which then makes the same decisions bit for bit)" causality="parameter" variability="fixed" initial="exact"><Integer start="0" min="0" max="1"/></ScalarVariable>
   </ModelVariables>
   <ModelStructure>
     <Outputs>

@@ -331,7 +331,7 @@ fn bad_inputs_harness() {
             i.set_integer(&[fixed_int.vr], &[0])
         });
         let range_cases: Vec<(&str, f64)> = if id == CONTROLLER {
-            vec![("law", 5.0), ("law", -1.0), ("deactivation", 4.0), ("recovery_samples", 0.0), ("Ts", 0.0), ("Ts", 2.0), ("k", -1.0)]
+            vec![("law", 5.0), ("law", -1.0), ("deactivation", 4.0), ("recovery_samples", 0.0), ("precision", 2.0), ("Ts", 0.0), ("Ts", 2.0), ("k", -1.0)]
         } else {
             vec![("flow_model", 2.0), ("flow_model", -1.0), ("noise_seed", -1.0), ("A", -0.01), ("substep", -1e-5)]
         };

@@ -26,6 +26,7 @@
 
 use crate::model::{fl, fl_integral, fl_prime};
 use crate::params::Params;
+use crate::real::Real;
 
 /// Number of knots of the correction curve over [0, stroke].
 pub const KNOTS: usize = 13;
@@ -33,46 +34,46 @@ pub const KNOTS: usize = 13;
 /// Piecewise-linear load correction c_i [N] at the knots x_i = stroke·i/(KNOTS−1).
 /// Starts at (and [`LoadEstimate::reset`]s to) zero: the nominal curve.
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct LoadEstimate {
+pub struct LoadEstimate<R = f64> {
     /// Corrections at the knots [N].
-    pub c: [f64; KNOTS],
+    pub c: [R; KNOTS],
 }
 
-impl Default for LoadEstimate {
+impl<R: Real> Default for LoadEstimate<R> {
     fn default() -> Self {
-        LoadEstimate { c: [0.0; KNOTS] }
+        LoadEstimate { c: [R::ZERO; KNOTS] }
     }
 }
 
 /// Segment index i (knots i, i+1) and fraction t ∈ [0, 1] of x, x clamped to [0, stroke].
 /// NaN maps to (0, 0).
-fn segment(p: &Params, x: f64) -> (usize, f64) {
-    let n = (KNOTS - 1) as f64;
+fn segment<R: Real>(p: &Params<R>, x: R) -> (usize, R) {
+    let n = R::of_u32((KNOTS - 1) as u32);
     let u = x / p.stroke * n;
     // NaN fails both comparisons and ends at 0.
-    let u = if u > 0.0 { if u < n { u } else { n } } else { 0.0 };
-    let i = libm::floor(u) as usize;
+    let u = if u > R::ZERO { if u < n { u } else { n } } else { R::ZERO };
+    let i = u.floor().to_usize();
     let i = if i >= KNOTS - 1 { KNOTS - 2 } else { i };
-    (i, u - i as f64)
+    (i, u - R::of_u32(i as u32))
 }
 
-impl LoadEstimate {
+impl<R: Real> LoadEstimate<R> {
     /// Knot spacing [m].
-    pub fn spacing(p: &Params) -> f64 {
-        p.stroke / (KNOTS - 1) as f64
+    pub fn spacing(p: &Params<R>) -> R {
+        p.stroke / R::of_u32((KNOTS - 1) as u32)
     }
 
-    fn knot(&self, i: usize) -> f64 {
-        self.c.get(i).copied().unwrap_or(0.0)
+    fn knot(&self, i: usize) -> R {
+        self.c.get(i).copied().unwrap_or(R::ZERO)
     }
 
     /// Back to the nominal curve (all corrections zero).
     pub fn reset(&mut self) {
-        self.c = [0.0; KNOTS];
+        self.c = [R::ZERO; KNOTS];
     }
 
     /// Correction Σ c_i·hat_i(x) [N] (constant beyond the ends of the stroke).
-    pub fn correction(&self, p: &Params, x: f64) -> f64 {
+    pub fn correction(&self, p: &Params<R>, x: R) -> R {
         let (i, t) = segment(p, x);
         let a = self.knot(i);
         let b = self.knot(i + 1);
@@ -80,46 +81,46 @@ impl LoadEstimate {
     }
 
     /// Slope of the correction [N/m] (0 beyond the ends of the stroke).
-    pub fn correction_slope(&self, p: &Params, x: f64) -> f64 {
-        if !(x > 0.0 && x < p.stroke) {
-            return 0.0;
+    pub fn correction_slope(&self, p: &Params<R>, x: R) -> R {
+        if !(x > R::ZERO && x < p.stroke) {
+            return R::ZERO;
         }
         let (i, _) = segment(p, x);
         (self.knot(i + 1) - self.knot(i)) / Self::spacing(p)
     }
 
     /// ∫₀^x correction [J] (x < 0 and x > stroke extend the end values).
-    pub fn correction_integral(&self, p: &Params, x: f64) -> f64 {
+    pub fn correction_integral(&self, p: &Params<R>, x: R) -> R {
         let h = Self::spacing(p);
-        let below = if x < 0.0 { self.knot(0) * x } else { 0.0 };
-        let beyond = if x > p.stroke { self.knot(KNOTS - 1) * (x - p.stroke) } else { 0.0 };
+        let below = if x < R::ZERO { self.knot(0) * x } else { R::ZERO };
+        let beyond = if x > p.stroke { self.knot(KNOTS - 1) * (x - p.stroke) } else { R::ZERO };
         let (i, t) = segment(p, x);
-        let mut sum = 0.0;
+        let mut sum = R::ZERO;
         for (j, pair) in self.c.windows(2).enumerate() {
             if j >= i {
                 break;
             }
             if let [a, b] = pair {
-                sum += 0.5 * h * (a + b);
+                sum += R::of(0.5) * h * (*a + *b);
             }
         }
         let a = self.knot(i);
         let b = self.knot(i + 1);
-        sum + h * (a * t + 0.5 * (b - a) * t * t) + below + beyond
+        sum + h * (a * t + R::of(0.5) * (b - a) * t * t) + below + beyond
     }
 
     /// Estimated load fl_nom(x) + correction(x) [N].
-    pub fn fl(&self, p: &Params, x: f64) -> f64 {
+    pub fn fl(&self, p: &Params<R>, x: R) -> R {
         fl(p, x) + self.correction(p, x)
     }
 
     /// Derivative of the estimated load [N/m].
-    pub fn fl_prime(&self, p: &Params, x: f64) -> f64 {
+    pub fn fl_prime(&self, p: &Params<R>, x: R) -> R {
         fl_prime(p, x) + self.correction_slope(p, x)
     }
 
     /// Antiderivative of the estimated load [J] (nominal F plus ∫₀^x correction).
-    pub fn fl_integral(&self, p: &Params, x: f64) -> f64 {
+    pub fn fl_integral(&self, p: &Params<R>, x: R) -> R {
         fl_integral(p, x) + self.correction_integral(p, x)
     }
 
@@ -130,19 +131,19 @@ impl LoadEstimate {
     /// unchanged.
     // max/min instead of f64::clamp (clamp asserts min <= max: a panic path).
     #[allow(clippy::manual_clamp)]
-    pub fn update(&mut self, p: &Params, x: f64, force: f64, gain: f64, bound: f64) -> f64 {
-        if !(x >= 0.0 && x <= p.stroke && force.is_finite() && gain.is_finite()) {
-            return 0.0;
+    pub fn update(&mut self, p: &Params<R>, x: R, force: R, gain: R, bound: R) -> R {
+        if !(x >= R::ZERO && x <= p.stroke && force.is_finite() && gain.is_finite()) {
+            return R::ZERO;
         }
         let (i, t) = segment(p, x);
-        let (hi, hj) = (1.0 - t, t);
+        let (hi, hj) = (R::ONE - t, t);
         let e = force - fl(p, x) - self.correction(p, x);
         if !e.is_finite() {
-            return 0.0;
+            return R::ZERO;
         }
         let norm = hi * hi + hj * hj; // >= 0.5
         let step = gain * e / norm;
-        let bound = if bound.is_finite() { bound.max(0.0) } else { 0.0 };
+        let bound = if bound.is_finite() { bound.max(R::ZERO) } else { R::ZERO };
         if let Some(ci) = self.c.get_mut(i) {
             *ci = (*ci + step * hi).max(-bound).min(bound);
         }
@@ -159,29 +160,29 @@ impl LoadEstimate {
 /// (The −40 rad/s velocity filter lags far too much after a fast move to detect rest:
 /// 40 ms after the piston stopped it still reads about 14 mm/s.)
 #[derive(Clone, Copy, Debug, PartialEq, Default)]
-pub struct RestDetector {
+pub struct RestDetector<R = f64> {
     /// Consecutive samples with the position within ±pos_tol of `anchor`.
     pub still: u32,
     /// Position at the start of the still window [m].
-    pub anchor: f64,
+    pub anchor: R,
     /// Consecutive informative samples (1 on the first sample of a rest phase).
     pub n: u32,
 }
 
-impl RestDetector {
+impl<R: Real> RestDetector<R> {
     /// Update with this sample and say whether it is a rest sample.
     #[allow(clippy::too_many_arguments)]
     pub fn informative(
         &mut self,
-        p: &Params,
-        x: f64,
-        pressure: f64,
+        p: &Params<R>,
+        x: R,
+        pressure: R,
         closed_samples: u32,
         need_closed: u32,
-        pos_tol: f64,
-        margin: f64,
+        pos_tol: R,
+        margin: R,
     ) -> bool {
-        if libm::fabs(x - self.anchor) <= pos_tol {
+        if (x - self.anchor).abs() <= pos_tol {
             self.still = self.still.saturating_add(1);
         } else {
             self.anchor = x;
@@ -193,7 +194,7 @@ impl RestDetector {
             && self.still >= need_closed
             && x >= -margin
             && x <= p.stroke + margin
-            && pressure >= p.P0 * 0.5
+            && pressure >= p.P0 * R::of(0.5)
             && pressure <= p.PS;
         self.n = if ok { self.n.saturating_add(1) } else { 0 };
         ok

@@ -21,45 +21,45 @@
 
 use crate::eps::EpsTable;
 use crate::params::Params;
-use libm::{exp, log};
+use crate::real::Real;
 
 /// Products and quotients of parameters that the formulas recompute every sample.
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub(crate) struct Consts {
+pub(crate) struct Consts<R = f64> {
     /// D·k (bracket of eq. 5).
-    pub dk: f64,
+    pub dk: R,
     /// A·P0.
-    pub ap0: f64,
+    pub ap0: R,
     /// M·k (bracket of eq. 5).
-    pub mk: f64,
+    pub mk: R,
     /// α2/M (eqs. 11-12).
-    pub a2m: f64,
+    pub a2m: R,
     /// Kl/Ll (antiderivative F).
-    pub kl_ll: f64,
+    pub kl_ll: R,
     /// 0.5·Ml (antiderivative F).
-    pub half_ml: f64,
+    pub half_ml: R,
     /// 0.5·β2 (eq. 12).
-    pub half_b2: f64,
+    pub half_b2: R,
     /// 0.5·λ2 (eq. 12).
-    pub half_l2: f64,
+    pub half_l2: R,
     /// 1.05·P0 and 0.95·PS (stuck-pressure window).
-    pub stuck_lo: f64,
-    pub stuck_hi: f64,
+    pub stuck_lo: R,
+    pub stuck_hi: R,
 }
 
-impl Consts {
-    pub fn new(p: &Params) -> Consts {
+impl<R: Real> Consts<R> {
+    pub fn new(p: &Params<R>) -> Consts<R> {
         Consts {
             dk: p.D * p.k,
             ap0: p.A * p.P0,
             mk: p.M * p.k,
             a2m: p.alpha2 / p.M,
             kl_ll: p.Kl / p.Ll,
-            half_ml: 0.5 * p.Ml,
-            half_b2: 0.5 * p.beta2,
-            half_l2: 0.5 * p.lambda2,
-            stuck_lo: 1.05 * p.P0,
-            stuck_hi: 0.95 * p.PS,
+            half_ml: R::of(0.5) * p.Ml,
+            half_b2: R::of(0.5) * p.beta2,
+            half_l2: R::of(0.5) * p.lambda2,
+            stuck_lo: R::of(1.05) * p.P0,
+            stuck_hi: R::of(0.95) * p.PS,
         }
     }
 }
@@ -68,67 +68,71 @@ impl Consts {
 /// Two parts: eps and V(x1*) (cheap, always), and the load terms fl, e^(−Ll·x1*), x3* at x1*
 /// (one exp), computed on first use after x1* changed ([`SetPoint::load`]).
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub(crate) struct SetPoint {
+pub(crate) struct SetPoint<R = f64> {
     /// x1*.to_bits() the values belong to (meaningful only if `valid`).
     key: u64,
+    /// x1* itself.
+    xr: R,
     valid: bool,
     load_valid: bool,
     /// eps(x1*) from the table.
-    pub eps: f64,
+    pub eps: R,
     /// V(x1*).
-    pub vr: f64,
+    pub vr: R,
     /// V(x1*)/A.
-    pub vr_a: f64,
+    pub vr_a: R,
     /// Nominal fl(x1*) (valid after [`SetPoint::load`]).
-    pub fl: f64,
+    pub fl: R,
     /// e^(−Ll·x1*) (valid after [`SetPoint::load`]); F(x1*) =
     /// [`fl_integral_e`]`(x1*, e)` is computed from it only where V2 needs it.
-    pub e: f64,
+    pub e: R,
     /// Nominal x3*(x1*) (valid after [`SetPoint::load`]).
-    pub x3s: f64,
+    pub x3s: R,
 }
 
-impl SetPoint {
+impl<R: Real> SetPoint<R> {
     /// An empty cache (the next [`SetPoint::update`] computes).
-    pub const INVALID: SetPoint = SetPoint {
+    pub const INVALID: SetPoint<R> = SetPoint {
         key: 0,
+        xr: R::ZERO,
         valid: false,
         load_valid: false,
-        eps: 0.0,
-        vr: 0.0,
-        vr_a: 0.0,
-        fl: 0.0,
-        e: 0.0,
-        x3s: 0.0,
+        eps: R::ZERO,
+        vr: R::ZERO,
+        vr_a: R::ZERO,
+        fl: R::ZERO,
+        e: R::ZERO,
+        x3s: R::ZERO,
     };
 
     /// Make the cache hold eps and V for `xr` (recomputed only if its bits changed; the
     /// load part is then invalid until [`SetPoint::load`]).
-    pub fn update(&mut self, p: &Params, table: &EpsTable, xr: f64) {
-        if self.valid && self.key == xr.to_bits() {
+    pub fn update(&mut self, p: &Params<R>, table: &EpsTable<R>, xr: R) {
+        if self.valid && self.key == xr.bits() {
             return;
         }
         let vr = p.A * xr + p.V0;
         *self = SetPoint {
-            key: xr.to_bits(),
+            key: xr.bits(),
+            xr,
             valid: true,
             load_valid: false,
             eps: table.eval(xr),
             vr,
             vr_a: vr / p.A,
-            fl: 0.0,
-            e: 0.0,
-            x3s: 0.0,
+            fl: R::ZERO,
+            e: R::ZERO,
+            x3s: R::ZERO,
         };
     }
 
     /// Make fl, e^(−Ll·x1*) and x3* at the cached x1* valid (one exp if not yet computed).
-    pub fn load(&mut self, p: &Params, c: &Consts) {
+    pub fn load(&mut self, p: &Params<R>, c: &Consts<R>) {
         if self.load_valid {
             return;
         }
-        let xr = f64::from_bits(self.key);
-        let e = exp(-p.Ll * xr);
+        let xr = self.xr;
+        let e = (-p.Ll * xr).exp();
         let fl = fl_e(p, xr, e);
         self.fl = fl;
         self.e = e;
@@ -138,39 +142,39 @@ impl SetPoint {
 }
 
 /// fl(x) = Kl·(1 − e) − Ml·x with e = e^(−Ll·x) (same operations as [`crate::model::fl`]).
-pub(crate) fn fl_e(p: &Params, x: f64, e: f64) -> f64 {
-    p.Kl * (1.0 - e) - p.Ml * x
+pub(crate) fn fl_e<R: Real>(p: &Params<R>, x: R, e: R) -> R {
+    p.Kl * (R::ONE - e) - p.Ml * x
 }
 
 /// F(x) = Kl·x + (Kl/Ll)·e − Ml·x²/2 with e = e^(−Ll·x) (as [`crate::model::fl_integral`]).
-pub(crate) fn fl_integral_e(p: &Params, c: &Consts, x: f64, e: f64) -> f64 {
+pub(crate) fn fl_integral_e<R: Real>(p: &Params<R>, c: &Consts<R>, x: R, e: R) -> R {
     p.Kl * x + c.kl_ll * e - c.half_ml * x * x
 }
 
 /// e^(−Ll·x1) (shared by fl(x1) and F(x1)).
-pub(crate) fn exp_x1(p: &Params, x1: f64) -> f64 {
-    exp(-p.Ll * x1)
+pub(crate) fn exp_x1<R: Real>(p: &Params<R>, x1: R) -> R {
+    (-p.Ll * x1).exp()
 }
 
 /// ln(V(x1)/V(x1*)), 0 if a volume is not positive (as `model::ln_volume_ratio`), with the
 /// volumes given.
-pub(crate) fn ln_ratio(v: f64, vr: f64) -> f64 {
-    if v > 0.0 && vr > 0.0 {
-        log(v / vr)
+pub(crate) fn ln_ratio<R: Real>(v: R, vr: R) -> R {
+    if v > R::ZERO && vr > R::ZERO {
+        (v / vr).ln()
     } else {
-        0.0
+        R::ZERO
     }
 }
 
 /// Nominal antiderivative F(x1*) from the cache (same operations as before: [`fl_integral_e`]
 /// with the cached e^(−Ll·x1*)); only after [`SetPoint::load`].
-pub(crate) fn setpoint_F(p: &Params, c: &Consts, sp: &SetPoint) -> f64 {
-    fl_integral_e(p, c, f64::from_bits(sp.key), sp.e)
+pub(crate) fn setpoint_F<R: Real>(p: &Params<R>, c: &Consts<R>, sp: &SetPoint<R>) -> R {
+    fl_integral_e(p, c, sp.xr, sp.e)
 }
 
 /// z of eq. 5 ([`crate::local::z_fl`], same operations) with V(x1) given.
 #[allow(clippy::too_many_arguments)]
-pub(crate) fn z(p: &Params, c: &Consts, x1: f64, x2: f64, x3: f64, xr: f64, v: f64, fl_x1: f64) -> crate::local::Z {
+pub(crate) fn z<R: Real>(p: &Params<R>, c: &Consts<R>, x1: R, x2: R, x3: R, xr: R, v: R, fl_x1: R) -> crate::local::Z<R> {
     let z1 = x1 - xr;
     let z2 = x2 + p.k * z1;
     let bracket = fl_x1 - c.dk * z1 + c.ap0 - c.mk * z2;
@@ -179,14 +183,14 @@ pub(crate) fn z(p: &Params, c: &Consts, x1: f64, x2: f64, x3: f64, xr: f64, v: f
 }
 
 /// s of eq. 11 ([`crate::global::s_fl`], same operations) with x3*(x1*) and the log given.
-pub(crate) fn s(p: &Params, c: &Consts, x3: f64, x3s: f64, ln: f64) -> f64 {
+pub(crate) fn s<R: Real>(p: &Params<R>, c: &Consts<R>, x3: R, x3s: R, ln: R) -> R {
     p.lambda2 * (x3 - x3s) - c.a2m * ln
 }
 
 /// V2 of eq. 12 ([`crate::global::V2_fl`], same operations) with x3*(x1*), the load
 /// integral and the log given.
 #[allow(clippy::too_many_arguments)]
-pub(crate) fn V2(c: &Consts, x1: f64, x2: f64, x3: f64, xr: f64, x3s: f64, fl_int: f64, ln: f64) -> f64 {
+pub(crate) fn V2<R: Real>(c: &Consts<R>, x1: R, x2: R, x3: R, xr: R, x3s: R, fl_int: R, ln: R) -> R {
     let x3e = x3 - x3s;
     let integral = fl_int + c.ap0 * (x1 - xr) - x3 * ln;
     c.a2m * integral + c.half_b2 * x2 * x2 + c.half_l2 * x3e * x3e
@@ -204,22 +208,23 @@ pub(crate) fn V2(c: &Consts, x1: f64, x2: f64, x3: f64, xr: f64, x3s: f64, fl_in
 /// 1 − 1/q ≤ ln q ≤ q − 1 (reals); with q in [0.5, 2] u = q − 1 is exact (Sterbenz), u/q is
 /// within 2⁻⁵³ relative, and libm's log is within 1 ulp (≤ 2⁻⁵² relative) of ln q, so
 /// widening both ends by 1e-12·(|u/q| + |u|) (≥ 1e-12·|ln q|, far above those errors)
-/// encloses the computed L.
-pub(crate) fn s_sign(p: &Params, c: &Consts, x3: f64, x3s: f64, v: f64, vr: f64) -> f64 {
-    if v > 0.0 && vr > 0.0 {
+/// encloses the computed L. In f32 the same holds with 2⁻²⁴ for u/q and libm's logf, and the
+/// margin [`Real::SIGN_MARGIN`] is 1e-5.
+pub(crate) fn s_sign<R: Real>(p: &Params<R>, c: &Consts<R>, x3: R, x3s: R, v: R, vr: R) -> R {
+    if v > R::ZERO && vr > R::ZERO {
         let q = v / vr;
-        if (0.5..=2.0).contains(&q) {
+        if q >= R::of(0.5) && q <= R::of(2.0) {
             let t = p.lambda2 * (x3 - x3s);
-            let u = q - 1.0;
+            let u = q - R::ONE;
             let lo = u / q;
-            let m = 1e-12 * (libm::fabs(lo) + libm::fabs(u));
+            let m = R::of(R::SIGN_MARGIN) * (lo.abs() + u.abs());
             let sa = t - c.a2m * (u + m);
             let sb = t - c.a2m * (lo - m);
-            if sa > 0.0 && sb > 0.0 {
-                return 1.0;
+            if sa > R::ZERO && sb > R::ZERO {
+                return R::ONE;
             }
-            if sa < 0.0 && sb < 0.0 {
-                return -1.0;
+            if sa < R::ZERO && sb < R::ZERO {
+                return -R::ONE;
             }
         }
     }
@@ -230,13 +235,14 @@ pub(crate) fn s_sign(p: &Params, c: &Consts, x3: f64, x3s: f64, v: f64, vr: f64)
 mod tests {
     use super::{ln_ratio, s, s_sign, Consts};
     use crate::params::Params;
+    use crate::real::Real;
 
-    fn class(v: f64) -> i8 {
-        if v > 0.0 {
+    fn class<R: Real>(v: R) -> i8 {
+        if v > R::ZERO {
             1
-        } else if v < 0.0 {
+        } else if v < R::ZERO {
             -1
-        } else if v == 0.0 {
+        } else if v == R::ZERO {
             0
         } else {
             2
@@ -247,32 +253,39 @@ mod tests {
     /// decides) and the exact fallback.
     #[test]
     fn s_sign_has_the_sign_of_s() {
-        let p = Params::default();
+        sign_of_s::<f64>();
+        sign_of_s::<f32>();
+    }
+
+    fn sign_of_s<R: Real>() {
+        let p: Params<R> = Params::default().cast();
         let c = Consts::new(&p);
         let mut seed: u64 = 0x9e37_79b9_7f4a_7c15;
         let mut next = || {
             seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-            (seed >> 11) as f64 / (1u64 << 53) as f64
+            R::of((seed >> 11) as f64 / (1u64 << 53) as f64)
         };
+        // "Near zero": within a few rounding errors of x3 (about 100 J).
+        let tiny = R::of(if R::NAME == "single" { 1e-3 } else { 1e-6 });
         let mut near_zero = 0;
         for i in 0..400_000 {
             let x1 = next() * p.stroke;
             let xr = next() * p.stroke;
             let v = p.A * x1 + p.V0;
             let vr = p.A * xr + p.V0;
-            let x3s = next() * 200.0;
+            let x3s = next() * R::of(200.0);
             let ln = ln_ratio(v, vr);
             // Every other state sits where λ2·(x3 − x3s) nearly cancels α2/M·ln.
             let x3 = if i % 2 == 0 {
-                x3s + c.a2m * ln / p.lambda2 * (1.0 + (next() - 0.5) * 1e-9)
+                x3s + c.a2m * ln / p.lambda2 * (R::ONE + (next() - R::of(0.5)) * R::of(1e-9))
             } else {
-                x3s + (next() - 0.5) * 50.0
+                x3s + (next() - R::of(0.5)) * R::of(50.0)
             };
             let exact = s(&p, &c, x3, x3s, ln);
-            if libm::fabs(exact) < 1e-6 {
+            if exact.abs() < tiny {
                 near_zero += 1;
             }
-            assert_eq!(class(s_sign(&p, &c, x3, x3s, v, vr)), class(exact), "x1 {x1} xr {xr} x3 {x3}");
+            assert_eq!(class(s_sign(&p, &c, x3, x3s, v, vr)), class(exact), "{} x1 {x1:?} xr {xr:?} x3 {x3:?}", R::NAME);
         }
         assert!(near_zero > 1000);
     }

@@ -4,6 +4,7 @@
 
 use crate::model::x3_star;
 use crate::params::Params;
+use crate::real::Real;
 
 /// Which deactivation rule applies.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -35,31 +36,31 @@ impl DeactivationMode {
 
 /// Thresholds of the deactivation rules.
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Thresholds {
+pub struct Thresholds<R = f64> {
     /// V1 level of the Lyapunov rule [-].
-    pub c1: f64,
+    pub c1: R,
     /// V2 level of the Lyapunov rule [J].
-    pub c2: f64,
+    pub c2: R,
     /// |x1 − x1*| band of the Position rule [m].
-    pub band: f64,
+    pub band: R,
     /// Entry band of the hysteresis rule [m].
-    pub band_enter: f64,
+    pub band_enter: R,
     /// Leave band of the hysteresis rule [m] (≥ band_enter).
-    pub band_leave: f64,
+    pub band_leave: R,
 }
 
 /// Decide whether to deactivate this sample. `latched` is the hysteresis memory (in/out).
 #[allow(clippy::too_many_arguments)]
-pub fn deactivate(
+pub fn deactivate<R: Real>(
     mode: DeactivationMode,
-    t: &Thresholds,
-    x1: f64,
-    x1_ref: f64,
-    V1: f64,
-    V2: f64,
+    t: &Thresholds<R>,
+    x1: R,
+    x1_ref: R,
+    V1: R,
+    V2: R,
     latched: &mut bool,
 ) -> bool {
-    let e = libm::fabs(x1 - x1_ref);
+    let e = (x1 - x1_ref).abs();
     match mode {
         DeactivationMode::None => {
             *latched = false;

@@ -20,6 +20,7 @@
 
 use crate::local::{a, Z};
 use crate::params::Params;
+use crate::real::Real;
 use libm::{cos, sin, sqrt};
 
 /// Number of Fibonacci-sphere directions.
@@ -168,50 +169,51 @@ pub fn compute_eps(p: &Params, x1_ref: f64) -> f64 {
 }
 
 /// eps tabulated at [`TABLE_LEN`] evenly spaced x1* over [0, stroke], linearly interpolated.
+/// Computed in f64 (construction, not the hot path) and stored in the controller's `R`.
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct EpsTable {
-    values: [f64; TABLE_LEN],
-    stroke: f64,
+pub struct EpsTable<R = f64> {
+    values: [R; TABLE_LEN],
+    stroke: R,
 }
 
-impl EpsTable {
+impl<R: Real> EpsTable<R> {
     /// Tabulate eps over the stroke (bounded time: TABLE_LEN × [`compute_eps`]).
-    pub fn new(p: &Params) -> EpsTable {
+    pub fn new(p: &Params) -> EpsTable<R> {
         let mut values = [0.0; TABLE_LEN];
         for (i, v) in values.iter_mut().enumerate() {
             let x = p.stroke * i as f64 / (TABLE_LEN - 1) as f64;
             *v = compute_eps(p, x);
         }
-        EpsTable { values, stroke: p.stroke }
+        EpsTable::from_values(values, p.stroke)
     }
 
     /// A table from precomputed values (those of [`EpsTable::new`] for the same `Params`,
     /// e.g. computed at build time) and the stroke they span.
-    pub fn from_values(values: [f64; TABLE_LEN], stroke: f64) -> EpsTable {
-        EpsTable { values, stroke }
+    pub fn from_values(values: [f64; TABLE_LEN], stroke: f64) -> EpsTable<R> {
+        EpsTable { values: values.map(R::of), stroke: R::of(stroke) }
     }
 
-    /// The tabulated values (x1* = stroke·i/(TABLE_LEN−1)).
-    pub fn values(&self) -> &[f64; TABLE_LEN] {
-        &self.values
+    /// The tabulated values (x1* = stroke·i/(TABLE_LEN−1)), widened to f64 (exact).
+    pub fn values(&self) -> [f64; TABLE_LEN] {
+        self.values.map(R::to_f64)
     }
 
     /// eps at x1* by linear interpolation; x1* is clamped to [0, stroke]; NaN gives the
     /// value at 0.
     // max/min instead of f64::clamp: clamp carries an assert (panic path) for min > max.
     #[allow(clippy::manual_clamp)]
-    pub fn eval(&self, x1_ref: f64) -> f64 {
-        let t = if x1_ref.is_finite() && self.stroke > 0.0 {
-            (x1_ref / self.stroke).max(0.0).min(1.0) * (TABLE_LEN - 1) as f64
+    pub fn eval(&self, x1_ref: R) -> R {
+        let t = if x1_ref.is_finite() && self.stroke > R::ZERO {
+            (x1_ref / self.stroke).max(R::ZERO).min(R::ONE) * R::of_u32((TABLE_LEN - 1) as u32)
         } else {
-            0.0
+            R::ZERO
         };
         // `as usize` saturates; min keeps i + 1 inside the table.
-        let i = (libm::floor(t) as usize).min(TABLE_LEN - 2);
-        let f = t - i as f64;
+        let i = t.floor().to_usize().min(TABLE_LEN - 2);
+        let f = t - R::of_u32(i as u32);
         match (self.values.get(i), self.values.get(i + 1)) {
             (Some(&v0), Some(&v1)) => v0 + f * (v1 - v0),
-            _ => 0.0,
+            _ => R::ZERO,
         }
     }
 }

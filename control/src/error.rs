@@ -2,6 +2,8 @@
 
 use core::fmt;
 
+use crate::real::Real;
+
 /// A rejected configuration: which field, and why.
 ///
 /// `field` is the Rust field name (for nested parameters `params.<name>`), so an
@@ -36,10 +38,10 @@ extern crate std;
 impl std::error::Error for ConfigError {}
 
 /// `Ok` if `v` is finite and `> 0`.
-pub(crate) fn positive(field: &'static str, v: f64) -> Result<(), ConfigError> {
+pub(crate) fn positive<R: Real>(field: &'static str, v: R) -> Result<(), ConfigError> {
     if !v.is_finite() {
         Err(ConfigError::new(field, "must be finite (not NaN/Inf)"))
-    } else if v <= 0.0 {
+    } else if v <= R::ZERO {
         Err(ConfigError::new(field, "must be > 0"))
     } else {
         Ok(())
@@ -47,10 +49,10 @@ pub(crate) fn positive(field: &'static str, v: f64) -> Result<(), ConfigError> {
 }
 
 /// `Ok` if `v` is finite and `>= 0`.
-pub(crate) fn non_negative(field: &'static str, v: f64) -> Result<(), ConfigError> {
+pub(crate) fn non_negative<R: Real>(field: &'static str, v: R) -> Result<(), ConfigError> {
     if !v.is_finite() {
         Err(ConfigError::new(field, "must be finite (not NaN/Inf)"))
-    } else if v < 0.0 {
+    } else if v < R::ZERO {
         Err(ConfigError::new(field, "must be >= 0"))
     } else {
         Ok(())
@@ -58,7 +60,7 @@ pub(crate) fn non_negative(field: &'static str, v: f64) -> Result<(), ConfigErro
 }
 
 /// `Ok` if `v` is finite.
-pub(crate) fn finite(field: &'static str, v: f64) -> Result<(), ConfigError> {
+pub(crate) fn finite<R: Real>(field: &'static str, v: R) -> Result<(), ConfigError> {
     if v.is_finite() {
         Ok(())
     } else {

@@ -12,27 +12,30 @@
 
 use crate::model::volume;
 use crate::params::Params;
+use crate::real::Real;
 
 /// Discrete ZOH velocity filter.
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct VelocityFilter {
-    phi: [f64; 4],
+pub struct VelocityFilter<R = f64> {
+    phi: [R; 4],
     /// Filtered position q1 [m].
-    pub x: f64,
+    pub x: R,
     /// Velocity estimate q2 [m/s].
-    pub v: f64,
+    pub v: R,
     /// False until the first sample (which initialises the filter at rest).
     pub ready: bool,
 }
 
-impl VelocityFilter {
+impl<R: Real> VelocityFilter<R> {
     /// Filter with double pole at −`w0` [rad/s], sample period `ts` [s].
-    pub fn new(w0: f64, ts: f64) -> VelocityFilter {
+    /// Φ is computed in f64 and rounded to `R` (the constructor is not the hot path).
+    pub fn new(w0: f64, ts: f64) -> VelocityFilter<R> {
         let e = libm::exp(-w0 * ts);
+        let phi = [e * (1.0 + w0 * ts), e * ts, -e * w0 * w0 * ts, e * (1.0 - w0 * ts)];
         VelocityFilter {
-            phi: [e * (1.0 + w0 * ts), e * ts, -e * w0 * w0 * ts, e * (1.0 - w0 * ts)],
-            x: 0.0,
-            v: 0.0,
+            phi: phi.map(R::of),
+            x: R::ZERO,
+            v: R::ZERO,
             ready: false,
         }
     }
@@ -40,19 +43,19 @@ impl VelocityFilter {
     /// Reinitialise: the next sample starts the filter at rest at that position.
     pub fn reset(&mut self) {
         self.ready = false;
-        self.x = 0.0;
-        self.v = 0.0;
+        self.x = R::ZERO;
+        self.v = R::ZERO;
     }
 
     /// Feed one position sample [m]; returns the velocity estimate [m/s]. The first sample
     /// after `new`/`reset` sets the filter at rest at the measured position (no start-up
     /// transient) and returns 0.
-    pub fn update(&mut self, x: f64) -> f64 {
+    pub fn update(&mut self, x: R) -> R {
         if !self.ready {
             self.x = x;
-            self.v = 0.0;
+            self.v = R::ZERO;
             self.ready = true;
-            return 0.0;
+            return R::ZERO;
         }
         let [p11, p12, p21, p22] = self.phi;
         let e = self.x - x;
@@ -65,6 +68,6 @@ impl VelocityFilter {
 }
 
 /// Accumulated air x3 = p·V(x1) [J] from measured pressure [Pa] and position [m] (eq. 15).
-pub fn x3_from_measurement(p: &Params, position: f64, pressure: f64) -> f64 {
+pub fn x3_from_measurement<R: Real>(p: &Params<R>, position: R, pressure: R) -> R {
     pressure * volume(p, position)
 }

@@ -33,6 +33,7 @@ pub mod local;
 pub mod model;
 pub mod params;
 pub mod pwm;
+pub mod real;
 pub mod valve;
 
 pub use deactivation::DeactivationMode;
@@ -40,6 +41,7 @@ pub use error::ConfigError;
 pub use params::Params;
 pub use adapt::LoadEstimate;
 pub use valve::Valve;
+pub use real::{Precision, Real};
 
 use deactivation::Thresholds;
 use eps::EpsTable;
@@ -51,14 +53,44 @@ use pwm::{PwmGains, PwmPid};
 use valve::ValveDriver;
 
 /// −Umax·sgn(v) with sgn(0) = 0 (reading I5); NaN gives 0.
-pub(crate) fn sgn_flow(umax: f64, v: f64) -> f64 {
-    if v > 0.0 {
+pub(crate) fn sgn_flow<R: Real>(umax: R, v: R) -> R {
+    if v > R::ZERO {
         -umax
-    } else if v < 0.0 {
+    } else if v < R::ZERO {
         umax
     } else {
-        0.0
+        R::ZERO
     }
+}
+
+/// Non-generic entry points of both float types. Generic code is compiled only where it is
+/// used, so without these the crate's own rlib would hold no `Controller<f32>`/`Controller<f64>`
+/// machine code; `check-panic-free.sh` disassembles exactly these (and what they reach) for
+/// the MCU target. Usable as ordinary functions, too.
+pub mod instances {
+    use crate::{Config, ConfigError, Controller, Measurement, Output};
+
+    macro_rules! instances {
+        ($t:ty, $new:ident, $with:ident, $step:ident) => {
+            #[doc = concat!("[`Controller::new`] in ", stringify!($t), ".")]
+            #[inline(never)]
+            pub fn $new(cfg: &Config) -> Result<Controller<$t>, ConfigError> {
+                Controller::new(cfg)
+            }
+            #[doc = concat!("[`Controller::with_eps_table`] in ", stringify!($t), ".")]
+            #[inline(never)]
+            pub fn $with(cfg: &Config, table: &[f64; crate::eps::TABLE_LEN]) -> Result<Controller<$t>, ConfigError> {
+                Controller::with_eps_table(cfg, table)
+            }
+            #[doc = concat!("[`Controller::step`] in ", stringify!($t), ".")]
+            #[inline(never)]
+            pub fn $step(c: &mut Controller<$t>, m: Measurement<$t>, x1_ref: $t) -> Output<$t> {
+                c.step(m, x1_ref)
+            }
+        };
+    }
+    instances!(f64, new_f64, with_eps_table_f64, step_f64);
+    instances!(f32, new_f32, with_eps_table_f32, step_f32);
 }
 
 /// Which law computes w.
@@ -177,9 +209,9 @@ impl FaultCode {
 
 /// Full controller configuration.
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Config {
+pub struct Config<R = f64> {
     /// Model and tuning parameters.
-    pub params: Params,
+    pub params: Params<R>,
     /// Law. Default [`Law::Combined`] (the paper's proposal, eq. 14).
     pub law: Law,
     /// Deactivation rule. Default [`DeactivationMode::PositionHysteresis`]: the paper's
@@ -190,35 +222,35 @@ pub struct Config {
     /// state 0.1 mm from x1* over the stroke ([`deactivation::rest_offset_levels`], reached
     /// at x1* = 0). The paper's 300 is not an SI value: V1 ≤ 300 holds along the whole
     /// stroke at rest and would switch the controller off everywhere.
-    pub c1: f64,
+    pub c1: R,
     /// Lyapunov rule: deactivate if V2 ≤ c2 [J]. Default 0.084: the smallest V2 of a rest
     /// state 0.1 mm from x1* over the stroke (reached at x1* = 25 mm); elsewhere the V2
     /// band is narrower, so the rule never deactivates further than 0.1 mm at rest. (The
     /// paper's 20 is a ±0.9 to 1.5 mm band.)
-    pub c2: f64,
+    pub c2: R,
     /// Position rule band [m]: deactivate if |x1 − x1*| ≤ band. Default 0.04e-3, the
     /// paper's 0.4·10⁻⁴ (section IV.B).
-    pub band: f64,
+    pub band: R,
     /// Hysteresis rule: enter the deactivated hold once |x1 − x1*| ≤ band_enter [m].
     /// Default 0.1e-3: a few 1 ms pulses (0.01-0.06 mm each) inside the 0.2 mm spec.
-    pub band_enter: f64,
+    pub band_enter: R,
     /// Hysteresis rule: leave the hold only once |x1 − x1*| > band_leave [m]. Default
     /// 0.18e-3: inside the 0.2 mm steady-error spec, and wide enough that the settling
     /// piston (about 140 rad/s air spring) does not re-trigger the valves.
-    pub band_leave: f64,
+    pub band_leave: R,
     /// Minimum dwell [s]: a new valve state is not taken before the current one has been
     /// held this long (rounded up to whole samples). Default 0 (off).
-    pub min_dwell: f64,
+    pub min_dwell: R,
     /// Velocity filter double pole [rad/s] (section IV.A: −40 rad/s). Default 40.
-    pub velocity_pole: f64,
+    pub velocity_pole: R,
     /// Position plausibility margin [m]: position must lie in
     /// [−pos_margin, stroke + pos_margin]. Default 1e-3. Must be < V0/A (V stays > 0).
-    pub pos_margin: f64,
+    pub pos_margin: R,
     /// Lowest plausible absolute pressure [Pa]. Default 0.5e5 (half an atmosphere; the
     /// chamber vents to ambient 1.095e5, so anything below is a sensor fault).
-    pub p_min: f64,
+    pub p_min: R,
     /// Highest plausible absolute pressure [Pa]. Default 12e5 (supply 9.5e5 plus margin).
-    pub p_max: f64,
+    pub p_max: R,
     /// Stale limit (samples): fault if `Measurement::age > max_age`. Default 5.
     pub max_age: u32,
     /// Stuck-pressure detector (samples), 0 = off. Default 20. Fault if the pressure is
@@ -234,15 +266,15 @@ pub struct Config {
     pub stuck_samples: u32,
     /// Spike detector [m]: fault if the position moves more than this in one sample;
     /// 0 = off. Default 1e-3 (1 m/s; the piston's fastest moves are about 0.3 mm per sample).
-    pub max_position_jump: f64,
+    pub max_position_jump: R,
     /// Spike detector [Pa]: fault if the pressure moves more than this in one sample;
     /// 0 = off. Default 1e5 (filling changes it by about 1 kPa per sample, a fast stroke
     /// by a few kPa through the volume).
-    pub max_pressure_jump: f64,
+    pub max_pressure_jump: R,
     /// End-stop margin of the stuck-position detector [m]. Default 0.5e-3.
-    pub stop_margin: f64,
+    pub stop_margin: R,
     /// Valve dead time assumed by the stuck detector [s]. Default 1e-3 (section IV.A).
-    pub valve_dead_time: f64,
+    pub valve_dead_time: R,
     /// Recovery: consecutive good samples before leaving the fault hold. Default 10.
     /// The velocity filter restarts at rest on the recovery sample.
     pub recovery_samples: u32,
@@ -262,15 +294,15 @@ pub struct Config {
     pub adaptive: bool,
     /// Load estimate gain per rest sample [-], in (0, 1]. Default 0.05 (time constant
     /// 20 samples; leaves about 2 N of estimate noise from 1 kPa pressure noise).
-    pub adapt_gain: f64,
+    pub adapt_gain: R,
     /// Rest detection: valves closed for longer than `valve_dead_time` + `adapt_settle`,
     /// and the position within ±`adapt_pos_tol` for as many samples [s]. Default 0.02
     /// (the closed-valve air spring, about 140 rad/s with damping about 0.7, has settled).
-    pub adapt_settle: f64,
+    pub adapt_settle: R,
     /// Rest detection position tolerance [m]: the position must stay within ±adapt_pos_tol
     /// of where the still window began. Default 50e-6 (3.5σ of the difference of two
     /// samples with 10 µm noise; 2.5 mm/s at most over 20 ms, D·v = 5 N).
-    pub adapt_pos_tol: f64,
+    pub adapt_pos_tol: R,
     /// Also learn in steady motion (issue 8: holds after a fast move may be too short to
     /// rest, but the move crosses the set point at a nearly constant velocity): while one
     /// valve state has been held `adapt_move_settle` and |velocity estimate| ≤
@@ -279,28 +311,28 @@ pub struct Config {
     pub adapt_moving: bool,
     /// Steady-motion learning: valve state held at least this long [s]. Default 0.15
     /// (the −40 rad/s velocity filter has converged to a constant velocity).
-    pub adapt_move_settle: f64,
+    pub adapt_move_settle: R,
     /// Steady-motion learning: |velocity estimate| bound [m/s]. Default 0.06.
-    pub adapt_move_v_max: f64,
+    pub adapt_move_v_max: R,
     /// Bound on each knot correction [N]. Default 2000 (50 % of the nominal Kl = 4000 N,
     /// the load's plateau).
-    pub adapt_bound: f64,
+    pub adapt_bound: R,
     /// No learning within this distance of the end stops [m] (the stop force is not the
     /// load there). Default 0.5e-3.
-    pub adapt_margin: f64,
+    pub adapt_margin: R,
     /// Boundary layer on the switching variable [J]: w = 0 while |z3| (local law) or |s|
     /// (global law) ≤ boundary_layer, against limit cycles. Default 0 (off, the paper's
     /// laws). One sample of full valve flow moves x3 by R·T0·Umax·Ts = 0.253 J, and the
     /// 1 ms valve dead time makes the shortest correction two samples (0.5 J), so 0.3 J
     /// (a band of 0.6 J, wider than that correction) stops the holds from chattering;
     /// it is 0.05-0.07 mm of rest position on the global law.
-    pub boundary_layer: f64,
+    pub boundary_layer: R,
     /// Boundary layer leave level [J] (hysteresis): once inside ±boundary_layer, the valves
     /// stay closed until |z3| or |s| > boundary_layer_leave (values below boundary_layer
     /// act as boundary_layer). Default 0. With 1 kPa of pressure noise x3 = p·V is noisy
     /// by 0.15-0.45 J per sample, so a plain layer of 0.3 J chatters on noise; 0.6 J with
     /// `x3_average` does not, and is 0.09-0.13 mm of rest position.
-    pub boundary_layer_leave: f64,
+    pub boundary_layer_leave: R,
     /// Closed-valve air averaging: while both valves have been closed for longer than
     /// `valve_dead_time`, the laws (and the load estimator) use the mean of x3 = p·V since
     /// then instead of the single sample (x3 is constant with closed valves, eq. 2).
@@ -309,11 +341,11 @@ pub struct Config {
     /// Learning tolerance [N]: while at rest and the estimate still moves by more than
     /// this (|error| of an update), the valves are held closed so the law acts on a
     /// settled estimate. Default 10.
-    pub adapt_tol: f64,
+    pub adapt_tol: R,
     /// Extra step [N] applied once per rest phase at an end stop, to the estimate at x1*
     /// (away from the stop): the stop force hides the load, only its sign is known.
     /// Default 300.
-    pub adapt_stop_step: f64,
+    pub adapt_stop_step: R,
     /// Set-point integral action (issue 8, `adaptive` only): a bounded load offset
     /// `sp_bias` [N] added to the estimate at x1* in x3*(x1*) (global law, V2, `fl_ref`).
     /// While x1* is held (within [`SP_TOL`]), the set-point load fl_est(x1*) + bias is
@@ -331,24 +363,24 @@ pub struct Config {
     pub adapt_integral: bool,
     /// Rest samples between two integral steps [s] (the first comes 5 samples into a rest
     /// phase). Default 0.025.
-    pub adapt_integral_period: f64,
+    pub adapt_integral_period: R,
     /// PWM period of [`Law::PwmPid`] [s] (rounded up to whole samples). Default 0.01.
-    pub pwm_period: f64,
+    pub pwm_period: R,
     /// PID proportional gain [1/m] (duty per metre of error). Default 1000.
-    pub pid_kp: f64,
+    pub pid_kp: R,
     /// PID integral gain [1/(m·s)]. Default 0.
-    pub pid_ki: f64,
+    pub pid_ki: R,
     /// PID derivative gain on the velocity estimate [s/m]. Default 10.
-    pub pid_kd: f64,
+    pub pid_kd: R,
     /// PID dead band on |x1 − x1*| [m]. Default 0.05e-3.
-    pub pid_deadband: f64,
+    pub pid_deadband: R,
     /// Gain factor on exhaust duties [-] (venting is slower than filling). Default 2.
-    pub pid_exhaust_scale: f64,
+    pub pid_exhaust_scale: R,
     /// Integrator bound, in duty units [-]. Default 0.3.
-    pub pid_i_max: f64,
+    pub pid_i_max: R,
 }
 
-impl Default for Config {
+impl Default for Config<f64> {
     fn default() -> Self {
         Config {
             params: Params::default(),
@@ -398,7 +430,7 @@ impl Default for Config {
     }
 }
 
-impl Config {
+impl Config<f64> {
     /// The recommended adaptive configuration (issue 8): the defaults with
     /// `adaptive = true`, a boundary layer of 0.3 J (one valve sample plus margin) left at
     /// 0.6 J, closed-valve air averaging and a learning gain of 0.1.
@@ -436,7 +468,58 @@ const SP_FIRST: u32 = 5;
 /// Largest duration, in samples, accepted for dwell and dead time.
 const MAX_SAMPLES: f64 = 1.0e6;
 
-impl Config {
+impl<R: Real> Config<R> {
+    /// The same configuration in another float type (each value rounded to the nearest;
+    /// [`Controller::new`] validates the result too, so an f64 value beyond the f32 range
+    /// is refused rather than computed with as ±∞).
+    pub fn cast<S: Real>(&self) -> Config<S> {
+        Config {
+            params: self.params.cast(),
+            law: self.law,
+            deactivation: self.deactivation,
+            c1: S::of(self.c1.to_f64()),
+            c2: S::of(self.c2.to_f64()),
+            band: S::of(self.band.to_f64()),
+            band_enter: S::of(self.band_enter.to_f64()),
+            band_leave: S::of(self.band_leave.to_f64()),
+            min_dwell: S::of(self.min_dwell.to_f64()),
+            velocity_pole: S::of(self.velocity_pole.to_f64()),
+            pos_margin: S::of(self.pos_margin.to_f64()),
+            p_min: S::of(self.p_min.to_f64()),
+            p_max: S::of(self.p_max.to_f64()),
+            max_age: self.max_age,
+            stuck_samples: self.stuck_samples,
+            max_position_jump: S::of(self.max_position_jump.to_f64()),
+            max_pressure_jump: S::of(self.max_pressure_jump.to_f64()),
+            stop_margin: S::of(self.stop_margin.to_f64()),
+            valve_dead_time: S::of(self.valve_dead_time.to_f64()),
+            recovery_samples: self.recovery_samples,
+            adaptive: self.adaptive,
+            adapt_gain: S::of(self.adapt_gain.to_f64()),
+            adapt_settle: S::of(self.adapt_settle.to_f64()),
+            adapt_pos_tol: S::of(self.adapt_pos_tol.to_f64()),
+            adapt_moving: self.adapt_moving,
+            adapt_move_settle: S::of(self.adapt_move_settle.to_f64()),
+            adapt_move_v_max: S::of(self.adapt_move_v_max.to_f64()),
+            adapt_bound: S::of(self.adapt_bound.to_f64()),
+            adapt_margin: S::of(self.adapt_margin.to_f64()),
+            boundary_layer: S::of(self.boundary_layer.to_f64()),
+            boundary_layer_leave: S::of(self.boundary_layer_leave.to_f64()),
+            x3_average: self.x3_average,
+            adapt_tol: S::of(self.adapt_tol.to_f64()),
+            adapt_stop_step: S::of(self.adapt_stop_step.to_f64()),
+            adapt_integral: self.adapt_integral,
+            adapt_integral_period: S::of(self.adapt_integral_period.to_f64()),
+            pwm_period: S::of(self.pwm_period.to_f64()),
+            pid_kp: S::of(self.pid_kp.to_f64()),
+            pid_ki: S::of(self.pid_ki.to_f64()),
+            pid_kd: S::of(self.pid_kd.to_f64()),
+            pid_deadband: S::of(self.pid_deadband.to_f64()),
+            pid_exhaust_scale: S::of(self.pid_exhaust_scale.to_f64()),
+            pid_i_max: S::of(self.pid_i_max.to_f64()),
+        }
+    }
+
     /// Check every field; the error names the first bad one.
     pub fn validate(&self) -> Result<(), ConfigError> {
         self.params.validate()?;
@@ -449,7 +532,7 @@ impl Config {
             return Err(ConfigError::new("band_leave", "must be >= band_enter"));
         }
         non_negative("min_dwell", self.min_dwell)?;
-        if self.min_dwell / self.params.Ts > MAX_SAMPLES {
+        if self.min_dwell / self.params.Ts > R::of(MAX_SAMPLES) {
             return Err(ConfigError::new("min_dwell", "must be <= 1e6 samples"));
         }
         positive("velocity_pole", self.velocity_pole)?;
@@ -466,23 +549,23 @@ impl Config {
         non_negative("max_pressure_jump", self.max_pressure_jump)?;
         non_negative("stop_margin", self.stop_margin)?;
         non_negative("valve_dead_time", self.valve_dead_time)?;
-        if self.valve_dead_time / self.params.Ts > MAX_SAMPLES {
+        if self.valve_dead_time / self.params.Ts > R::of(MAX_SAMPLES) {
             return Err(ConfigError::new("valve_dead_time", "must be <= 1e6 samples"));
         }
         if self.recovery_samples == 0 {
             return Err(ConfigError::new("recovery_samples", "must be >= 1"));
         }
         positive("adapt_gain", self.adapt_gain)?;
-        if self.adapt_gain > 1.0 {
+        if self.adapt_gain > R::ONE {
             return Err(ConfigError::new("adapt_gain", "must be <= 1"));
         }
         non_negative("adapt_settle", self.adapt_settle)?;
-        if self.adapt_settle / self.params.Ts > MAX_SAMPLES {
+        if self.adapt_settle / self.params.Ts > R::of(MAX_SAMPLES) {
             return Err(ConfigError::new("adapt_settle", "must be <= 1e6 samples"));
         }
         non_negative("adapt_pos_tol", self.adapt_pos_tol)?;
         non_negative("adapt_move_settle", self.adapt_move_settle)?;
-        if self.adapt_move_settle / self.params.Ts > MAX_SAMPLES {
+        if self.adapt_move_settle / self.params.Ts > R::of(MAX_SAMPLES) {
             return Err(ConfigError::new("adapt_move_settle", "must be <= 1e6 samples"));
         }
         non_negative("adapt_move_v_max", self.adapt_move_v_max)?;
@@ -493,11 +576,11 @@ impl Config {
         non_negative("adapt_tol", self.adapt_tol)?;
         non_negative("adapt_stop_step", self.adapt_stop_step)?;
         non_negative("adapt_integral_period", self.adapt_integral_period)?;
-        if self.adapt_integral_period / self.params.Ts > MAX_SAMPLES {
+        if self.adapt_integral_period / self.params.Ts > R::of(MAX_SAMPLES) {
             return Err(ConfigError::new("adapt_integral_period", "must be <= 1e6 samples"));
         }
         positive("pwm_period", self.pwm_period)?;
-        if self.pwm_period / self.params.Ts > MAX_SAMPLES {
+        if self.pwm_period / self.params.Ts > R::of(MAX_SAMPLES) {
             return Err(ConfigError::new("pwm_period", "must be <= 1e6 samples"));
         }
         error::finite("pid_kp", self.pid_kp)?;
@@ -512,11 +595,11 @@ impl Config {
 
 /// One sample of the sensors.
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Measurement {
+pub struct Measurement<R = f64> {
     /// Piston position x1 [m].
-    pub position: f64,
+    pub position: R,
     /// Chamber pressure, absolute [Pa].
-    pub pressure: f64,
+    pub pressure: R,
     /// Samples since the sensor values were last refreshed (0 = fresh). The FMU passes
     /// 0; firmware passes the ADC's age.
     pub age: u32,
@@ -524,38 +607,60 @@ pub struct Measurement {
 
 /// Result of one [`Controller::step`].
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Output {
+pub struct Output<R = f64> {
     /// Valve command to apply for the next period.
     pub valve: Valve,
     /// Flow demand of the law after deactivation [kg/s] ∈ {−Umax, 0, Umax}; 0 in a fault.
     /// `valve` differs from it only while a minimum dwell holds the previous state.
-    pub w: f64,
+    pub w: R,
     /// What decided w.
     pub mode: Mode,
     /// V1 (eq. 6) of the estimated state [-]; 0 in a fault.
-    pub V1: f64,
+    pub V1: R,
     /// V2 (eq. 12) of the estimated state [J]; 0 in a fault.
-    pub V2: f64,
+    pub V2: R,
     /// Filtered velocity estimate [m/s]; 0 in a fault.
-    pub velocity_est: f64,
+    pub velocity_est: R,
     /// x3 = p·V(x1) from the measurements [J]; 0 if not computable.
-    pub x3_est: f64,
+    pub x3_est: R,
     /// Individual valve transitions so far (saturating).
     pub switch_count: u32,
     /// The fault holding the valves closed, if any.
     pub fault: Option<FaultCode>,
     /// The reference used, after clamping to [0, stroke] [m] (0 if it was invalid).
-    pub x1_ref: f64,
+    pub x1_ref: R,
     /// eps(x1*) used for the Ω1 test [-].
-    pub eps: f64,
+    pub eps: R,
     /// Load used by the law at x1* [N]: the estimate if `adaptive`, else the nominal fl.
-    pub fl_ref: f64,
+    pub fl_ref: R,
     /// True if this sample updated the load estimate (a rest sample, `adaptive` only).
     pub learning: bool,
 }
 
+impl<R: Real> Output<R> {
+    /// The same output with every value widened to f64 (exact).
+    pub fn to_f64(&self) -> Output<f64> {
+        Output {
+            valve: self.valve,
+            w: self.w.to_f64(),
+            mode: self.mode,
+            V1: self.V1.to_f64(),
+            V2: self.V2.to_f64(),
+            velocity_est: self.velocity_est.to_f64(),
+            x3_est: self.x3_est.to_f64(),
+            switch_count: self.switch_count,
+            fault: self.fault,
+            x1_ref: self.x1_ref.to_f64(),
+            eps: self.eps.to_f64(),
+            fl_ref: self.fl_ref.to_f64(),
+            learning: self.learning,
+        }
+    }
+}
+
 /// Every dynamic field of a [`Controller`], as plain scalars (for FMU-state save and
-/// serialisation). `restore(state())` is the identity.
+/// serialisation). `restore(state())` is the identity. Always f64: an f32 controller's values
+/// widen exactly and narrow back to the same bits.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ControllerState {
     /// Velocity filter: filtered position [m].
@@ -617,39 +722,42 @@ pub struct ControllerState {
 
 /// The controller. `Copy` on purpose: the FMU previews a sample on a copy.
 #[derive(Clone, Copy, Debug)]
-pub struct Controller {
-    cfg: Config,
-    eps: EpsTable,
-    thresholds: Thresholds,
+pub struct Controller<R = f64> {
+    /// The configuration as given (f64), for [`Controller::config`] and the constructor.
+    cfg64: Config,
+    /// The same in the controller's float type, used by every sample.
+    cfg: Config<R>,
+    eps: EpsTable<R>,
+    thresholds: Thresholds<R>,
     dwell_samples: u32,
     dead_samples: u32,
-    filter: VelocityFilter,
+    filter: VelocityFilter<R>,
     driver: ValveDriver,
     deact_latched: bool,
     fault: Option<FaultCode>,
     good_count: u32,
-    prev_pressure: f64,
+    prev_pressure: R,
     stuck_count: u32,
-    prev_position: f64,
+    prev_position: R,
     stuck_position_count: u32,
     settle_samples: u32,
     move_samples: u32,
-    x3_sum: f64,
+    x3_sum: R,
     x3_n: u32,
     layer_off: bool,
-    load: LoadEstimate,
-    rest: RestDetector,
-    pwm_gains: PwmGains,
-    pwm: PwmPid,
-    sp_bias: f64,
-    sp_ref: f64,
+    load: LoadEstimate<R>,
+    rest: RestDetector<R>,
+    pwm_gains: PwmGains<R>,
+    pwm: PwmPid<R>,
+    sp_bias: R,
+    sp_ref: R,
     sp_engaged: bool,
     integral_samples: u32,
     /// Parameter products and quotients used every sample (from `cfg`).
-    consts: Consts,
+    consts: Consts<R>,
     /// Values that depend only on x1* (derived state, see [`cache`]): not in
     /// [`ControllerState`]; `restore` invalidates it.
-    setpoint: SetPoint,
+    setpoint: SetPoint<R>,
     /// Compute V1, V2 and fl_ref every sample (default) or only when the decision needs
     /// them ([`Controller::set_full_outputs`]).
     full_outputs: bool,
@@ -661,12 +769,14 @@ fn samples(t: f64, ts: f64) -> u32 {
     libm::ceil(t / ts - 1e-9).max(0.0) as u32
 }
 
-impl Controller {
+impl<R: Real> Controller<R> {
     /// Validate `cfg` and build the controller, tabulating eps over the stroke
     /// ([`eps::TABLE_LEN`] × [`eps::compute_eps`], bounded time).
-    pub fn new(cfg: &Config) -> Result<Controller, ConfigError> {
+    /// `cfg` is f64 (the FMU's parameters); the controller computes in `R` with every value
+    /// rounded to `R` (which must validate as well).
+    pub fn new(cfg: &Config) -> Result<Controller<R>, ConfigError> {
         cfg.validate()?;
-        Ok(Controller::build(cfg, EpsTable::new(&cfg.params)))
+        Controller::build(cfg, EpsTable::new(&cfg.params))
     }
 
     /// Validate `cfg` and build the controller around a precomputed eps table (the values
@@ -675,18 +785,24 @@ impl Controller {
     /// must belong to `cfg` (x1* = stroke·i/(TABLE_LEN−1)); that is not checked (it would
     /// cost what `new` costs), only that every value is finite and non-negative (error
     /// field `eps_table`). With the table of `new` the controller is identical to `new`'s.
-    pub fn with_eps_table(cfg: &Config, table: &[f64; eps::TABLE_LEN]) -> Result<Controller, ConfigError> {
+    pub fn with_eps_table(cfg: &Config, table: &[f64; eps::TABLE_LEN]) -> Result<Controller<R>, ConfigError> {
         cfg.validate()?;
-        if !table.iter().all(|v| v.is_finite() && *v >= 0.0) {
+        if !table.iter().all(|v| v.is_finite() && *v >= 0.0 && R::of(*v).is_finite()) {
             return Err(ConfigError::new("eps_table", "values must be finite and >= 0"));
         }
-        Ok(Controller::build(cfg, EpsTable::from_values(*table, cfg.params.stroke)))
+        Controller::build(cfg, EpsTable::from_values(*table, cfg.params.stroke))
     }
 
-    /// The controller for a validated `cfg` and its eps table.
-    fn build(cfg: &Config, eps: EpsTable) -> Controller {
+    /// The controller for a validated `cfg64` and its eps table.
+    fn build(cfg64: &Config, eps: EpsTable<R>) -> Result<Controller<R>, ConfigError> {
+        let cfg: Config<R> = cfg64.cast();
+        cfg.validate()?;
+        // Sample counts from the f64 values (the same integers whatever R is).
+        let p64 = &cfg64.params;
+        let cfg = &cfg;
         let p = &cfg.params;
-        Controller {
+        Ok(Controller {
+            cfg64: *cfg64,
             cfg: *cfg,
             eps,
             thresholds: Thresholds {
@@ -696,27 +812,27 @@ impl Controller {
                 band_enter: cfg.band_enter,
                 band_leave: cfg.band_leave,
             },
-            dwell_samples: samples(cfg.min_dwell, p.Ts),
-            dead_samples: samples(cfg.valve_dead_time, p.Ts),
-            filter: VelocityFilter::new(cfg.velocity_pole, p.Ts),
+            dwell_samples: samples(cfg64.min_dwell, p64.Ts),
+            dead_samples: samples(cfg64.valve_dead_time, p64.Ts),
+            filter: VelocityFilter::new(cfg64.velocity_pole, p64.Ts),
             // Closed "since forever": the first command is not delayed by the dwell.
             driver: ValveDriver { held: u32::MAX, ..ValveDriver::default() },
             deact_latched: false,
             fault: None,
             good_count: 0,
-            prev_pressure: f64::NAN,
+            prev_pressure: R::NAN,
             stuck_count: 0,
-            prev_position: f64::NAN,
+            prev_position: R::NAN,
             stuck_position_count: 0,
-            settle_samples: samples(cfg.adapt_settle, p.Ts),
-            move_samples: samples(cfg.adapt_move_settle, p.Ts),
-            x3_sum: 0.0,
+            settle_samples: samples(cfg64.adapt_settle, p64.Ts),
+            move_samples: samples(cfg64.adapt_move_settle, p64.Ts),
+            x3_sum: R::ZERO,
             x3_n: 0,
             layer_off: false,
             load: LoadEstimate::default(),
             rest: RestDetector::default(),
             pwm_gains: PwmGains {
-                period: samples(cfg.pwm_period, p.Ts).max(1),
+                period: samples(cfg64.pwm_period, p64.Ts).max(1),
                 ts: p.Ts,
                 kp: cfg.pid_kp,
                 ki: cfg.pid_ki,
@@ -726,14 +842,14 @@ impl Controller {
                 i_max: cfg.pid_i_max,
             },
             pwm: PwmPid::default(),
-            sp_bias: 0.0,
-            sp_ref: -1.0,
+            sp_bias: R::ZERO,
+            sp_ref: -R::ONE,
             sp_engaged: false,
-            integral_samples: samples(cfg.adapt_integral_period, p.Ts).max(1),
+            integral_samples: samples(cfg64.adapt_integral_period, p64.Ts).max(1),
             consts: Consts::new(p),
             setpoint: SetPoint::INVALID,
             full_outputs: true,
-        }
+        })
     }
 
     /// `true` (the default): every [`Output`] field is computed every sample. `false`:
@@ -756,7 +872,7 @@ impl Controller {
     }
 
     /// The current load estimate (all zero corrections = the nominal curve).
-    pub fn load_estimate(&self) -> &LoadEstimate {
+    pub fn load_estimate(&self) -> &LoadEstimate<R> {
         &self.load
     }
 
@@ -768,33 +884,34 @@ impl Controller {
     /// Set the load estimate (e.g. one learnt earlier), each knot clamped to ±adapt_bound;
     /// non-finite knots become 0.
     #[allow(clippy::manual_clamp)]
-    pub fn set_load_estimate(&mut self, est: &LoadEstimate) {
+    pub fn set_load_estimate(&mut self, est: &LoadEstimate<R>) {
         let b = self.cfg.adapt_bound;
         for (d, s) in self.load.c.iter_mut().zip(est.c.iter()) {
-            *d = if s.is_finite() { s.max(-b).min(b) } else { 0.0 };
+            *d = if s.is_finite() { s.max(-b).min(b) } else { R::ZERO };
         }
     }
 
     /// The configuration this controller was built from.
     pub fn config(&self) -> &Config {
-        &self.cfg
+        &self.cfg64
     }
 
     /// eps(x1*) from the table (linear interpolation, x1* clamped to the stroke).
-    pub fn eps(&self, x1_ref: f64) -> f64 {
+    pub fn eps(&self, x1_ref: R) -> R {
         self.eps.eval(x1_ref)
     }
 
-    /// The eps table (x1* = stroke·i/(TABLE_LEN−1)).
-    pub fn eps_table(&self) -> &[f64; eps::TABLE_LEN] {
+    /// The eps table (x1* = stroke·i/(TABLE_LEN−1)), in `R` widened to f64 (exact): what
+    /// [`Controller::with_eps_table`] takes.
+    pub fn eps_table(&self) -> [f64; eps::TABLE_LEN] {
         self.eps.values()
     }
 
     /// Snapshot of every dynamic field.
     pub fn state(&self) -> ControllerState {
         ControllerState {
-            filter_x: self.filter.x,
-            filter_v: self.filter.v,
+            filter_x: self.filter.x.to_f64(),
+            filter_v: self.filter.v.to_f64(),
             filter_ready: self.filter.ready,
             valve: self.driver.valve.code(),
             valve_held: self.driver.held,
@@ -802,23 +919,23 @@ impl Controller {
             deact_latched: self.deact_latched,
             fault: self.fault.map_or(0, FaultCode::code),
             good_count: self.good_count,
-            prev_pressure: self.prev_pressure,
+            prev_pressure: self.prev_pressure.to_f64(),
             stuck_count: self.stuck_count,
-            prev_position: self.prev_position,
+            prev_position: self.prev_position.to_f64(),
             stuck_position_count: self.stuck_position_count,
-            load_c: self.load.c,
+            load_c: self.load.c.map(R::to_f64),
             rest_still: self.rest.still,
             rest_n: self.rest.n,
-            rest_anchor: self.rest.anchor,
-            x3_sum: self.x3_sum,
+            rest_anchor: self.rest.anchor.to_f64(),
+            x3_sum: self.x3_sum.to_f64(),
             x3_n: self.x3_n,
             layer_off: self.layer_off,
             pwm_phase: self.pwm.phase,
             pwm_on: self.pwm.on,
             pwm_dir: self.pwm.dir,
-            pid_integral: self.pwm.integral,
-            sp_bias: self.sp_bias,
-            sp_ref: self.sp_ref,
+            pid_integral: self.pwm.integral.to_f64(),
+            sp_bias: self.sp_bias.to_f64(),
+            sp_ref: self.sp_ref.to_f64(),
             sp_engaged: self.sp_engaged,
         }
     }
@@ -826,8 +943,8 @@ impl Controller {
     /// Exact inverse of [`Controller::state`]. An unknown valve code restores as Closed,
     /// an unknown non-zero fault code as [`FaultCode::InvalidState`] (safe hold).
     pub fn restore(&mut self, s: &ControllerState) {
-        self.filter.x = s.filter_x;
-        self.filter.v = s.filter_v;
+        self.filter.x = R::of(s.filter_x);
+        self.filter.v = R::of(s.filter_v);
         self.filter.ready = s.filter_ready;
         self.driver.valve = Valve::from_i32(s.valve).unwrap_or(Valve::Closed);
         self.driver.held = s.valve_held;
@@ -839,25 +956,25 @@ impl Controller {
             Some(FaultCode::from_i32(s.fault).unwrap_or(FaultCode::InvalidState))
         };
         self.good_count = s.good_count;
-        self.prev_pressure = s.prev_pressure;
+        self.prev_pressure = R::of(s.prev_pressure);
         self.stuck_count = s.stuck_count;
-        self.prev_position = s.prev_position;
+        self.prev_position = R::of(s.prev_position);
         self.stuck_position_count = s.stuck_position_count;
         // Exact copy: restore(state()) is the identity (also for non-finite knots, which
         // a later update or the law tolerates; use set_load_estimate to sanitise).
-        self.load.c = s.load_c;
+        self.load.c = s.load_c.map(R::of);
         self.rest.still = s.rest_still;
         self.rest.n = s.rest_n;
-        self.rest.anchor = s.rest_anchor;
-        self.x3_sum = s.x3_sum;
+        self.rest.anchor = R::of(s.rest_anchor);
+        self.x3_sum = R::of(s.x3_sum);
         self.x3_n = s.x3_n;
         self.layer_off = s.layer_off;
         self.pwm.phase = s.pwm_phase;
         self.pwm.on = s.pwm_on;
         self.pwm.dir = s.pwm_dir;
-        self.pwm.integral = s.pid_integral;
-        self.sp_bias = s.sp_bias;
-        self.sp_ref = s.sp_ref;
+        self.pwm.integral = R::of(s.pid_integral);
+        self.sp_bias = R::of(s.sp_bias);
+        self.sp_ref = R::of(s.sp_ref);
         self.sp_engaged = s.sp_engaged;
         // Derived state: recomputed from cfg and x1* by the next step.
         self.setpoint = SetPoint::INVALID;
@@ -868,10 +985,10 @@ impl Controller {
     /// them) and, at rest far from x1*, step the bias toward the set point.
     // max/min instead of f64::clamp (clamp asserts min <= max: a panic path).
     #[allow(clippy::manual_clamp)]
-    fn integral_step(&mut self, x1: f64, xr: f64, corr_before: f64, rest: bool) {
+    fn integral_step(&mut self, x1: R, xr: R, corr_before: R, rest: bool) {
         let p = self.cfg.params;
-        let bound = if self.cfg.adapt_bound.is_finite() { self.cfg.adapt_bound } else { 0.0 };
-        let moved = if self.sp_engaged { self.load.correction(&p, xr) - corr_before } else { 0.0 };
+        let bound = if self.cfg.adapt_bound.is_finite() { self.cfg.adapt_bound } else { R::ZERO };
+        let moved = if self.sp_engaged { self.load.correction(&p, xr) - corr_before } else { R::ZERO };
         let mut b = self.sp_bias - moved;
         let n = self.rest.n;
         let due = rest && n >= SP_FIRST && n.saturating_sub(SP_FIRST).checked_rem(self.integral_samples) == Some(0);
@@ -879,7 +996,7 @@ impl Controller {
         let d = x1 - xr;
         if due
             && !self.deact_latched
-            && libm::fabs(d) > self.cfg.band_enter
+            && d.abs() > self.cfg.band_enter
             && xr >= margin
             && xr <= p.stroke - margin
         {
@@ -890,16 +1007,16 @@ impl Controller {
             let k_air = p.A * p.P0 * p.A / vr;
             let k = if k > k_air { k } else { k_air };
             let mut step = -k * d;
-            if x1 > p.stroke - margin && d > 0.0 {
+            if x1 > p.stroke - margin && d > R::ZERO {
                 step -= self.cfg.adapt_stop_step;
-            } else if x1 < margin && d < 0.0 {
+            } else if x1 < margin && d < R::ZERO {
                 step += self.cfg.adapt_stop_step;
             }
             b += step;
             // Let the law act on the new set-point load at once (enter threshold).
             self.layer_off = false;
         }
-        self.sp_bias = if b.is_finite() { b.max(-bound).min(bound) } else { 0.0 };
+        self.sp_bias = if b.is_finite() { b.max(-bound).min(bound) } else { R::ZERO };
     }
 
     /// One rest sample of learning (position x1, reference xr, air x3 [J]). Returns true
@@ -918,14 +1035,14 @@ impl Controller {
     ///    stop with x1* below it, the estimate at x1* is too high). The tangent
     ///    extrapolation is then used only in that direction, plus one step of
     ///    `adapt_stop_step` per rest phase.
-    fn learn(&mut self, x1: f64, xr: f64, x3: f64, at_eq: bool) -> bool {
+    fn learn(&mut self, x1: R, xr: R, x3: R, at_eq: bool) -> bool {
         let p = self.cfg.params;
         let g = self.cfg.adapt_gain;
         // With the integral action the rest force is averaged over the rest phase (gain
         // 1/n, at least adapt_gain): x3 is already the closed-valve mean, so the first
         // rest samples carry nearly all the information.
         let g = if self.cfg.adapt_integral && self.rest.n > 0 {
-            let inv = 1.0 / f64::from(self.rest.n);
+            let inv = R::ONE / R::of_u32(self.rest.n);
             if inv > g { inv } else { g }
         } else {
             g
@@ -933,7 +1050,7 @@ impl Controller {
         let bound = self.cfg.adapt_bound;
         let margin = self.cfg.adapt_margin;
         let v = model::volume(&p, x1);
-        if v.is_nan() || v <= 0.0 {
+        if v.is_nan() || v <= R::ZERO {
             return false;
         }
         let force = p.A * (x3 / v - p.P0);
@@ -942,16 +1059,16 @@ impl Controller {
         let mut moving = false;
         if !upper && !lower {
             let e = self.load.update(&p, x1, force, g, bound);
-            moving |= libm::fabs(e) > self.cfg.adapt_tol;
+            moving |= e.abs() > self.cfg.adapt_tol;
         }
-        let far = libm::fabs(x1 - xr) > self.cfg.band_leave;
+        let far = (x1 - xr).abs() > self.cfg.band_leave;
         let xr_inside = xr >= margin && xr <= p.stroke - margin;
         if far && xr_inside && at_eq && !self.cfg.adapt_integral {
             // The nominal slope between x1 and x1* (secant of the nominal curve): the
             // slope of the learnt correction is not reliable (a knot learnt from data next
             // to one moved by this very extrapolation), and feeding it back diverges.
             let xa = x1.max(margin).min(p.stroke - margin);
-            let slope = if libm::fabs(xr - xa) > 1e-9 {
+            let slope = if (xr - xa).abs() > R::of(1e-9) {
                 (model::fl(&p, xr) - model::fl(&p, xa)) / (xr - xa)
             } else {
                 model::fl_prime(&p, xa)
@@ -960,29 +1077,29 @@ impl Controller {
             let mut target = force + slope * (xr - x1);
             let cur = self.load.fl(&p, xr);
             let first = self.rest.n == 1;
-            let step = if first { self.cfg.adapt_stop_step } else { 0.0 };
+            let step = if first { self.cfg.adapt_stop_step } else { R::ZERO };
             if upper && xr < x1 {
                 target = target.min(cur - step);
             } else if lower && xr > x1 {
                 target = target.max(cur + step);
             }
             // The stop step is taken at once (gain 1), everything else by NLMS.
-            let gain = if (upper || lower) && first { 1.0 } else { g };
+            let gain = if (upper || lower) && first { R::ONE } else { g };
             let e = self.load.update(&p, xr, target, gain, bound);
-            moving |= libm::fabs(e) > self.cfg.adapt_tol;
+            moving |= e.abs() > self.cfg.adapt_tol;
         }
         moving
     }
 
     /// Sensor and reference checks for this sample; updates the stuck detector.
-    fn check(&mut self, m: &Measurement, x1_ref: f64) -> Option<FaultCode> {
+    fn check(&mut self, m: &Measurement<R>, x1_ref: R) -> Option<FaultCode> {
         let p = &self.cfg.params;
         // Stuck detector: same bits as last sample, with the same valve open for longer
         // than the dead time, inside the pressure window where an open valve must move it.
         let valve_open_long =
             self.driver.valve != Valve::Closed && self.driver.held > self.dead_samples;
         let in_window = m.pressure > self.consts.stuck_lo && m.pressure < self.consts.stuck_hi;
-        if valve_open_long && in_window && m.pressure.to_bits() == self.prev_pressure.to_bits() {
+        if valve_open_long && in_window && m.pressure.bits() == self.prev_pressure.bits() {
             self.stuck_count = self.stuck_count.saturating_add(1);
         } else {
             self.stuck_count = 0;
@@ -990,14 +1107,14 @@ impl Controller {
         // The same for the position, away from the end stops where the piston rests
         // against the stop whatever the pressure does.
         let off_stops = m.position > self.cfg.stop_margin && m.position < p.stroke - self.cfg.stop_margin;
-        if valve_open_long && off_stops && m.position.to_bits() == self.prev_position.to_bits() {
+        if valve_open_long && off_stops && m.position.bits() == self.prev_position.bits() {
             self.stuck_position_count = self.stuck_position_count.saturating_add(1);
         } else {
             self.stuck_position_count = 0;
         }
         // Spikes: a change between two samples that the physics cannot produce. NaN
         // differences (first sample, after a NaN) compare false and are not spikes.
-        let jump = |limit: f64, now: f64, before: f64| limit > 0.0 && (now - before).abs() > limit;
+        let jump = |limit: R, now: R, before: R| limit > R::ZERO && (now - before).abs() > limit;
         let position_jump = jump(self.cfg.max_position_jump, m.position, self.prev_position);
         let pressure_jump = jump(self.cfg.max_pressure_jump, m.pressure, self.prev_pressure);
         self.prev_pressure = m.pressure;
@@ -1029,8 +1146,8 @@ impl Controller {
         if fault.is_some() {
             // A bad sample is no reference for the next one: the return from a spike or an
             // out-of-range value is not itself a spike.
-            self.prev_position = f64::NAN;
-            self.prev_pressure = f64::NAN;
+            self.prev_position = R::NAN;
+            self.prev_pressure = R::NAN;
         }
         fault
     }
@@ -1041,18 +1158,19 @@ impl Controller {
     /// "go to the end stop"); a NaN/Inf x1* is a fault. Constant time, no allocation,
     /// no panic on any input.
     // max/min instead of f64::clamp: clamp carries an assert (panic path) for min > max.
-    #[allow(clippy::manual_clamp)]
-    pub fn step(&mut self, m: Measurement, x1_ref: f64) -> Output {
+    // `!(a <= b)` on purpose where it stands: a NaN must take the "not within" branch.
+    #[allow(clippy::manual_clamp, clippy::neg_cmp_op_on_partial_ord)]
+    pub fn step(&mut self, m: Measurement<R>, x1_ref: R) -> Output<R> {
         let fault = self.check(&m, x1_ref);
         let p = self.cfg.params;
-        let xr = if x1_ref.is_finite() { x1_ref.max(0.0).min(p.stroke) } else { 0.0 };
+        let xr = if x1_ref.is_finite() { x1_ref.max(R::ZERO).min(p.stroke) } else { R::ZERO };
         self.setpoint.update(&p, &self.eps, xr);
         let c = self.consts;
         let eps = self.setpoint.eps;
         // V(x1), shared by x3 = p·V (filter::x3_from_measurement), z3 and ln(V/V*).
         let v_x1 = model::volume(&p, m.position);
         let x3_meas = m.pressure * v_x1;
-        let x3_est = if x3_meas.is_finite() { x3_meas } else { 0.0 };
+        let x3_est = if x3_meas.is_finite() { x3_meas } else { R::ZERO };
 
         if let Some(code) = fault {
             self.fault = Some(code);
@@ -1070,24 +1188,24 @@ impl Controller {
             self.filter.reset();
             self.deact_latched = false;
             self.rest = RestDetector::default();
-            self.x3_sum = 0.0;
+            self.x3_sum = R::ZERO;
             self.x3_n = 0;
             self.layer_off = false;
-            self.pwm = PwmPid { integral: 0.0, ..PwmPid::default() };
+            self.pwm = PwmPid { integral: R::ZERO, ..PwmPid::default() };
             let valve = self.driver.apply(Valve::Closed, 0, true);
             return Output {
                 valve,
-                w: 0.0,
+                w: R::ZERO,
                 mode: Mode::Fault,
-                V1: 0.0,
-                V2: 0.0,
-                velocity_est: 0.0,
+                V1: R::ZERO,
+                V2: R::ZERO,
+                velocity_est: R::ZERO,
                 x3_est,
                 switch_count: self.driver.switch_count,
                 fault: self.fault,
                 x1_ref: xr,
                 eps,
-                fl_ref: 0.0,
+                fl_ref: R::ZERO,
                 learning: false,
             };
         }
@@ -1103,10 +1221,10 @@ impl Controller {
             self.x3_sum += x3_meas;
             self.x3_n = self.x3_n.saturating_add(1);
         } else {
-            self.x3_sum = 0.0;
+            self.x3_sum = R::ZERO;
             self.x3_n = 0;
         }
-        let x3_law = if self.x3_n > 0 { self.x3_sum / f64::from(self.x3_n) } else { x3_est };
+        let x3_law = if self.x3_n > 0 { self.x3_sum / R::of_u32(self.x3_n) } else { x3_est };
         // Rest detection and learning (before the law, so it uses this sample).
         let need = self.dead_samples.saturating_add(self.settle_samples);
         let rest = self.rest.informative(
@@ -1121,9 +1239,9 @@ impl Controller {
         let mut learning = adaptive && rest;
         let mut learn_hold = false;
         let integral = adaptive && self.cfg.adapt_integral;
-        if integral && !(libm::fabs(xr - self.sp_ref) <= SP_TOL) {
+        if integral && !((xr - self.sp_ref).abs() <= R::of(SP_TOL)) {
             // A new set point (or a moving one): no offset.
-            self.sp_bias = 0.0;
+            self.sp_bias = R::ZERO;
             self.sp_ref = xr;
             self.sp_engaged = false;
         }
@@ -1132,7 +1250,7 @@ impl Controller {
             // steps correct: from now on in this hold, data updates do not move it.
             self.sp_engaged = true;
         }
-        let corr_before = if integral { self.load.correction(&p, xr) } else { 0.0 };
+        let corr_before = if integral { self.load.correction(&p, xr) } else { R::ZERO };
         if learning {
             // The law is at its own equilibrium if its boundary-layer hold was on.
             let at_eq = self.layer_off;
@@ -1140,7 +1258,7 @@ impl Controller {
         } else if adaptive
             && self.cfg.adapt_moving
             && self.driver.held >= self.move_samples
-            && libm::fabs(x2) <= self.cfg.adapt_move_v_max
+            && x2.abs() <= self.cfg.adapt_move_v_max
             && x1 >= self.cfg.adapt_margin
             && x1 <= p.stroke - self.cfg.adapt_margin
             && m.pressure >= self.cfg.p_min
@@ -1149,7 +1267,7 @@ impl Controller {
             // Steady motion: one valve state held long enough for the velocity filter to
             // have converged; x2' ≈ 0, so fl(x1) = A·(p − P0) − D·x2 (eq. 2).
             let force = p.A * (m.pressure - p.P0) - p.D * x2;
-            self.load.update(&p, x1, force, 0.5 * self.cfg.adapt_gain, self.cfg.adapt_bound);
+            self.load.update(&p, x1, force, R::of(0.5) * self.cfg.adapt_gain, self.cfg.adapt_bound);
             learning = true;
         }
         if integral {
@@ -1171,8 +1289,8 @@ impl Controller {
                 &self.thresholds,
                 x1,
                 xr,
-                f64::NAN,
-                f64::NAN,
+                R::NAN,
+                R::NAN,
                 &mut self.deact_latched,
             ))
         } else {
@@ -1180,24 +1298,24 @@ impl Controller {
         };
         // Is this sample's switching variable used (for w, or by the boundary layer, whose
         // hold state is updated whatever the law or deactivation)?
-        let need_sw = layer_in > 0.0 || (law != Law::PwmPid && off_pre != Some(true));
+        let need_sw = layer_in > R::ZERO || (law != Law::PwmPid && off_pre != Some(true));
         let need_v1 = full || lyap || (law == Law::Combined && need_sw);
         let need_z = need_v1 || (law == Law::Local && need_sw);
         let need_v2 = full || lyap;
-        let e1 = if need_z || need_v2 { cache::exp_x1(&p, x1) } else { f64::NAN };
+        let e1 = if need_z || need_v2 { cache::exp_x1(&p, x1) } else { R::NAN };
         let z = if need_z {
             let fl_nom = cache::fl_e(&p, x1, e1);
             let fl_x1 = if adaptive {
-                let bias = if integral { self.sp_bias } else { 0.0 };
+                let bias = if integral { self.sp_bias } else { R::ZERO };
                 fl_nom + self.load.correction(&p, x1) + bias
             } else {
                 fl_nom
             };
             cache::z(&p, &c, x1, x2, x3_law, xr, v_x1, fl_x1)
         } else {
-            local::Z { z1: f64::NAN, z2: f64::NAN, z3: f64::NAN }
+            local::Z { z1: R::NAN, z2: R::NAN, z3: R::NAN }
         };
-        let v1 = if need_v1 { local::V1(&p, &z) } else { f64::NAN };
+        let v1 = if need_v1 { local::V1(&p, &z) } else { R::NAN };
         let use_local = match law {
             Law::Local => true,
             Law::Combined => v1 <= eps,
@@ -1209,15 +1327,15 @@ impl Controller {
             let sp = self.setpoint;
             // Lean mode without V2 and without the boundary layer needs only the sign of s
             // (w2 = −Umax·sgn(s)): cache::s_sign decides it without the log when it can.
-            let sign_only = !need_v2 && !(layer_in > 0.0);
+            let sign_only = !need_v2 && !(layer_in > R::ZERO);
             let (fl_ref, x3s) = if adaptive {
-                let bias = if integral { self.sp_bias } else { 0.0 };
+                let bias = if integral { self.sp_bias } else { R::ZERO };
                 let fl_ref = sp.fl + self.load.correction(&p, xr) + bias;
                 (fl_ref, sp.vr_a * (fl_ref + c.ap0))
             } else {
                 (sp.fl, sp.x3s)
             };
-            let ln = if sign_only { f64::NAN } else { cache::ln_ratio(v_x1, sp.vr) };
+            let ln = if sign_only { R::NAN } else { cache::ln_ratio(v_x1, sp.vr) };
             let sv = if sign_only {
                 cache::s_sign(&p, &c, x3_law, x3s, v_x1, sp.vr)
             } else {
@@ -1233,11 +1351,11 @@ impl Controller {
                 };
                 cache::V2(&c, x1, x2, x3_law, xr, x3s, fl_int, ln)
             } else {
-                f64::NAN
+                R::NAN
             };
             (sv, v2, fl_ref)
         } else {
-            (f64::NAN, f64::NAN, f64::NAN)
+            (R::NAN, R::NAN, R::NAN)
         };
         // Boundary layer with hysteresis: w = 0 once the switching variable is within
         // ±boundary_layer; the valves stay closed until it leaves ±boundary_layer_leave,
@@ -1245,11 +1363,11 @@ impl Controller {
         let layer_in = self.cfg.boundary_layer;
         let layer_out = self.cfg.boundary_layer_leave.max(layer_in);
         let sw = if use_local { z.z3 } else { sv };
-        let layer_off = if layer_in > 0.0 {
+        let layer_off = if layer_in > R::ZERO {
             let off = if self.layer_off {
-                libm::fabs(sw) <= layer_out || self.x3_n < MIN_LAYER_SAMPLES
+                sw.abs() <= layer_out || self.x3_n < MIN_LAYER_SAMPLES
             } else {
-                libm::fabs(sw) <= layer_in
+                sw.abs() <= layer_in
             };
             self.layer_off = off;
             off
@@ -1262,8 +1380,8 @@ impl Controller {
             self.layer_off = true;
         }
         let hold = layer_off || learn_hold;
-        let w1 = |zz3: f64| if hold { 0.0 } else { local::w1(&p, zz3) };
-        let w2 = |ss: f64| if hold { 0.0 } else { global::w2(&p, ss) };
+        let w1 = |zz3: R| if hold { R::ZERO } else { local::w1(&p, zz3) };
+        let w2 = |ss: R| if hold { R::ZERO } else { global::w2(&p, ss) };
         let (w_law, mode) = match self.cfg.law {
             Law::Local => (w1(z.z3), Mode::Local),
             Law::Global => (w2(sv), Mode::Global),
@@ -1277,7 +1395,7 @@ impl Controller {
             }
             Law::PwmPid => {
                 let d = self.pwm.step(&self.pwm_gains, xr - x1, x2);
-                (f64::from(d) * p.Umax, Mode::Pwm)
+                (R::of(f64::from(d)) * p.Umax, Mode::Pwm)
             }
         };
         let off = match off_pre {
@@ -1295,7 +1413,7 @@ impl Controller {
                     )
             }
         };
-        let (w, mode) = if off { (0.0, Mode::Deactivated) } else { (w_law, mode) };
+        let (w, mode) = if off { (R::ZERO, Mode::Deactivated) } else { (w_law, mode) };
         let valve = self.driver.apply(Valve::from_w(w), self.dwell_samples, false);
         Output {
             valve,

@@ -13,35 +13,36 @@
 
 use crate::model::{fl, fl_prime, volume};
 use crate::params::Params;
+use crate::real::Real;
 
 /// Backstepping coordinates (z1 [m], z2 [m/s], z3 [J]) of eq. 5.
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Z {
+pub struct Z<R = f64> {
     /// Position error z1 = x1 − x1* [m].
-    pub z1: f64,
+    pub z1: R,
     /// z2 = x2 + k·z1 [m/s].
-    pub z2: f64,
+    pub z2: R,
     /// z3 = x3 − φ(x1, x2) [J].
-    pub z3: f64,
+    pub z3: R,
 }
 
 /// The bracket g = fl(x1) − D·k·z1 + A·P0 − M·k·z2 [N] of eqs. 5 and 9.
-fn bracket(p: &Params, x1: f64, z1: f64, z2: f64) -> f64 {
+fn bracket<R: Real>(p: &Params<R>, x1: R, z1: R, z2: R) -> R {
     bracket_fl(p, fl(p, x1), z1, z2)
 }
 
-fn bracket_fl(p: &Params, fl_x1: f64, z1: f64, z2: f64) -> f64 {
+fn bracket_fl<R: Real>(p: &Params<R>, fl_x1: R, z1: R, z2: R) -> R {
     fl_x1 - p.D * p.k * z1 + p.A * p.P0 - p.M * p.k * z2
 }
 
 /// z(x) of eq. 5 for the absolute state (x1, x2, x3) and reference x1*.
-pub fn z(p: &Params, x1: f64, x2: f64, x3: f64, x1_ref: f64) -> Z {
+pub fn z<R: Real>(p: &Params<R>, x1: R, x2: R, x3: R, x1_ref: R) -> Z<R> {
     z_fl(p, x1, x2, x3, x1_ref, fl(p, x1))
 }
 
 /// z(x) of eq. 5 with a given load value fl(x1) [N] (the adaptive law passes the
 /// estimated load; [`z`] passes the nominal one, same arithmetic).
-pub fn z_fl(p: &Params, x1: f64, x2: f64, x3: f64, x1_ref: f64, fl_x1: f64) -> Z {
+pub fn z_fl<R: Real>(p: &Params<R>, x1: R, x2: R, x3: R, x1_ref: R, fl_x1: R) -> Z<R> {
     let z1 = x1 - x1_ref;
     let z2 = x2 + p.k * z1;
     let z3 = x3 - volume(p, x1) / p.A * bracket_fl(p, fl_x1, z1, z2);
@@ -49,8 +50,8 @@ pub fn z_fl(p: &Params, x1: f64, x2: f64, x3: f64, x1_ref: f64, fl_x1: f64) -> Z
 }
 
 /// Lyapunov function V1(z) = α1/2·z1² + β1/2·z2² + λ1/2·z3² (eq. 6).
-pub fn V1(p: &Params, z: &Z) -> f64 {
-    0.5 * (p.alpha1 * z.z1 * z.z1 + p.beta1 * z.z2 * z.z2 + p.lambda1 * z.z3 * z.z3)
+pub fn V1<R: Real>(p: &Params<R>, z: &Z<R>) -> R {
+    R::of(0.5) * (p.alpha1 * z.z1 * z.z1 + p.beta1 * z.z2 * z.z2 + p.lambda1 * z.z3 * z.z3)
 }
 
 /// a(z) of eq. 9 [J/s], with x1 = x1* + z1 and x2 = z2 − k·z1.
@@ -59,12 +60,12 @@ pub fn V1(p: &Params, z: &Z) -> f64 {
 /// stabilising air φ along eq. 2; hence z3' = R·T0·w − a(z) − b·z3 − β1·A·z2/(λ1·M·V)
 /// (reading I8). Ω̄1 = {|a| ≤ R·T0·Umax·δ} is where the valves can out-run φ'.
 /// Returns +Inf if V(x1) ≤ 0 (no physical state), so such points count as outside Ω̄1.
-pub fn a(p: &Params, x1_ref: f64, z: &Z) -> f64 {
+pub fn a<R: Real>(p: &Params<R>, x1_ref: R, z: &Z<R>) -> R {
     let Z { z1, z2, z3 } = *z;
     let x1 = x1_ref + z1;
     let v = volume(p, x1);
-    if v <= 0.0 {
-        return f64::INFINITY;
+    if v <= R::ZERO {
+        return R::INFINITY;
     }
     let x2 = z2 - p.k * z1;
     let g = bracket(p, x1, z1, z2);
@@ -77,6 +78,6 @@ pub fn a(p: &Params, x1_ref: f64, z: &Z) -> f64 {
 }
 
 /// Local law w1 = −Umax·sgn(z3), with sgn(0) = 0 (eq. 4, reading I5) [kg/s].
-pub fn w1(p: &Params, z3: f64) -> f64 {
+pub fn w1<R: Real>(p: &Params<R>, z3: R) -> R {
     crate::sgn_flow(p.Umax, z3)
 }

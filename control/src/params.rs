@@ -4,6 +4,7 @@
 //! typo (design note, "Units").
 
 use crate::error::{finite, positive, ConfigError};
+use crate::real::Real;
 
 /// Every constant of the paper's appendix plus stroke, sample period and the
 /// Ω̄1 enlargement factor δ.
@@ -12,55 +13,55 @@ use crate::error::{finite, positive, ConfigError};
 /// (section IV.B suggestion, see the field docs).
 #[allow(non_snake_case)]
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Params {
+pub struct Params<R = f64> {
     /// Actuator (piston) area [m²]. Appendix: 12.3e-3.
-    pub A: f64,
+    pub A: R,
     /// Ambient pressure [Pa] (absolute). Appendix: 1.095e5.
-    pub P0: f64,
+    pub P0: R,
     /// Air temperature [K]. Appendix: 293.
-    pub T0: f64,
+    pub T0: R,
     /// Gas constant of air [J/(kg·K)]. Appendix: 288.
-    pub R: f64,
+    pub R: R,
     /// Piston mass [kg]. Appendix: 10.
-    pub M: f64,
+    pub M: R,
     /// Supply pressure [Pa] (absolute). Appendix: 9.5e5. Used by validation and
     /// the stuck-sensor window only; the paper's flow model is ideal ±Umax.
-    pub PS: f64,
+    pub PS: R,
     /// Viscous damping [N·s/m]. Appendix: 2000.
-    pub D: f64,
+    pub D: R,
     /// Clutch-load term Kl [N] in fl = Kl(1 − e^(−Ll·x1)) − Ml·x1. Appendix and eq. 17: 4000.
-    pub Kl: f64,
+    pub Kl: R,
     /// Clutch-load term Ll [1/m]. Appendix and eq. 17: 500.
-    pub Ll: f64,
+    pub Ll: R,
     /// Clutch-load term Ml [N/m]. Appendix and eq. 17: 20000.
-    pub Ml: f64,
+    pub Ml: R,
     /// Chamber volume at x1 = 0 [m³]. Appendix: 0.148e-3.
-    pub V0: f64,
+    pub V0: R,
     /// Maximum valve mass flow [kg/s]; w ∈ {−Umax, 0, Umax} (eq. 1). Appendix: 0.003.
-    pub Umax: f64,
+    pub Umax: R,
     /// Backstepping gain k [1/s] (eq. 5). The appendix prints "382/10"; reading I4 takes
     /// it as 38²/10 = 144.4 (a lost superscript): only that value reproduces the paper's
     /// claim that the local law is the more robust one (stiffness D·k + M·k² of 497 kN/m
     /// against 91 kN/m for 38.2). Default 144.4.
-    pub k: f64,
+    pub k: R,
     /// Backstepping parameter b [1/s] (eq. 9). Appendix: 10.
-    pub b: f64,
+    pub b: R,
     /// V1 weight on z1² (eq. 6). Appendix: 400.
-    pub alpha1: f64,
+    pub alpha1: R,
     /// V1 weight on z2² (eq. 6). Appendix: 0.0027/4 = 6.75e-4.
-    pub beta1: f64,
+    pub beta1: R,
     /// V1 weight on z3² (eq. 6). Appendix: 0.01.
-    pub lambda1: f64,
+    pub lambda1: R,
     /// V2 weight on the load integral (eq. 12) and on ln(V/V*) in s (eq. 11). Appendix: 3.839.
-    pub alpha2: f64,
+    pub alpha2: R,
     /// V2 weight on x2² (eq. 12). Appendix: 3.839 (the V2 derivative identity needs α2 = β2).
-    pub beta2: f64,
+    pub beta2: R,
     /// V2 weight on x̃3² and on x̃3 in s (eqs. 11-12). Appendix: 1.
-    pub lambda2: f64,
+    pub lambda2: R,
     /// Piston stroke [m]: the operating region O has x1 ∈ [0, stroke] (section II). Default 0.025.
-    pub stroke: f64,
+    pub stroke: R,
     /// Sample (and switching) period [s] (section IV.A). Default 1e-3.
-    pub Ts: f64,
+    pub Ts: R,
     /// Enlargement δ of Ω̄1 = {|a(z)| ≤ R·T0·Umax·δ} (eqs. 7-8 and section IV.B).
     ///
     /// The paper's δ = 1 gives eps ≈ 1e-6 (3.9e-7 at x1* = 5 mm with k = 144.4) and an Ω1
@@ -75,10 +76,10 @@ pub struct Params {
     /// tests check that the combined law runs in Local mode near the set point) while w2
     /// still makes the large moves. Inside this enlarged Ω1 the valves can no longer
     /// out-run φ' everywhere, so the paper's local argument is not claimed for it.
-    pub delta: f64,
+    pub delta: R,
 }
 
-impl Default for Params {
+impl Default for Params<f64> {
     fn default() -> Self {
         Params {
             A: 12.3e-3,
@@ -108,7 +109,36 @@ impl Default for Params {
     }
 }
 
-impl Params {
+impl<R: Real> Params<R> {
+    /// The same parameters in another float type (each rounded to the nearest value).
+    pub fn cast<S: Real>(&self) -> Params<S> {
+        Params {
+            A: S::of(self.A.to_f64()),
+            P0: S::of(self.P0.to_f64()),
+            T0: S::of(self.T0.to_f64()),
+            R: S::of(self.R.to_f64()),
+            M: S::of(self.M.to_f64()),
+            PS: S::of(self.PS.to_f64()),
+            D: S::of(self.D.to_f64()),
+            Kl: S::of(self.Kl.to_f64()),
+            Ll: S::of(self.Ll.to_f64()),
+            Ml: S::of(self.Ml.to_f64()),
+            V0: S::of(self.V0.to_f64()),
+            Umax: S::of(self.Umax.to_f64()),
+            k: S::of(self.k.to_f64()),
+            b: S::of(self.b.to_f64()),
+            alpha1: S::of(self.alpha1.to_f64()),
+            beta1: S::of(self.beta1.to_f64()),
+            lambda1: S::of(self.lambda1.to_f64()),
+            alpha2: S::of(self.alpha2.to_f64()),
+            beta2: S::of(self.beta2.to_f64()),
+            lambda2: S::of(self.lambda2.to_f64()),
+            stroke: S::of(self.stroke.to_f64()),
+            Ts: S::of(self.Ts.to_f64()),
+            delta: S::of(self.delta.to_f64()),
+        }
+    }
+
     /// Reject NaN/Inf anywhere, non-positive masses, areas, volumes, flows, periods,
     /// pressures, temperatures, gains and weights, a zero stroke and a supply pressure
     /// not above ambient. The error names the field (`params.<name>`).

@@ -25,19 +25,19 @@ impl Valve {
         matches!(self, Valve::Exhaust)
     }
     /// Valve for a flow demand: w > 0 → Supply, w < 0 → Exhaust, 0 or NaN → Closed.
-    pub fn from_w(w: f64) -> Valve {
-        if w > 0.0 {
+    pub fn from_w<R: crate::real::Real>(w: R) -> Valve {
+        if w > R::ZERO {
             Valve::Supply
-        } else if w < 0.0 {
+        } else if w < R::ZERO {
             Valve::Exhaust
         } else {
             Valve::Closed
         }
     }
     /// Ideal flow of this command [kg/s] (eq. 1).
-    pub fn flow(self, umax: f64) -> f64 {
+    pub fn flow<R: crate::real::Real>(self, umax: R) -> R {
         match self {
-            Valve::Closed => 0.0,
+            Valve::Closed => R::ZERO,
             Valve::Supply => umax,
             Valve::Exhaust => -umax,
         }

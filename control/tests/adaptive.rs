@@ -16,7 +16,7 @@ fn cases() -> Vec<[f64; 3]> {
 #[test]
 fn estimator_starts_nominal_resets_and_stays_bounded() {
     let cfg = Config::adaptive();
-    let mut c = Controller::new(&cfg).unwrap();
+    let mut c = Controller::<f64>::new(&cfg).unwrap();
     assert_eq!(c.load_estimate(), &LoadEstimate::default());
     // Feed a piston "at rest" with absurd (but in-range) pressures: the estimate moves but
     // never beyond ±adapt_bound.

@@ -275,7 +275,7 @@ fn validate_names_the_field() {
         f(&mut c);
         let e = c.validate().unwrap_err();
         assert_eq!(e.field, field, "{e:?}");
-        assert!(Controller::new(&c).is_err());
+        assert!(Controller::<f64>::new(&c).is_err());
         assert!(format!("{e}").contains(field));
     }
 }

@@ -81,7 +81,7 @@ fn run_with(cfg: &Config, n: usize, check_lean: bool) -> u64 {
     let p = cfg.params;
     let mut ctl = Controller::new(cfg).expect("valid config");
     let mut lean = check_lean.then(|| {
-        let mut l = Controller::with_eps_table(cfg, ctl.eps_table()).expect("valid table");
+        let mut l = Controller::<f64>::with_eps_table(cfg, &ctl.eps_table()).expect("valid table");
         l.set_full_outputs(false);
         l
     });
@@ -200,20 +200,20 @@ fn lean_outputs_decide_bit_identically() {
 #[test]
 fn with_eps_table_equals_new_and_checks_the_table() {
     let cfg = Config::default();
-    let a = Controller::new(&cfg).unwrap();
-    let t = *a.eps_table();
-    let b = Controller::with_eps_table(&cfg, &t).unwrap();
+    let a = Controller::<f64>::new(&cfg).unwrap();
+    let t = a.eps_table();
+    let b = Controller::<f64>::with_eps_table(&cfg, &t).unwrap();
     assert_eq!(a.eps_table(), b.eps_table());
     assert!(b.full_outputs());
     for bad in [f64::NAN, f64::INFINITY, -1e-9] {
         let mut t2 = t;
         t2[7] = bad;
-        let e = Controller::with_eps_table(&cfg, &t2).unwrap_err();
+        let e = Controller::<f64>::with_eps_table(&cfg, &t2).unwrap_err();
         assert_eq!(e.field, "eps_table");
     }
     let mut bad_cfg = cfg;
     bad_cfg.params.A = -1.0;
-    assert_eq!(Controller::with_eps_table(&bad_cfg, &t).unwrap_err().field, "params.A");
+    assert_eq!(Controller::<f64>::with_eps_table(&bad_cfg, &t).unwrap_err().field, "params.A");
     // Zero is a valid level (an empty Omega1: the global law everywhere).
-    assert!(Controller::with_eps_table(&cfg, &[0.0; clutch_control::eps::TABLE_LEN]).is_ok());
+    assert!(Controller::<f64>::with_eps_table(&cfg, &[0.0; clutch_control::eps::TABLE_LEN]).is_ok());
 }

@@ -7,8 +7,9 @@
 //! 1. reads the position and pressure sensors through [`hal::Sensors`] (raw ADC counts and
 //!    their age) and converts them to SI with a [`calib::Calibration`] (gain, offset, valid
 //!    raw range);
-//! 2. runs [`clutch_control::Controller::step`] (the same crate, same `Config`, same f64 code
-//!    as the ClutchController FMU);
+//! 2. runs [`clutch_control::Controller::step`] (the same crate and `Config` as the
+//!    ClutchController FMU) in [`Float`]: f32 by default, the M4F's hardware float, which the FMU
+//!    computes too with `precision = 1` (single); f64 with the cargo feature `f64`;
 //! 3. drives the two valves through [`hal::ValveOutputs`] from a [`clutch_control::Valve`]
 //!    (three states, so "both open" cannot be commanded), break-before-make, with the valve
 //!    dead times accounted for in [`valves::ValveStage`];
@@ -33,6 +34,16 @@ pub use clutch_control;
 
 use clutch_control::{Config, ConfigError, Controller};
 
+/// The float type the controller computes in on the ECU: f32 (default) or f64 (feature `f64`).
+#[cfg(not(feature = "f64"))]
+pub type Float = f32;
+/// The float type the controller computes in on the ECU: f32 (default) or f64 (feature `f64`).
+#[cfg(feature = "f64")]
+pub type Float = f64;
+
+/// The controller the ECU runs.
+pub type EcuController = Controller<Float>;
+
 /// The eps table of `Config::default()`, computed at build time on the host (`build.rs`).
 pub mod eps_table {
     include!(concat!(env!("OUT_DIR"), "/eps_table.rs"));
@@ -40,11 +51,12 @@ pub mod eps_table {
 
 /// The controller both images run: `Config::default()` (the FMU's defaults) with the
 /// build-time eps table, i.e. `Controller::new(&Config::default())` without tabulating eps at
-/// boot (the table holds the host's bits, which are the FMU's), and with
+/// boot (the table holds the host's f64 bits, which the FMU's `Controller::new` computes and
+/// rounds to [`Float`] the same way), and with
 /// `set_full_outputs(false)`: the step evaluates only what the decision needs, so
 /// `Output::V1`/`V2`/`fl_ref` are NaN in samples that did not need them (the firmware does
 /// not use them); valve, mode, fault and all controller state are bit for bit the FMU's.
-pub fn default_controller() -> Result<Controller, ConfigError> {
+pub fn default_controller() -> Result<EcuController, ConfigError> {
     let mut c = Controller::with_eps_table(&Config::default(), &eps_table::EPS_TABLE)?;
     c.set_full_outputs(false);
     Ok(c)
@@ -61,7 +73,7 @@ mod tests {
     #[test]
     fn build_time_eps_table_is_the_one_new_computes() {
         let cfg = Config::default();
-        let fresh = Controller::new(&cfg).unwrap();
+        let fresh = EcuController::new(&cfg).unwrap();
         let built = default_controller().unwrap();
         for (a, b) in fresh.eps_table().iter().zip(built.eps_table()) {
             assert_eq!(a.to_bits(), b.to_bits());
@@ -71,8 +83,8 @@ mod tests {
         let (mut a, mut b) = (fresh, built);
         let mut skipped = 0;
         for i in 0..500 {
-            let m = Measurement { position: 0.004 + 3e-5 * i as f64, pressure: 1.6e5 + 211.0 * i as f64, age: 0 };
-            let xr = if i < 250 { 0.012 } else { 0.003 + 1e-5 * i as f64 };
+            let m = Measurement { position: (0.004 + 3e-5 * i as f64) as Float, pressure: (1.6e5 + 211.0 * i as f64) as Float, age: 0 };
+            let xr = (if i < 250 { 0.012 } else { 0.003 + 1e-5 * i as f64 }) as Float;
             let (oa, ob) = (a.step(m, xr), b.step(m, xr));
             assert_eq!((oa.valve, oa.w.to_bits(), oa.mode, oa.fault), (ob.valve, ob.w.to_bits(), ob.mode, ob.fault));
             assert_eq!((oa.eps.to_bits(), oa.x3_est.to_bits(), oa.velocity_est.to_bits()), (ob.eps.to_bits(), ob.x3_est.to_bits(), ob.velocity_est.to_bits()));

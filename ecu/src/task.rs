@@ -17,7 +17,8 @@
 //! [`ControlTask::fault_history`]. The watchdog is fed only by a period with no flag.
 //!
 //! PIL. [`ControlTask::step_si`] is the part after the conversion stage. The PIL run feeds it
-//! the f64 position/pressure the FMU master handed the controller FMU (bit for bit, age 0),
+//! the f64 position/pressure the FMU master handed the controller FMU (bit for bit, age 0,
+//! rounded to [`Float`] as the FMU rounds them with `precision = single`),
 //! because ADC counts cannot carry those exact values; the conversion stage
 //! ([`ControlTask::convert`], [`crate::calib`]) is tested on its own. [`ControlTask::run`] is
 //! the production path: `convert` then `step_si`.
@@ -25,7 +26,8 @@
 use crate::calib::Calibration;
 use crate::hal::{Sensors, ValveOutputs, Watchdog};
 use crate::valves::{ValveStage, ValveTiming};
-use clutch_control::{Controller, Measurement, Mode, Output, Valve};
+use crate::{EcuController, Float};
+use clutch_control::{Measurement, Mode, Output, Valve};
 
 /// Fault flags of one period (bit set).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
@@ -76,9 +78,9 @@ impl Default for TaskConfig {
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SiSample {
     /// Position [m] (NaN if the raw reading was out of range).
-    pub position: f64,
+    pub position: Float,
     /// Pressure [Pa] (NaN if the raw reading was out of range).
-    pub pressure: f64,
+    pub pressure: Float,
     /// Age of the older of the two readings [periods].
     pub age: u32,
     /// A raw reading was outside its valid range.
@@ -89,7 +91,7 @@ pub struct SiSample {
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Report {
     /// The controller's output (its decision, mode, fault code, diagnostics).
-    pub decision: Output,
+    pub decision: Output<Float>,
     /// What the valve coils now do (Closed in the safe hold).
     pub coils: Valve,
     /// This period's fault flags.
@@ -103,7 +105,7 @@ pub struct Report {
 /// The control task.
 #[derive(Clone, Copy, Debug)]
 pub struct ControlTask {
-    ctrl: Controller,
+    ctrl: EcuController,
     cfg: TaskConfig,
     stage: ValveStage,
     history: EcuFaults,
@@ -112,12 +114,12 @@ pub struct ControlTask {
 
 impl ControlTask {
     /// A task around a built controller (build it with `Config::default()` to match the FMU).
-    pub fn new(ctrl: Controller, cfg: TaskConfig) -> ControlTask {
+    pub fn new(ctrl: EcuController, cfg: TaskConfig) -> ControlTask {
         ControlTask { ctrl, cfg, stage: ValveStage::new(cfg.valve_timing), history: EcuFaults(0), periods: 0 }
     }
 
     /// The controller.
-    pub fn controller(&self) -> &Controller {
+    pub fn controller(&self) -> &EcuController {
         &self.ctrl
     }
 
@@ -138,8 +140,8 @@ impl ControlTask {
         let position = self.cfg.position.convert(pos.counts);
         let pressure = self.cfg.pressure.convert(pres.counts);
         SiSample {
-            position: position.unwrap_or(f64::NAN),
-            pressure: pressure.unwrap_or(f64::NAN),
+            position: position.unwrap_or(Float::NAN),
+            pressure: pressure.unwrap_or(Float::NAN),
             age: pos.age.max(pres.age),
             range_fault: position.is_err() || pressure.is_err(),
         }
@@ -149,7 +151,7 @@ impl ControlTask {
     pub fn run<S: Sensors, O: ValveOutputs, W: Watchdog>(
         &mut self,
         sensors: &mut S,
-        x1_ref: f64,
+        x1_ref: Float,
         overrun: bool,
         out: &mut O,
         wd: &mut W,
@@ -163,7 +165,7 @@ impl ControlTask {
     pub fn step_si<O: ValveOutputs, W: Watchdog>(
         &mut self,
         s: SiSample,
-        x1_ref: f64,
+        x1_ref: Float,
         overrun: bool,
         out: &mut O,
         wd: &mut W,
@@ -245,7 +247,7 @@ mod tests {
     }
 
     fn task() -> ControlTask {
-        ControlTask::new(Controller::new(&Config::default()).unwrap(), TaskConfig::default())
+        ControlTask::new(EcuController::new(&Config::default()).unwrap(), TaskConfig::default())
     }
 
     /// Raw counts for a rest state at x1 = 10 mm (x3 = x3*(x1) → pressure).
@@ -317,12 +319,12 @@ mod tests {
     #[test]
     fn step_si_is_the_controller_bit_for_bit() {
         let cfg = Config::default();
-        let mut reference = Controller::new(&cfg).unwrap();
+        let mut reference = EcuController::new(&cfg).unwrap();
         let mut t = ControlTask::new(reference, TaskConfig::default());
         let (mut c, mut w) = (Coils::default(), Wd::default());
         for i in 0..300 {
-            let x = 0.010 + 1e-5 * i as f64;
-            let p = 2.0e5 + 37.0 * i as f64;
+            let x = (0.010 + 1e-5 * i as f64) as Float;
+            let p = (2.0e5 + 37.0 * i as f64) as Float;
             let s = SiSample { position: x, pressure: p, age: 0, range_fault: false };
             let r = t.step_si(s, 0.012, false, &mut c, &mut w);
             let o = reference.step(Measurement { position: x, pressure: p, age: 0 }, 0.012);

@@ -63,9 +63,74 @@ const MAX_SAMPLES_PER_STEP: f64 = 1e8;
 /// Tolerance of the sample grid against the master's rounding of t + h, as a fraction of Ts.
 const GRID_TOL: f64 = 1e-6;
 
+/// The controller in the float type the `precision` parameter chose.
+#[derive(Clone, Copy, Debug)]
+enum Ctl {
+    Double(cc::Controller<f64>),
+    /// The ECU firmware's arithmetic: the inputs are rounded to f32 as the firmware's
+    /// calibrated sensor values are f32, the outputs widened back (exactly).
+    Single(cc::Controller<f32>),
+}
+
+impl Ctl {
+    fn new(cfg: &cc::Config, precision: cc::Precision) -> Result<Ctl, cc::ConfigError> {
+        Ok(match precision {
+            cc::Precision::Double => Ctl::Double(cc::Controller::new(cfg)?),
+            cc::Precision::Single => Ctl::Single(cc::Controller::new(cfg)?),
+        })
+    }
+
+    fn precision(&self) -> cc::Precision {
+        match self {
+            Ctl::Double(_) => cc::Precision::Double,
+            Ctl::Single(_) => cc::Precision::Single,
+        }
+    }
+
+    fn config(&self) -> &cc::Config {
+        match self {
+            Ctl::Double(c) => c.config(),
+            Ctl::Single(c) => c.config(),
+        }
+    }
+
+    fn step(&mut self, position: f64, pressure: f64, x1_ref: f64) -> cc::Output {
+        match self {
+            Ctl::Double(c) => c.step(cc::Measurement { position, pressure, age: 0 }, x1_ref),
+            Ctl::Single(c) => {
+                let m = cc::Measurement { position: position as f32, pressure: pressure as f32, age: 0 };
+                c.step(m, x1_ref as f32).to_f64()
+            }
+        }
+    }
+
+    fn eps(&self, x1_ref: f64) -> f64 {
+        match self {
+            Ctl::Double(c) => c.eps(x1_ref),
+            Ctl::Single(c) => f64::from(c.eps(x1_ref as f32)),
+        }
+    }
+
+    fn state(&self) -> cc::ControllerState {
+        match self {
+            Ctl::Double(c) => c.state(),
+            Ctl::Single(c) => c.state(),
+        }
+    }
+
+    fn restore(&mut self, s: &cc::ControllerState) {
+        match self {
+            Ctl::Double(c) => c.restore(s),
+            Ctl::Single(c) => c.restore(s),
+        }
+    }
+}
+
 #[derive(Clone, Copy, Debug)]
 pub struct Controller {
     cfg: cc::Config,
+    /// Parameter precision as set (0 double, 1 single); checked when the controller is built.
+    precision: i32,
     /// Integer parameters as set; checked when the controller is built.
     law: i32,
     deactivation: i32,
@@ -76,9 +141,9 @@ pub struct Controller {
     position_ref: f64,
     position: f64,
     pressure: f64,
-    ctrl: Option<cc::Controller>,
+    ctrl: Option<Ctl>,
     /// The last controller built and never stepped (see `build`).
-    pristine: Option<cc::Controller>,
+    pristine: Option<Ctl>,
     out: Option<cc::Output>,
     /// Index k of the next sample t_k = k*Ts.
     next_sample: i64,
@@ -98,18 +163,16 @@ impl Controller {
 
     /// A freshly built controller (building tabulates eps, about 15 ms), reused while the
     /// configuration is unchanged: getters in initialisation mode ask for one repeatedly.
-    fn build(&mut self) -> Result<cc::Controller, String> {
+    fn build(&mut self) -> Result<Ctl, String> {
         let cfg = self.config()?;
-        if let Some(fresh) = self.pristine.filter(|c| c.config() == &cfg) {
+        let precision = cc::Precision::from_i32(self.precision)
+            .ok_or_else(|| format!("precision {} is not 0 (double) or 1 (single)", self.precision))?;
+        if let Some(fresh) = self.pristine.filter(|c| c.config() == &cfg && c.precision() == precision) {
             return Ok(fresh);
         }
-        let fresh = cc::Controller::new(&cfg).map_err(|e| format!("invalid parameter {}: {}", e.field, e.reason))?;
+        let fresh = Ctl::new(&cfg, precision).map_err(|e| format!("invalid parameter {}: {}", e.field, e.reason))?;
         self.pristine = Some(fresh);
         Ok(fresh)
-    }
-
-    fn measurement(&self) -> cc::Measurement {
-        cc::Measurement { position: self.position, pressure: self.pressure, age: 0 }
     }
 
     /// First sample index at or after `t`.
@@ -119,12 +182,12 @@ impl Controller {
     }
 
     /// Outputs at the start time: the first sample previewed on a copy if it falls on the start.
-    fn preview(&mut self, ctrl: &cc::Controller, start_time: f64) {
+    fn preview(&mut self, ctrl: &Ctl, start_time: f64) {
         let k = self.first_sample(start_time);
         let on_start = (k as f64 * self.cfg.params.Ts - start_time).abs() <= GRID_TOL * self.cfg.params.Ts;
         self.out = on_start.then(|| {
             let mut copy = *ctrl;
-            copy.step(self.measurement(), self.position_ref)
+            copy.step(self.position, self.pressure, self.position_ref)
         });
     }
 }
@@ -140,6 +203,7 @@ impl Model for Controller {
     fn new() -> Self {
         crate::layer::with_start_values(Controller {
             cfg: cc::Config::default(),
+            precision: 0,
             law: 0,
             deactivation: 0,
             stuck_samples: 0,
@@ -173,7 +237,7 @@ impl Model for Controller {
     });
     crate::settable_fields!(get_integer_in, set_integer, IntegerIn, i32 {
         law => law, deactivation => deactivation, stuck_samples => stuck_samples,
-        recovery_samples => recovery_samples,
+        recovery_samples => recovery_samples, precision => precision,
     });
     crate::settable_fields!(get_boolean_in, set_boolean, BooleanIn, bool {
         adaptive => cfg.adaptive, adapt_moving => cfg.adapt_moving, adapt_integral => cfg.adapt_integral,
@@ -229,9 +293,10 @@ impl Model for Controller {
         self.next_sample = self.first_sample(start_time);
         log.event(|| {
             format!(
-                "controller built: law {:?}, deactivation {:?}, eps(x1* = {} m) = {:e}",
+                "controller built: law {:?}, deactivation {:?}, precision {:?}, eps(x1* = {} m) = {:e}",
                 ctrl.config().law,
                 ctrl.config().deactivation,
+                ctrl.precision(),
                 self.position_ref,
                 ctrl.eps(self.position_ref)
             )
@@ -242,8 +307,7 @@ impl Model for Controller {
 
     fn do_step(&mut self, t: f64, h: f64, log: &Log) -> Result<(), String> {
         let ts = self.cfg.params.Ts;
-        let m = self.measurement();
-        let x1_ref = self.position_ref;
+        let (position, pressure, x1_ref) = (self.position, self.pressure, self.position_ref);
         let end = t + h - GRID_TOL * ts;
         // Bounded work: a step longer than MAX_SAMPLES_PER_STEP samples (1e8 samples: a day of
         // controller time) is refused rather than computed for hours; and the sample counter must
@@ -258,7 +322,7 @@ impl Model for Controller {
         let ctrl = self.ctrl.as_mut().ok_or("the controller was not initialised")?;
         while (self.next_sample as f64) * ts < end {
             let before = self.out.map(|o| (o.mode, o.fault));
-            let o = ctrl.step(m, x1_ref);
+            let o = ctrl.step(position, pressure, x1_ref);
             if before != Some((o.mode, o.fault)) {
                 let tk = self.next_sample as f64 * ts;
                 log.event(|| format!("t = {tk:.4} s: mode {:?}, fault {:?}", o.mode, o.fault));
@@ -271,7 +335,7 @@ impl Model for Controller {
 
     fn save(&self, w: &mut Writer) {
         w.u64(self.next_sample as u64);
-        self.ctrl.as_ref().map(cc::Controller::state).put(w);
+        self.ctrl.as_ref().map(Ctl::state).put(w);
         self.out.put(w);
     }
 

@@ -155,9 +155,13 @@ def test_start_states(x_from, x_to, flow_model, figures):
 @pytest.mark.parametrize("deact", [0, 1, 2, 3], ids=DEACT_IDS.get)
 def test_clutch_sequence(law, deact, flow_model, figures):
     res = cosim.cosimulate(controller={"law": law, "deactivation": deact}, plant={"flow_model": flow_model})
+    figures(_assert_sequence(res, law, deact))
+
+
+def _assert_sequence(res, law, deact):
+    """The clutch-sequence requirements; returns the figures."""
     _assert_physical(res)
     rows = cosim.segment_figures(res)
-    figures(cosim.compact_figures(rows))
     # every hold ends within 0.2 mm, for the laws that move across the stroke, with every rule
     if law in FAST_LAWS:
         for r in rows:
@@ -172,6 +176,28 @@ def test_clutch_sequence(law, deact, flow_model, figures):
             for r in rows:
                 if r["to"] is not None:
                     assert r["switch_rate"] == 0.0, f"{r['to'] * 1e3:.0f} mm hold: {r['switch_rate']:.0f} sw/s"
+    return cosim.compact_figures(rows)
+
+
+@pytest.mark.parametrize("load_error", [0.0, 0.25])
+@pytest.mark.parametrize("law", [0, 2], ids=LAW_IDS.get)
+def test_single_precision(law, load_error, figures):
+    """precision = 1: the controller in f32, the ECU firmware's arithmetic (issue 6). The same
+    requirements as in double precision, and the same settling within 5 ms per move."""
+    load = {k: v * (1.0 + load_error) for k, v in cosim.NOMINAL_LOAD.items()}
+    runs = {}
+    for precision in (0, 1):
+        res = cosim.cosimulate(controller={"law": law, "precision": precision}, plant={"flow_model": 1, **load})
+        if load_error == 0.0:
+            figures(f"precision {precision}: " + _assert_sequence(res, law, QUIET_DEACTIVATION))
+        else:
+            _assert_physical(res)
+        runs[precision] = cosim.segment_figures(res)
+    for a, b in zip(runs[0], runs[1]):
+        if a["to"] is not None and a["settle"] is not None and b["settle"] is not None:
+            assert abs(a["settle"] - b["settle"]) <= 5e-3, (a, b)
+        if a["to"] is not None and load_error == 0.0:
+            assert abs(a["steady_error"] - b["steady_error"]) < 0.05e-3, (a, b)
 
 
 def test_switch_counter_matches_applied_commands():

@@ -1,5 +1,10 @@
 //! `cargo xtask pil`: processor-in-the-loop test of the ECU firmware (`ecu/`) under QEMU.
 //!
+//! Twice: for the product firmware (the controller in f32, the M4F's hardware float) against the
+//! controller FMU with `precision = 1` (single), and for the `f64` feature build against the
+//! FMU's default double precision; then the two builds' step costs side by side, and the f32
+//! build's worst step, flash and RAM against the issue-6 budgets (a failure if over).
+//!
 //! 1. Package the FMUs (`cargo xtask package`; `cargo xtask test` has done so already).
 //! 2. Record, with fmpy and `tests/python/cosim.py` (only `cosimulate` and `clutch_sequence`),
 //!    two closed-loop runs of the controller FMU with the actuator FMU: the clutch sequence
@@ -12,7 +17,7 @@
 //! 4. Compare sample by sample: valve (supply/exhaust), mode, fault code and fault flag must be
 //!    identical; print the first difference with both sides' values. Print the timing figures.
 //!
-//! Files go to `$CARGO_TARGET_DIR/pil` (default `target/pil`). Uses only std.
+//! Files go to `$CARGO_TARGET_DIR/pil/{f32,f64}` (default `target/pil/...`). Uses only std.
 
 use std::collections::BTreeMap;
 use super::run;
@@ -29,7 +34,7 @@ const QEMU_TIMEOUT: Duration = Duration::from_secs(900);
 const RECORDER: &str = r#"
 import struct, sys
 from pathlib import Path
-root = Path(sys.argv[1]); out = Path(sys.argv[2])
+root = Path(sys.argv[1]); out = Path(sys.argv[2]); precision = int(sys.argv[3])
 sys.path.insert(0, str(root / "tests" / "python"))
 from cosim import cosimulate, clutch_sequence
 
@@ -38,7 +43,7 @@ CASES = [
     ("clutch sequence, load-model error (plant Kl, Ll, Ml x 1.25)", {"Kl": 5000.0, "Ll": 625.0, "Ml": 25000.0}),
 ]
 for k, (name, plant) in enumerate(CASES):
-    res = cosimulate(reference=clutch_sequence, t_end=3.0, h=1e-3, plant=plant)
+    res = cosimulate(reference=clutch_sequence, t_end=3.0, h=1e-3, plant=plant, controller={"precision": precision})
     # Row i: plant measurement at t_i (what the master set on the controller FMU before the
     # step from t_i) and the controller's decision from that sample. The last row only repeats
     # the previous decision, so it is left out.
@@ -57,7 +62,7 @@ for k, (name, plant) in enumerate(CASES):
             valve = 1 if s and not e else 2 if e and not s else 0 if not (s or e) else 255
             f.write(struct.pack("<BBBB", valve, int(mode[i]), int(code[i]), 1 if fault[i] else 0))
     (out / f"case{k}.txt").write_text(name + "\n")
-    print(f"recorded trace{k}: {name}: {n} samples")
+    print(f"recorded trace{k}: {name}, controller precision {precision}: {n} samples")
 "#;
 
 struct Sample {
@@ -176,9 +181,96 @@ fn num(m: &BTreeMap<String, String>, k: &str) -> Result<f64, String> {
     m.get(k).and_then(|v| v.parse::<f64>().ok()).ok_or_else(|| format!("firmware output lacks {k}"))
 }
 
+/// The firmware builds the PIL runs: name, extra cargo arguments, target dir below `ecu/`, and
+/// the ClutchController FMU's `precision` parameter that computes the same arithmetic.
+struct Build {
+    name: &'static str,
+    features: &'static [&'static str],
+    target: &'static str,
+    precision: u8,
+}
+
+const BUILDS: [Build; 2] = [
+    // The product: the M4F's single-precision FPU.
+    Build { name: "f32", features: &[], target: "target", precision: 1 },
+    // For comparison (and a double-precision FPU): f64 in software on the M4F.
+    Build { name: "f64", features: &["--features", "f64"], target: "target/f64", precision: 0 },
+];
+
+/// Step-cost budget [instructions] of the f32 product build: 10 % of a 1 ms period at 100 MHz,
+/// at one instruction per cycle (issue 6). QEMU's -icount makes the count deterministic.
+const STEP_BUDGET: f64 = 10_000.0;
+/// Flash and static RAM budgets [bytes] of the release image `ecu` (issue 6).
+const FLASH_BUDGET: u64 = 64 * 1024;
+const RAM_BUDGET: u64 = 8 * 1024;
+
+/// Per build: (mean, max) instructions per step over all traces, and the image sizes.
+struct Figures {
+    mean: f64,
+    max: f64,
+    boot: f64,
+    flash: Option<u64>,
+    ram: Option<u64>,
+}
+
 /// The PIL test (see the module docs).
 pub fn pil(root: &Path, package_first: bool) -> Result<(), String> {
-    let dir = super::target_dir().join("pil");
+    // 1. FMUs (and the venv with fmpy).
+    if package_first {
+        super::package(true, true)?;
+    }
+    let mut failures = vec![];
+    let mut figures = vec![];
+    for b in &BUILDS {
+        println!("== firmware build {} (ClutchController FMU with precision = {}) ==", b.name, b.precision);
+        match pil_build(root, b, &mut failures) {
+            Ok(f) => figures.push((b.name, f)),
+            Err(e) => failures.push(format!("{}: {e}", b.name)),
+        }
+    }
+    // Side by side, from this one run.
+    println!("step cost on the target (instructions, QEMU -icount; 1 instruction/cycle at 100 MHz: 10 000 = 10 % of 1 ms):");
+    for (name, f) in &figures {
+        let size = |v: Option<u64>| v.map_or("?".to_string(), |v| v.to_string());
+        println!(
+            "  {name}: mean {:.0}, max {:.0}; boot (Controller from the build-time eps table) {:.0}; release image flash {} B, static RAM {} B",
+            f.mean, f.max, f.boot, size(f.flash), size(f.ram)
+        );
+    }
+    if let [(_, a), (_, b)] = figures.as_slice() {
+        println!("  f64/f32 ratio: mean {:.1}x, max {:.1}x", b.mean / a.mean, b.max / a.max);
+    }
+    if let Some((_, f)) = figures.iter().find(|(n, _)| *n == BUILDS[0].name) {
+        if f.max >= STEP_BUDGET {
+            failures.push(format!("f32 build: worst step {:.0} instructions, budget {STEP_BUDGET:.0}", f.max));
+        }
+        if f.flash.is_some_and(|v| v >= FLASH_BUDGET) || f.ram.is_some_and(|v| v >= RAM_BUDGET) {
+            failures.push(format!("f32 build: image {:?} B flash / {:?} B RAM over the budget", f.flash, f.ram));
+        }
+    }
+    if failures.is_empty() {
+        println!("PIL passed: both firmware builds make the controller FMU's decisions in every sample");
+        Ok(())
+    } else {
+        Err(format!("PIL failed:\n  {}", failures.join("\n  ")))
+    }
+}
+
+/// Flash (text + data) and static RAM (data + bss) of an ELF, from `llvm-size` (or GNU `size`).
+fn image_size(elf: &Path) -> Option<(u64, u64)> {
+    let out = ["llvm-size", "size"].iter().find_map(|tool| Command::new(tool).arg(elf).output().ok().filter(|o| o.status.success()))?;
+    let text = String::from_utf8_lossy(&out.stdout);
+    let row: Vec<u64> = text.lines().nth(1)?.split_whitespace().take(3).filter_map(|v| v.parse().ok()).collect();
+    match row.as_slice() {
+        [t, d, b] => Some((t + d, d + b)),
+        _ => None,
+    }
+}
+
+/// One firmware build: record the traces with the FMU at the build's precision, run the image
+/// under QEMU, compare. Differences go to `failures`; the figures are returned.
+fn pil_build(root: &Path, b: &Build, failures: &mut Vec<String>) -> Result<Figures, String> {
+    let dir = super::target_dir().join("pil").join(b.name);
     std::fs::create_dir_all(&dir).map_err(|e| format!("{}: {e}", dir.display()))?;
     for entry in std::fs::read_dir(&dir).map_err(|e| e.to_string())? {
         let p = entry.map_err(|e| e.to_string())?.path();
@@ -186,29 +278,27 @@ pub fn pil(root: &Path, package_first: bool) -> Result<(), String> {
             std::fs::remove_file(&p).map_err(|e| format!("{}: {e}", p.display()))?;
         }
     }
-
-    // 1. FMUs (and the venv with fmpy).
-    if package_first {
-        super::package(true, true)?;
-    }
     let py = super::python()?;
 
     // 2. Record the traces.
     let script = dir.join("record_trace.py");
     std::fs::write(&script, RECORDER).map_err(|e| format!("{}: {e}", script.display()))?;
-    run(Command::new(&py).current_dir(root).arg(&script).arg(root).arg(&dir))?;
+    run(Command::new(&py).current_dir(root).arg(&script).arg(root).arg(&dir).arg(b.precision.to_string()))?;
 
     // 3. Firmware: its own workspace and target dir, its own .cargo/config.toml (target, flags).
     let ecu = root.join("ecu");
-    let ecu_target = ecu.join("target");
+    let ecu_target = ecu.join(b.target);
     run(super::cargo()
         .current_dir(&ecu)
         .env("CARGO_TARGET_DIR", &ecu_target)
         .env_remove("RUSTFLAGS")
         .env_remove("CARGO_ENCODED_RUSTFLAGS")
         .env_remove("CARGO_BUILD_TARGET")
-        .args(["build", "--release", "--bin", "pil"]))?;
-    let elf = ecu_target.join("thumbv7em-none-eabihf/release/pil");
+        .args(["build", "--release", "--bins"])
+        .args(b.features))?;
+    let release = ecu_target.join("thumbv7em-none-eabihf/release");
+    let size = image_size(&release.join("ecu"));
+    let elf = release.join("pil");
     let (ok, out) = qemu(&elf, &dir)?;
     for l in out.lines() {
         println!("  fw| {l}");
@@ -221,9 +311,9 @@ pub fn pil(root: &Path, package_first: bool) -> Result<(), String> {
     let cal = find("calibration_ticks")?;
     let instr_per_tick = num(cal, "calibration_instructions")? / num(cal, "calibration_ticks")?;
     let new_ticks = num(find("controller_new_ticks")?, "controller_new_ticks")?;
+    let (mut sum, mut steps, mut max) = (0.0, 0.0, 0.0f64);
 
     // 4. Compare.
-    let mut failures = vec![];
     let mut k = 0;
     loop {
         let tpath = dir.join(format!("trace{k}.bin"));
@@ -236,7 +326,7 @@ pub fn pil(root: &Path, package_first: bool) -> Result<(), String> {
         let fw = read_decisions(&dir.join(format!("decisions{k}.bin")), b"CLDECID1")?;
         println!("trace {k}: {}", case.trim());
         if exp.len() != trace.len() || fw.len() != trace.len() {
-            failures.push(format!("trace {k}: {} samples, FMU {} decisions, firmware {}", trace.len(), exp.len(), fw.len()));
+            failures.push(format!("{}: trace {k}: {} samples, FMU {} decisions, firmware {}", b.name, trace.len(), exp.len(), fw.len()));
             k += 1;
             continue;
         }
@@ -263,6 +353,10 @@ pub fn pil(root: &Path, package_first: bool) -> Result<(), String> {
         let st_k = st.iter().find(|m| m.get("trace").map(String::as_str) == Some(&k.to_string()));
         if let Some(m) = st_k {
             let mean = num(m, "step_ticks_mean_x100")? / 100.0;
+            let n = num(m, "steps")?;
+            sum += mean * instr_per_tick * n;
+            steps += n;
+            max = max.max(num(m, "step_ticks_max")? * instr_per_tick);
             println!(
                 "  step on the target: mean {:.0} / min {:.0} / max {:.0} instructions; overruns {}; ECU fault history 0x{:02x}",
                 mean * instr_per_tick,
@@ -285,9 +379,10 @@ pub fn pil(root: &Path, package_first: bool) -> Result<(), String> {
             Some(i) => {
                 let (s, e, f) = (&trace[i], exp[i], fw[i]);
                 let msg = format!(
-                    "trace {k}: {differ} of {} samples differ; first at sample {i}, t = {} s, position_ref = {:e} m, position = {:e} m, pressure = {:e} Pa\n    \
+                    "{} build, trace {k}: {differ} of {} samples differ; first at sample {i}, t = {} s, position_ref = {:e} m, position = {:e} m, pressure = {:e} Pa\n    \
                      FMU:      valve {} mode {} fault_code {} fault {}\n    \
                      firmware: valve {} mode {} fault_code {} ECU fault bits 0x{:02x}",
+                    b.name,
                     trace.len(),
                     s.t,
                     s.position_ref,
@@ -312,14 +407,9 @@ pub fn pil(root: &Path, package_first: bool) -> Result<(), String> {
         return Err("no trace was recorded".into());
     }
     println!(
-        "Controller::new on the target: {:.3e} instructions ({:.1} s at 100 MHz if 1 instruction/cycle); SysTick calibration {instr_per_tick:.3} instructions/count",
+        "  boot: {:.3e} instructions ({:.1} ms at 100 MHz if 1 instruction/cycle); SysTick calibration {instr_per_tick:.3} instructions/count",
         new_ticks * instr_per_tick,
-        new_ticks * instr_per_tick / 100e6
+        new_ticks * instr_per_tick / 100e3
     );
-    if failures.is_empty() {
-        println!("PIL passed: {k} traces, firmware decisions identical to the controller FMU");
-        Ok(())
-    } else {
-        Err(format!("PIL failed:\n  {}", failures.join("\n  ")))
-    }
+    Ok(Figures { mean: sum / steps.max(1.0), max, boot: new_ticks * instr_per_tick, flash: size.map(|s| s.0), ram: size.map(|s| s.1) })
 }

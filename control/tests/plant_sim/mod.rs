@@ -3,7 +3,7 @@
 //! and examples/adaptive_table.rs.
 #![allow(dead_code)]
 
-use clutch_control::{Config, Controller, Measurement};
+use clutch_control::{Config, Controller, Measurement, Real};
 use clutch_plant::{Init, Plant};
 
 /// Length of one clutch sequence [s].
@@ -50,25 +50,31 @@ pub fn plant_params(scale: [f64; 3], seed: u64) -> clutch_plant::Params {
     }
 }
 
-pub struct Trace {
+pub struct Trace<R: Real = f64> {
     /// True position at each sample [m].
     pub x1: Vec<f64>,
     /// Output.switch_count at each sample.
     pub sw: Vec<u32>,
     /// Controller after the run (for its load estimate).
-    pub ctl: Controller,
+    pub ctl: Controller<R>,
 }
 
 /// Run `n_seq` sequences back to back from rest at 6 mm.
 pub fn run(cfg: &Config, pp: clutch_plant::Params, n_seq: usize) -> Trace {
-    let mut ctl = Controller::new(cfg).expect("valid config");
+    run_as::<f64>(cfg, pp, n_seq)
+}
+
+/// [`run`] with the controller computing in `R` (f32: the firmware's arithmetic; the
+/// measurements are rounded to `R` as the FMU's `precision = single` does).
+pub fn run_as<R: Real>(cfg: &Config, pp: clutch_plant::Params, n_seq: usize) -> Trace<R> {
+    let mut ctl = Controller::<R>::new(cfg).expect("valid config");
     let mut plant = Plant::new(pp, Init::AtRest { x1: 6e-3 }, 0.0).expect("valid plant");
     let n = (n_seq as f64 * SEQ / TS).round() as usize;
     let mut tr = Trace { x1: Vec::with_capacity(n), sw: Vec::with_capacity(n), ctl };
     for k in 0..n {
         let t = k as f64 * TS;
-        let m = Measurement { position: plant.measured_position(), pressure: plant.measured_pressure(), age: 0 };
-        let o = ctl.step(m, reference(t));
+        let m = Measurement { position: R::of(plant.measured_position()), pressure: R::of(plant.measured_pressure()), age: 0 };
+        let o = ctl.step(m, R::of(reference(t)));
         tr.x1.push(plant.x1());
         tr.sw.push(o.switch_count);
         plant.set_valves(o.valve.supply_open(), o.valve.exhaust_open());
@@ -90,7 +96,7 @@ pub struct HoldMetric {
 }
 
 /// Metrics of every hold of sequence number `seq` (0-based).
-pub fn holds(tr: &Trace, seq: usize) -> Vec<HoldMetric> {
+pub fn holds<R: Real>(tr: &Trace<R>, seq: usize) -> Vec<HoldMetric> {
     let off = seq as f64 * SEQ;
     HOLDS
         .iter()

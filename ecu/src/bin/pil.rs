@@ -4,7 +4,9 @@
 //! directory through semihosting, builds the controller once with `Config::default()` (the
 //! FMU's defaults) and the build-time eps table (`clutch_ecu::default_controller`), and for
 //! each trace runs the control task in the 1 kHz SysTick interrupt, one trace sample per period, through `ControlTask::step_si` (the path after the ADC
-//! conversion stage: the trace's f64 position/pressure bits go to the controller unchanged).
+//! conversion stage: the trace's f64 position/pressure bits go to the controller, rounded to
+//! `clutch_ecu::Float` exactly as the controller FMU rounds them with `precision = single`; with
+//! the `f64` feature unchanged).
 //! Each period's coils, mode, fault code and fault flags go to `decisions<k>.bin`; timing
 //! lines `STAT ...` go to stdout. Run with `-icount shift=3` (see README).
 #![no_std]
@@ -19,6 +21,7 @@ use cortex_m_semihosting::hprintln;
 use clutch_ecu::board::{self, hostfs, CmsdkWatchdog, LedValves};
 use clutch_ecu::task::{ControlTask, SiSample, TaskConfig};
 use clutch_ecu::trace;
+use clutch_ecu::Float;
 
 const MAX_RECORDS: usize = 20_000;
 
@@ -227,9 +230,10 @@ fn SysTick() {
         let out = unsafe { &mut *OUT.0.get() };
         let i = run.i;
         let Some(s) = trace::parse_record(&tr[i * trace::RECORD..(i + 1) * trace::RECORD]) else { return };
-        let sample = SiSample { position: s.position, pressure: s.pressure, age: 0, range_fault: false };
+        // `as` rounds to nearest: the FMU's conversion (identity for f64).
+        let sample = SiSample { position: s.position as Float, pressure: s.pressure as Float, age: 0, range_fault: false };
         let overrun = run.overrun_pending;
-        let r = run.task.step_si(sample, s.position_ref, overrun, &mut run.valves, &mut run.wd);
+        let r = run.task.step_si(sample, s.position_ref as Float, overrun, &mut run.valves, &mut run.wd);
         let t_end = board::systick_now();
         let ticks = t_start.wrapping_sub(t_end);
         if run.valves.bits() != (u32::from(r.coils.supply_open()) | (u32::from(r.coils.exhaust_open()) << 1)) {

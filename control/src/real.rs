@@ -1,0 +1,181 @@
+//! The float type of the controller (issue 6): `f64` (the default, what the FMU has always
+//! computed) or `f32` (what the Cortex-M4F's single-precision FPU does in hardware; f64 is
+//! software arithmetic there and costs about 15 times as many instructions per step).
+//!
+//! Every law, filter and estimator is written once, generic over [`Real`]. Both
+//! implementations use only IEEE 754 operations that are correctly rounded on every target
+//! (+, −, ×, ÷, comparisons, conversions) and `libm`'s exp/ln/sqrt written in the same
+//! arithmetic, so a given type computes the same bits on the host and on the MCU: the
+//! ClutchController FMU with `precision = single` is the f32 firmware, bit for bit.
+//!
+//! Constants are written once in f64 (`R::of(0.5)`) and rounded to the nearest `R`; for
+//! f64 that is the identity, so the f64 controller computes exactly what it did before the
+//! type was generic.
+
+use core::fmt::Debug;
+use core::ops::{Add, AddAssign, Div, Mul, Neg, Sub, SubAssign};
+
+/// A float type the controller can compute in: f32 or f64.
+pub trait Real:
+    Copy
+    + Debug
+    + Default
+    + PartialEq
+    + PartialOrd
+    + Add<Output = Self>
+    + Sub<Output = Self>
+    + Mul<Output = Self>
+    + Div<Output = Self>
+    + Neg<Output = Self>
+    + AddAssign
+    + SubAssign
+    + 'static
+{
+    /// 0.
+    const ZERO: Self;
+    /// 1.
+    const ONE: Self;
+    /// NaN ("not computed" in the lean outputs, "no previous sample").
+    const NAN: Self;
+    /// +∞.
+    const INFINITY: Self;
+    /// The name the FMU and the documentation use: "double" or "single".
+    const NAME: &'static str;
+    /// Relative margin of the logarithm bounds in `cache::s_sign` [-]: far above the
+    /// rounding of u/q and of libm's log in this type (a few 2⁻⁵³ for f64, 2⁻²⁴ for f32).
+    const SIGN_MARGIN: f64;
+    /// Nearest value of this type to `x` (IEEE round to nearest; ±∞ beyond the range).
+    fn of(x: f64) -> Self;
+    /// The exact f64 value (widening is exact).
+    fn to_f64(self) -> f64;
+    /// Nearest value to the integer `n` (exact up to 2²⁴ for f32).
+    fn of_u32(n: u32) -> Self;
+    /// e^x (libm).
+    fn exp(self) -> Self;
+    /// Natural logarithm (libm).
+    fn ln(self) -> Self;
+    /// Square root (libm; correctly rounded).
+    fn sqrt(self) -> Self;
+    /// |x|.
+    fn abs(self) -> Self;
+    /// Largest integer ≤ x.
+    fn floor(self) -> Self;
+    /// Nearest integer, halves away from zero.
+    fn round(self) -> Self;
+    /// Neither NaN nor ±∞.
+    fn is_finite(self) -> bool;
+    /// Is NaN.
+    fn is_nan(self) -> bool;
+    /// The larger, ignoring a NaN operand (as `f64::max`).
+    fn max(self, other: Self) -> Self;
+    /// The smaller, ignoring a NaN operand (as `f64::min`).
+    fn min(self, other: Self) -> Self;
+    /// The bit pattern, widened to u64 (a cache key: equal bits, equal value).
+    fn bits(self) -> u64;
+    /// Saturating conversion to usize (NaN → 0), as `x as usize`.
+    fn to_usize(self) -> usize;
+    /// Saturating conversion to u32 (NaN → 0), as `x as u32`.
+    fn to_u32(self) -> u32;
+}
+
+macro_rules! impl_real {
+    ($t:ty, $name:literal, $margin:literal, $exp:path, $ln:path, $sqrt:path, $abs:path, $floor:path, $round:path) => {
+        impl Real for $t {
+            const ZERO: Self = 0.0;
+            const ONE: Self = 1.0;
+            const NAN: Self = <$t>::NAN;
+            const INFINITY: Self = <$t>::INFINITY;
+            const NAME: &'static str = $name;
+            const SIGN_MARGIN: f64 = $margin;
+            #[inline]
+            fn of(x: f64) -> Self {
+                x as $t
+            }
+            #[inline]
+            fn to_f64(self) -> f64 {
+                self as f64
+            }
+            #[inline]
+            fn of_u32(n: u32) -> Self {
+                n as $t
+            }
+            #[inline]
+            fn exp(self) -> Self {
+                $exp(self)
+            }
+            #[inline]
+            fn ln(self) -> Self {
+                $ln(self)
+            }
+            #[inline]
+            fn sqrt(self) -> Self {
+                $sqrt(self)
+            }
+            #[inline]
+            fn abs(self) -> Self {
+                $abs(self)
+            }
+            #[inline]
+            fn floor(self) -> Self {
+                $floor(self)
+            }
+            #[inline]
+            fn round(self) -> Self {
+                $round(self)
+            }
+            #[inline]
+            fn is_finite(self) -> bool {
+                <$t>::is_finite(self)
+            }
+            #[inline]
+            fn is_nan(self) -> bool {
+                <$t>::is_nan(self)
+            }
+            #[inline]
+            fn max(self, other: Self) -> Self {
+                <$t>::max(self, other)
+            }
+            #[inline]
+            fn min(self, other: Self) -> Self {
+                <$t>::min(self, other)
+            }
+            #[inline]
+            fn bits(self) -> u64 {
+                u64::from(self.to_bits())
+            }
+            #[inline]
+            fn to_usize(self) -> usize {
+                self as usize
+            }
+            #[inline]
+            fn to_u32(self) -> u32 {
+                self as u32
+            }
+        }
+    };
+}
+
+impl_real!(f64, "double", 1e-12, libm::exp, libm::log, libm::sqrt, libm::fabs, libm::floor, libm::round);
+impl_real!(f32, "single", 1e-5, libm::expf, libm::logf, libm::sqrtf, libm::fabsf, libm::floorf, libm::roundf);
+
+/// Which float type a controller computes in (the FMU's `precision` parameter).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+#[repr(i32)]
+pub enum Precision {
+    /// f64 (default).
+    #[default]
+    Double = 0,
+    /// f32, as the Cortex-M4F firmware.
+    Single = 1,
+}
+
+impl Precision {
+    /// From the integer code (FMI Integer/Enumeration).
+    pub fn from_i32(v: i32) -> Option<Precision> {
+        match v {
+            0 => Some(Precision::Double),
+            1 => Some(Precision::Single),
+            _ => None,
+        }
+    }
+}
