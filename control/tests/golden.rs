@@ -7,10 +7,11 @@
 //!
 //! The expected hashes were recorded with the straightforward step of commit 0cbc1cb (before the
 //! per-step sharing of exp/ln and the set-point cache), so the optimised step must give the
-//! same bits in every sample.
+//! same bits in every sample; the f64 controller still gives them after the step became generic
+//! over the float type. The f32 hashes were recorded at that change (e9434c1).
 
 mod sim;
-use clutch_control::{model, Config, Controller, DeactivationMode, Law, Measurement, Output};
+use clutch_control::{model, Config, Controller, DeactivationMode, Law, Measurement, Output, Real};
 
 struct Fnv(u64);
 impl Fnv {
@@ -58,7 +59,8 @@ fn reference(t: f64) -> f64 {
 
 /// `lean` (full_outputs false) decides exactly as `full`; V1, V2 and fl_ref are either NaN
 /// (not needed) or the same bits.
-fn same_decisions(full: &Output, lean: &Output, k: usize) {
+fn same_decisions<R: Real>(full: &Output<R>, lean: &Output<R>, k: usize) {
+    let (full, lean) = (&full.to_f64(), &lean.to_f64());
     let b = |v: f64| v.to_bits();
     assert_eq!(full.valve, lean.valve, "sample {k}");
     assert_eq!(b(full.w), b(lean.w), "sample {k}");
@@ -77,11 +79,13 @@ fn same_decisions(full: &Output, lean: &Output, k: usize) {
 
 /// Closed loop of `n` samples; returns the hash of all outputs. With `check_lean`, a second
 /// controller with full_outputs false is stepped with the same inputs and must decide the same.
-fn run_with(cfg: &Config, n: usize, check_lean: bool) -> u64 {
+/// The controller computes in `R`; the plant and the sensor values are f64, rounded to `R` as
+/// the FMU does.
+fn run_with<R: Real>(cfg: &Config, n: usize, check_lean: bool) -> u64 {
     let p = cfg.params;
-    let mut ctl = Controller::new(cfg).expect("valid config");
+    let mut ctl = Controller::<R>::new(cfg).expect("valid config");
     let mut lean = check_lean.then(|| {
-        let mut l = Controller::<f64>::with_eps_table(cfg, &ctl.eps_table()).expect("valid table");
+        let mut l = Controller::<R>::with_eps_table(cfg, &ctl.eps_table()).expect("valid table");
         l.set_full_outputs(false);
         l
     });
@@ -106,7 +110,7 @@ fn run_with(cfg: &Config, n: usize, check_lean: bool) -> u64 {
         }
         if k == 900 {
             let s = ctl.state();
-            let mut other = Controller::new(cfg).expect("valid config");
+            let mut other = Controller::<R>::new(cfg).expect("valid config");
             other.restore(&s);
             ctl = other;
             if let Some(l) = lean.as_mut() {
@@ -114,10 +118,11 @@ fn run_with(cfg: &Config, n: usize, check_lean: bool) -> u64 {
                 l.restore(&s);
             }
         }
-        let o = ctl.step(m, xr);
-        hash.out(&o);
+        let m = Measurement { position: R::of(m.position), pressure: R::of(m.pressure), age: m.age };
+        let o = ctl.step(m, R::of(xr));
+        hash.out(&o.to_f64());
         if let Some(l) = lean.as_mut() {
-            let ol = l.step(m, xr);
+            let ol = l.step(m, R::of(xr));
             same_decisions(&o, &ol, k);
             // Debug is exact for f64 and equal for NaN (faulty samples leave prev_* NaN).
             assert_eq!(format!("{:?}", ctl.state()), format!("{:?}", l.state()), "sample {k}: state differs with full_outputs false");
@@ -131,8 +136,8 @@ fn run_with(cfg: &Config, n: usize, check_lean: bool) -> u64 {
     hash.0
 }
 
-fn run(cfg: &Config, n: usize) -> u64 {
-    run_with(cfg, n, false)
+fn run<R: Real>(cfg: &Config, n: usize) -> u64 {
+    run_with::<R>(cfg, n, false)
 }
 
 fn configs() -> Vec<(&'static str, Config)> {
@@ -176,9 +181,28 @@ const EXPECTED: &[u64] = &[
     0x482b88225ff2f708, 0x1acf9509a184a5d7, 0x9c3b23deb5cfcc91,
 ];
 
+/// The f32 controller (issue 6: the firmware's arithmetic), recorded when the controller became
+/// generic over the float type: later changes to the step must keep these bits too (or say why).
+const EXPECTED_F32: &[u64] = &[
+    0x8b9a2817d750672d, 0x4e24a98a2e49257a, 0xa53addbf81c3e823, 0xbbe7c30069143482, 0xf00e0a126b03480d,
+    0xffd245c979ca05a5, 0xa55ab96d026ff8cf, 0x4aa763061b8e1d22, 0x1a79d2ad6868f10c, 0xf36296650f6422b4,
+    0x471583f5b9cda099, 0xab8f8215cd577cb9, 0x3541f748d8e2fc20, 0x7f2df5b82c9f4b0e, 0x8b9a2817d750672d,
+    0xcca74e9eb768557c, 0x1e901b0247ebbf3e, 0xdcd875cc65d8e0ce,
+];
+
+#[test]
+fn step_outputs_bit_identical_to_reference_f32() {
+    let got: Vec<u64> = configs().iter().map(|(_, c)| run::<f32>(c, 1800)).collect();
+    println!("const EXPECTED_F32: &[u64] = &[{}];", got.iter().map(|h| format!("0x{h:016x}")).collect::<Vec<_>>().join(", "));
+    assert_eq!(got.len(), EXPECTED_F32.len(), "EXPECTED_F32 not recorded");
+    for (i, (g, e)) in got.iter().zip(EXPECTED_F32).enumerate() {
+        assert_eq!(g, e, "config {} ({}) differs from the f32 reference", i, configs()[i].0);
+    }
+}
+
 #[test]
 fn step_outputs_bit_identical_to_reference() {
-    let got: Vec<u64> = configs().iter().map(|(_, c)| run(c, 1800)).collect();
+    let got: Vec<u64> = configs().iter().map(|(_, c)| run::<f64>(c, 1800)).collect();
     for ((name, _), h) in configs().iter().zip(&got) {
         println!("{name}: 0x{h:016x}");
     }
@@ -193,7 +217,8 @@ fn step_outputs_bit_identical_to_reference() {
 fn lean_outputs_decide_bit_identically() {
     for (name, c) in configs() {
         println!("{name}");
-        run_with(&c, 1800, true);
+        run_with::<f64>(&c, 1800, true);
+        run_with::<f32>(&c, 1800, true);
     }
 }
 
