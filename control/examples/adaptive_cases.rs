@@ -13,6 +13,7 @@ fn main() {
     let mut cases = corners();
     cases.extend(random_scales(0x5eed_0008, 3));
     let (mut ok_all, mut n_all, mut worst_e, mut worst_sw) = (0, 0, 0.0f64, 0.0f64);
+    let mut ok_settled = 0;
     for sc in cases {
         let h = holds(&run(&cfg, plant_params(sc, seed), 2), 1);
         let pp = plant_params(sc, seed);
@@ -29,7 +30,13 @@ fn main() {
         println!("  valve-open bound [ms]: 6->24 {} (0.5 s to the window), 24->16 {} (0.3 s), 8->6 {} (0.3 s)",
             b(6e-3, 24e-3), b(24e-3, 16e-3), b(8e-3, 6e-3));
         println!("[{:.3},{:.3},{:.3}] {}/5  worst {:.3} mm {:3.0}/s | {}", sc[0], sc[1], sc[2], ok, we * 1e3, ws, cells.join(" "));
+        // Alternative "while holding" (HoldMetric::sw_settled_per_s, no waiver): reported only.
+        let alt: Vec<String> = h.iter().map(|m| format!("{:.0}{}", m.sw_settled_per_s,
+            if m.ss_err < 0.2e-3 && m.sw_settled_per_s < 5.0 { "" } else { "*" })).collect();
+        ok_settled += h.iter().filter(|m| m.ss_err < 0.2e-3 && m.sw_settled_per_s < 5.0).count();
+        println!("    from settling, move's closing switch excluded [1/s]: {}", alt.join(" "));
         ok_all += ok; n_all += 5; worst_e = worst_e.max(we); worst_sw = worst_sw.max(ws);
     }
+    println!("alternative reading (switches from settling, move's closing excluded, no waiver): {ok_settled}/{n_all}");
     println!("total {ok_all}/{n_all}, worst {:.3} mm, {:.0}/s", worst_e * 1e3, worst_sw);
 }

@@ -26,5 +26,14 @@ fn main() {
         }
         plant.set_valves(o.valve.supply_open(), o.valve.exhaust_open());
         plant.advance(TS).unwrap();
+        // Load estimate against the true load at the knots, at the end of each sequence.
+        if (k + 1) % ((SEQ / TS) as usize) == 0 {
+            let cp = cfg.params;
+            let cells: Vec<String> = (0..clutch_control::adapt::KNOTS).map(|i| {
+                let x = i as f64 * clutch_control::LoadEstimate::spacing(&cp);
+                format!("{:.1}:{:+.0}", x * 1e3, ctl.load_estimate().fl(&cp, x) - clutch_plant::fl(&pp, x))
+            }).collect();
+            println!("{:.1} s: fl_est - fl_true at the knots [mm:N] {}", (k + 1) as f64 * TS, cells.join(" "));
+        }
     }
 }

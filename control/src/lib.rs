@@ -443,7 +443,11 @@ impl Config<f64> {
             adapt_moving: true,
             adapt_gain: 0.1,
             adapt_integral: true,
-            adapt_move_v_max: 0.06,
+            // Above the fastest full-valve move (about 70 mm/s, 6 -> 24 mm), so the whole
+            // steady part of each move is learnt (issue 8: the curve between the holds is
+            // otherwise an extrapolation; 6 seeds x 11 cases: 254/330 holds on target
+            // against 238/330 with 0.06).
+            adapt_move_v_max: 0.1,
             ..Config::default()
         }
     }
@@ -464,6 +468,14 @@ pub const SP_TOL: f64 = 1e-6;
 /// Rest samples before the first integral step of a rest phase (the data update at the
 /// rest position has settled).
 const SP_FIRST: u32 = 5;
+
+/// Samples with the position still (±`adapt_pos_tol`) before the upper-stop load bound is
+/// used (the piston has stopped against the stop, its velocity is zero).
+const STOP_STILL: u32 = 5;
+
+/// Margin of the upper-stop load bound [N]: 3σ of 1 kPa of pressure noise on A (37 N), so
+/// that noise alone does not walk the estimate down while the piston sits at the stop.
+const STOP_FORCE_MARGIN: f64 = 40.0;
 
 /// Largest duration, in samples, accepted for dwell and dead time.
 const MAX_SAMPLES: f64 = 1.0e6;
@@ -1269,6 +1281,24 @@ impl<R: Real> Controller<R> {
             let force = p.A * (m.pressure - p.P0) - p.D * x2;
             self.load.update(&p, x1, force, R::of(0.5) * self.cfg.adapt_gain, self.cfg.adapt_bound);
             learning = true;
+        }
+        if adaptive
+            && self.rest.still >= STOP_STILL
+            && x1 > p.stroke - self.cfg.adapt_margin
+            && m.pressure >= self.cfg.p_min
+            && m.pressure <= p.PS
+        {
+            // At (or resting next to) the upper end stop, whatever the valves: x2 = 0 and the
+            // stop can only push back, so fl(x1) = A·(p − P0) − contact ≤ A·(p − P0) (eq. 2).
+            // Only this bound is known; an estimate above it (+ 3σ of the pressure noise) is
+            // lowered. Without it a load overestimated near the stop (nothing else is learnt
+            // there) keeps the law pumping into the stop (issue 8, Kl −30 %, 24 mm hold).
+            let xs = x1.min(p.stroke);
+            let bound_f = p.A * (m.pressure - p.P0) + R::of(STOP_FORCE_MARGIN);
+            if self.load.fl(&p, xs) > bound_f {
+                self.load.update(&p, xs, bound_f, self.cfg.adapt_gain, self.cfg.adapt_bound);
+                learning = true;
+            }
         }
         if integral {
             self.integral_step(x1, xr, corr_before, rest && !learn_hold);

@@ -55,6 +55,8 @@ pub struct Trace<R: Real = f64> {
     pub x1: Vec<f64>,
     /// Output.switch_count at each sample.
     pub sw: Vec<u32>,
+    /// A valve commanded open at each sample.
+    pub open: Vec<bool>,
     /// Controller after the run (for its load estimate).
     pub ctl: Controller<R>,
 }
@@ -70,13 +72,14 @@ pub fn run_as<R: Real>(cfg: &Config, pp: clutch_plant::Params, n_seq: usize) -> 
     let mut ctl = Controller::<R>::new(cfg).expect("valid config");
     let mut plant = Plant::new(pp, Init::AtRest { x1: 6e-3 }, 0.0).expect("valid plant");
     let n = (n_seq as f64 * SEQ / TS).round() as usize;
-    let mut tr = Trace { x1: Vec::with_capacity(n), sw: Vec::with_capacity(n), ctl };
+    let mut tr = Trace { x1: Vec::with_capacity(n), sw: Vec::with_capacity(n), open: Vec::with_capacity(n), ctl };
     for k in 0..n {
         let t = k as f64 * TS;
         let m = Measurement { position: R::of(plant.measured_position()), pressure: R::of(plant.measured_pressure()), age: 0 };
         let o = ctl.step(m, R::of(reference(t)));
         tr.x1.push(plant.x1());
         tr.sw.push(o.switch_count);
+        tr.open.push(o.valve.supply_open() || o.valve.exhaust_open());
         plant.set_valves(o.valve.supply_open(), o.valve.exhaust_open());
         plant.advance(TS).expect("plant step");
     }
@@ -93,6 +96,11 @@ pub struct HoldMetric {
     pub settle: Option<f64>,
     /// Valve switches per second over the last 0.2 s of the hold (the whole hold if shorter).
     pub sw_per_s: f64,
+    /// Alternative reading of "while holding" (not the metric; reported beside it):
+    /// switches per second over the same window but starting no earlier than `settle`
+    /// (the piston inside ±0.2 mm for good), and not counting the closing of a valve that
+    /// was already open when the window began (the end of the move, not a hold action).
+    pub sw_settled_per_s: f64,
 }
 
 /// Metrics of every hold of sequence number `seq` (0-based).
@@ -113,9 +121,13 @@ pub fn holds<R: Real>(tr: &Trace<R>, seq: usize) -> Vec<HoldMetric> {
                     break;
                 }
             }
-            let sw = tr.sw[ib - 1] - tr.sw[i_sw.saturating_sub(1).max(0)];
+            let sw = tr.sw[ib - 1] - tr.sw[i_sw.saturating_sub(1)];
             let sw_per_s = sw as f64 / ((ib - i_sw) as f64 * TS);
-            HoldMetric { value: v, ss_err, settle, sw_per_s }
+            let i_st = settle.map_or(ib - 1, |s| (ia + (s / TS).round() as usize).max(i_sw).min(ib - 1));
+            let was_open = i_st > 0 && tr.open[i_st - 1];
+            let sw_st = (tr.sw[ib - 1] - tr.sw[i_st.saturating_sub(1)]).saturating_sub(u32::from(was_open));
+            let sw_settled_per_s = sw_st as f64 / ((ib - i_st) as f64 * TS);
+            HoldMetric { value: v, ss_err, settle, sw_per_s, sw_settled_per_s }
         })
         .collect()
 }
