@@ -32,16 +32,29 @@ fn main() {
         valve_open_time(&plant_params([1.0; 3], 0), 6e-3, 24e-3),
         valve_open_time(&plant_params([1.0; 3], 0), 24e-3, 16e-3),
         valve_open_time(&plant_params([1.0; 3], 0), 8e-3, 6e-3));
+    // Markdown summary per controller and load: worst ss error and switch rate over the 24, 16, 8
+    // and 6 mm holds, and how many of those four meet < 0.2 mm and < 5 switches/s.
+    let mut summary: Vec<(String, Vec<String>)> = cfgs.iter().map(|(n, _)| (n.clone(), vec![])).collect();
     for (lname, sc) in &loads {
         let pp = plant_params(*sc, 7);
         println!("\n== load {lname} (Kl, Ll, Ml scale {:?}); 24->16 valve-open bound {:?} s", sc, valve_open_time(&pp, 24e-3, 16e-3));
-        for (name, cfg) in &cfgs {
+        for (ci, (name, cfg)) in cfgs.iter().enumerate() {
             if let Some(o) = &only { if !name.contains(o.as_str()) { continue; } }
             let tr = run(cfg, pp.clone(), 2);
             let h = holds(&tr, 1);
+            let last4 = &h[1..];
+            let we = last4.iter().map(|m| m.ss_err).fold(0.0, f64::max);
+            let ws = last4.iter().map(|m| m.sw_per_s).fold(0.0, f64::max);
+            let ok = last4.iter().filter(|m| m.ss_err < 0.2e-3 && m.sw_per_s < 5.0).count();
+            summary[ci].1.push(format!("{:.2} mm, {:.0}/s, {ok}/4", we * 1e3, ws));
             let cells: Vec<String> = h.iter().map(|m| format!("{:6.3}/{:>4}/{:4.0}", m.ss_err * 1e3,
                 m.settle.map_or("  - ".into(), |s| format!("{:.0}", s * 1e3)), m.sw_per_s)).collect();
             println!("{:34} {}", name, cells.join(" | "));
         }
+    }
+    println!("\n| controller | {} |", loads.iter().map(|(n, _)| *n).collect::<Vec<_>>().join(" | "));
+    println!("|---|{}", "---|".repeat(loads.len()));
+    for (name, cells) in summary.iter().filter(|(_, c)| !c.is_empty()) {
+        println!("| {name} | {} |", cells.join(" | "));
     }
 }
