@@ -125,6 +125,7 @@
     <ScalarVariable name="Umax" valueReference="40" description="Valve mass flow capacity [kg/s] (eq. 1, appendix)" causality="parameter" variability="fixed" initial="exact"><Real unit="kg/s" start="0.003" min="0"/></ScalarVariable>
     <ScalarVariable name="stroke" valueReference="41" description="Piston stroke [m]: the set point is clamped to [0, stroke]" causality="parameter" variability="fixed" initial="exact"><Real unit="m" start="0.025" min="0"/></ScalarVariable>
     <ScalarVariable name="precision" valueReference="114" description="Float type the controller computes in: 0 double (f64), 1 single (f32, the arithmetic of the Cortex-M4F ECU firmware, which then makes the same decisions bit for bit)" causality="parameter" variability="fixed" initial="exact"><Integer start="0" min="0" max="1"/></ScalarVariable>
+    <ScalarVariable name="adapt_move_v_max" valueReference="64" description="Steady-motion learning (adapt_moving): largest |velocity estimate| at which a sample with one valve state held long enough updates the load estimate [m/s]; the recommended adaptive setting is 0.1 (above the fastest full-valve move)" causality="parameter" variability="fixed" initial="exact"><Real unit="m/s" start="0.06" min="0"/></ScalarVariable>
   </ModelVariables>
   <ModelStructure>
     <Outputs>

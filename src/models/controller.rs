@@ -228,6 +228,7 @@ impl Model for Controller {
         stop_margin => cfg.stop_margin, adapt_gain => cfg.adapt_gain, boundary_layer => cfg.boundary_layer,
         boundary_layer_leave => cfg.boundary_layer_leave, pwm_period => cfg.pwm_period, pid_kp => cfg.pid_kp,
         pid_ki => cfg.pid_ki, pid_kd => cfg.pid_kd, adapt_integral_period => cfg.adapt_integral_period,
+        adapt_move_v_max => cfg.adapt_move_v_max,
         Ts => cfg.params.Ts, delta => cfg.params.delta, k => cfg.params.k, b => cfg.params.b,
         alpha1 => cfg.params.alpha1, beta1 => cfg.params.beta1, lambda1 => cfg.params.lambda1,
         alpha2 => cfg.params.alpha2, beta2 => cfg.params.beta2, lambda2 => cfg.params.lambda2,
@@ -367,6 +368,24 @@ mod tests {
     #[test]
     fn xml_start_values_are_the_control_crate_defaults() {
         assert_eq!(Controller::new().config().unwrap(), cc::Config::default());
+    }
+
+    /// The adaptive parameter set the README gives for the FMU is the control crate's
+    /// `Config::adaptive()` (the configuration the issue-8 figures were measured with).
+    #[test]
+    fn readme_adaptive_parameters_are_config_adaptive() {
+        let mut m = Controller::new();
+        for (v, x) in [(BooleanIn::adaptive, true), (BooleanIn::adapt_moving, true), (BooleanIn::adapt_integral, true), (BooleanIn::x3_average, true)] {
+            m.set_boolean(v, x);
+        }
+        for (v, x) in [(RealIn::adapt_move_v_max, 0.1), (RealIn::adapt_gain, 0.1), (RealIn::boundary_layer, 0.3), (RealIn::boundary_layer_leave, 0.6)] {
+            m.set_real(v, x);
+        }
+        assert_eq!(m.config().unwrap(), cc::Config::adaptive());
+        let readme = include_str!("../../README.md");
+        for name in ["adaptive = true", "adapt_moving = true", "adapt_move_v_max = 0.1", "adapt_integral = true", "adapt_gain = 0.1", "boundary_layer = 0.3", "boundary_layer_leave = 0.6", "x3_average = true"] {
+            assert!(readme.contains(&format!("`{name}`")), "README lacks `{name}`");
+        }
     }
 
     /// With the inputs held, 0.5 ms, 1 ms, 1.3 ms and 10 ms communication steps give the same
