@@ -238,6 +238,13 @@ pub struct Config<R = f64> {
     /// 0.18e-3: inside the 0.2 mm steady-error spec, and wide enough that the settling
     /// piston (about 140 rad/s air spring) does not re-trigger the valves.
     pub band_leave: R,
+    /// Hysteresis rule on a moving set point: while x1* moves (it changed by more than
+    /// [`SP_TOL`] since the previous sample, e.g. on a ramp), band_enter and band_leave are
+    /// scaled by this factor [-], in (0, 1]. Default 1 (off). Why (issue 8): tracking a ramp
+    /// inside the full bands leaves the piston anywhere up to band_leave behind when the ramp
+    /// stops, so the hold that follows often starts with a correction pulse; with half the
+    /// bands on the ramp the hold starts well inside band_leave.
+    pub ramp_band_scale: R,
     /// Minimum dwell [s]: a new valve state is not taken before the current one has been
     /// held this long (rounded up to whole samples). Default 0 (off).
     pub min_dwell: R,
@@ -391,6 +398,7 @@ impl Default for Config<f64> {
             band: 0.04e-3,
             band_enter: 0.1e-3,
             band_leave: 0.18e-3,
+            ramp_band_scale: 1.0,
             min_dwell: 0.0,
             velocity_pole: 40.0,
             pos_margin: 1e-3,
@@ -494,6 +502,7 @@ impl<R: Real> Config<R> {
             band: S::of(self.band.to_f64()),
             band_enter: S::of(self.band_enter.to_f64()),
             band_leave: S::of(self.band_leave.to_f64()),
+            ramp_band_scale: S::of(self.ramp_band_scale.to_f64()),
             min_dwell: S::of(self.min_dwell.to_f64()),
             velocity_pole: S::of(self.velocity_pole.to_f64()),
             pos_margin: S::of(self.pos_margin.to_f64()),
@@ -542,6 +551,10 @@ impl<R: Real> Config<R> {
         non_negative("band_leave", self.band_leave)?;
         if self.band_leave < self.band_enter {
             return Err(ConfigError::new("band_leave", "must be >= band_enter"));
+        }
+        positive("ramp_band_scale", self.ramp_band_scale)?;
+        if self.ramp_band_scale > R::ONE {
+            return Err(ConfigError::new("ramp_band_scale", "must be <= 1"));
         }
         non_negative("min_dwell", self.min_dwell)?;
         if self.min_dwell / self.params.Ts > R::of(MAX_SAMPLES) {
@@ -699,6 +712,8 @@ pub struct ControllerState {
     pub stuck_count: u32,
     /// Last position sample [m] (NaN before the first).
     pub prev_position: f64,
+    /// The clamped x1* of the previous sample [m] (NaN before the first): a moving set point.
+    pub prev_ref: f64,
     /// Consecutive samples of bit-identical position with a valve open, off the stops.
     pub stuck_position_count: u32,
     /// Load estimate: corrections at the knots [N] ([`LoadEstimate::c`]).
@@ -751,6 +766,7 @@ pub struct Controller<R = f64> {
     prev_pressure: R,
     stuck_count: u32,
     prev_position: R,
+    prev_ref: R,
     stuck_position_count: u32,
     settle_samples: u32,
     move_samples: u32,
@@ -835,6 +851,7 @@ impl<R: Real> Controller<R> {
             prev_pressure: R::NAN,
             stuck_count: 0,
             prev_position: R::NAN,
+            prev_ref: R::NAN,
             stuck_position_count: 0,
             settle_samples: samples(cfg64.adapt_settle, p64.Ts),
             move_samples: samples(cfg64.adapt_move_settle, p64.Ts),
@@ -934,6 +951,7 @@ impl<R: Real> Controller<R> {
             prev_pressure: self.prev_pressure.to_f64(),
             stuck_count: self.stuck_count,
             prev_position: self.prev_position.to_f64(),
+            prev_ref: self.prev_ref.to_f64(),
             stuck_position_count: self.stuck_position_count,
             load_c: self.load.c.map(R::to_f64),
             rest_still: self.rest.still,
@@ -971,6 +989,7 @@ impl<R: Real> Controller<R> {
         self.prev_pressure = R::of(s.prev_pressure);
         self.stuck_count = s.stuck_count;
         self.prev_position = R::of(s.prev_position);
+        self.prev_ref = R::of(s.prev_ref);
         self.stuck_position_count = s.stuck_position_count;
         // Exact copy: restore(state()) is the identity (also for non-finite knots, which
         // a later update or the law tolerates; use set_load_estimate to sanitise).
@@ -1176,6 +1195,9 @@ impl<R: Real> Controller<R> {
         let fault = self.check(&m, x1_ref);
         let p = self.cfg.params;
         let xr = if x1_ref.is_finite() { x1_ref.max(R::ZERO).min(p.stroke) } else { R::ZERO };
+        // A moving set point (NaN before the first sample compares false: not moving).
+        let ramping = (xr - self.prev_ref).abs() > R::of(SP_TOL);
+        self.prev_ref = xr;
         self.setpoint.update(&p, &self.eps, xr);
         let c = self.consts;
         let eps = self.setpoint.eps;
@@ -1313,10 +1335,16 @@ impl<R: Real> Controller<R> {
         let full = self.full_outputs;
         // The rules that do not read V1/V2 are decided first (deactivate only touches
         // deact_latched, which nothing below reads); the Lyapunov rule after V1/V2.
+        let th = if ramping && self.cfg.ramp_band_scale < R::ONE {
+            let k = self.cfg.ramp_band_scale;
+            Thresholds { band_enter: self.thresholds.band_enter * k, band_leave: self.thresholds.band_leave * k, ..self.thresholds }
+        } else {
+            self.thresholds
+        };
         let off_pre = if law != Law::PwmPid && !lyap {
             Some(deactivation::deactivate(
                 self.cfg.deactivation,
-                &self.thresholds,
+                &th,
                 x1,
                 xr,
                 R::NAN,
@@ -1434,7 +1462,7 @@ impl<R: Real> Controller<R> {
                 law != Law::PwmPid
                     && deactivation::deactivate(
                         self.cfg.deactivation,
-                        &self.thresholds,
+                        &th,
                         x1,
                         xr,
                         v1,
