@@ -57,7 +57,50 @@ pub mod eps_table {
 /// `Output::V1`/`V2`/`fl_ref` are NaN in samples that did not need them (the firmware does
 /// not use them); valve, mode, fault and all controller state are bit for bit the FMU's.
 pub fn default_controller() -> Result<EcuController, ConfigError> {
-    let mut c = Controller::with_eps_table(&Config::default(), &eps_table::EPS_TABLE)?;
+    controller(Preset::Default)
+}
+
+/// The controller configurations the firmware carries (a real ECU selects one by calibration
+/// data; the PIL selects it per trace). All share `Params::default()`, hence the one
+/// build-time eps table (checked by a host test).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[repr(u32)]
+pub enum Preset {
+    /// `Config::default()`: the paper's combined law, position deactivation with hysteresis
+    /// (the FMU's start values).
+    Default = 0,
+    /// `Config::adaptive()`: online load estimate, set-point integral action, boundary layer
+    /// (issue 8; the FMU with the README's adaptive parameters).
+    Adaptive = 1,
+    /// `Config::pwm_pid()`: the PWM + PID baseline (FMU `law` = 3).
+    PwmPid = 2,
+}
+
+impl Preset {
+    /// From the code (0, 1, 2).
+    pub fn from_u32(v: u32) -> Option<Preset> {
+        match v {
+            0 => Some(Preset::Default),
+            1 => Some(Preset::Adaptive),
+            2 => Some(Preset::PwmPid),
+            _ => None,
+        }
+    }
+
+    /// The configuration.
+    pub fn config(self) -> Config {
+        match self {
+            Preset::Default => Config::default(),
+            Preset::Adaptive => Config::adaptive(),
+            Preset::PwmPid => Config::pwm_pid(),
+        }
+    }
+}
+
+/// The controller of `preset` around the build-time eps table, lean outputs (see
+/// [`default_controller`]).
+pub fn controller(preset: Preset) -> Result<EcuController, ConfigError> {
+    let mut c = Controller::with_eps_table(&preset.config(), &eps_table::EPS_TABLE)?;
     c.set_full_outputs(false);
     Ok(c)
 }
@@ -95,5 +138,16 @@ mod tests {
             assert_eq!(a.state(), b.state());
         }
         assert!(skipped > 0);
+    }
+
+    /// Every preset has the parameters the build-time table was computed for.
+    #[test]
+    fn presets_share_the_build_time_eps_table() {
+        for p in [Preset::Default, Preset::Adaptive, Preset::PwmPid] {
+            assert_eq!(p.config().params, Config::default().params, "{p:?}");
+            assert_eq!(Preset::from_u32(p as u32), Some(p));
+            assert!(controller(p).is_ok());
+        }
+        assert_eq!(Preset::from_u32(3), None);
     }
 }

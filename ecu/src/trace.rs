@@ -1,6 +1,7 @@
 //! PIL trace format (little-endian), shared with `xtask/src/pil.rs`.
 //!
-//! Input file: `MAGIC` (8 bytes), `u32` record count, `u32` 0, then per record four f64 as
+//! Input file: `MAGIC` (8 bytes), `u32` record count, `u32` controller preset
+//! ([`crate::Preset`] code: 0 default, 1 adaptive, 2 PWM + PID), then per record four f64 as
 //! raw IEEE-754 bits: t [s], position_ref [m], position [m], pressure [Pa].
 //! Output file: `OUT_MAGIC`, `u32` count, `u32` 0, then per record 4 bytes: coils valve code
 //! (0 Closed, 1 Supply, 2 Exhaust), mode code, controller fault code (0 none), [`EcuFaults`]
@@ -32,14 +33,15 @@ pub struct Sample {
     pub pressure: f64,
 }
 
-/// Record count from a header, if the magic matches.
-pub fn parse_header(h: &[u8]) -> Option<u32> {
+/// Record count and preset code from a header, if the magic matches.
+pub fn parse_header(h: &[u8]) -> Option<(u32, u32)> {
     let magic = h.get(0..8)?;
     if magic != MAGIC {
         return None;
     }
     let n = h.get(8..12)?;
-    Some(u32::from_le_bytes([n[0], n[1], n[2], n[3]]))
+    let p = h.get(12..16)?;
+    Some((u32::from_le_bytes([n[0], n[1], n[2], n[3]]), u32::from_le_bytes([p[0], p[1], p[2], p[3]])))
 }
 
 fn f64_at(b: &[u8], i: usize) -> Option<f64> {

@@ -66,6 +66,20 @@ def clutch_sequence(t: float) -> float:
     return 0.006
 
 
+def clutch_sequences(t: float) -> float:
+    """The clutch sequence repeated every 3 s (learning runs: the first sequence learns)."""
+    return clutch_sequence(t % 3.0)
+
+
+# The adaptive controller's FMU parameters (the README's recipe; equal to the control crate's
+# Config::adaptive(), checked by a Rust unit test of the binding).
+ADAPTIVE = {"adaptive": True, "adapt_moving": True, "adapt_move_v_max": 0.1, "adapt_integral": True,
+            "adapt_gain": 0.1, "boundary_layer": 0.3, "boundary_layer_leave": 0.6, "x3_average": True}
+
+# The issue-8 sensors: 10 um RMS position noise, 1 kPa RMS pressure noise, sampled every 1 ms.
+NOISY_SENSORS = {"position_noise": 10e-6, "pressure_noise": 1e3, "sensor_period": 1e-3}
+
+
 SEQUENCE_SEGMENTS = [  # (start, end, set point or None for the ramp) for the summary table
     (0.1, 0.8, 0.024),
     (0.8, 1.3, 0.016),

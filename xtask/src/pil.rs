@@ -7,9 +7,11 @@
 //!
 //! 1. Package the FMUs (`cargo xtask package`; `cargo xtask test` has done so already).
 //! 2. Record, with fmpy and `tests/python/cosim.py` (only `cosimulate` and `clutch_sequence`),
-//!    two closed-loop runs of the controller FMU with the actuator FMU: the clutch sequence
-//!    with the nominal plant, and the same sequence with a load-model error (plant Kl, Ll, Ml
-//!    × 1.25, controller nominal). Per sample: t, position_ref, position, pressure as raw f64
+//!    closed-loop runs of the controller FMU with the actuator FMU: the clutch sequence with the
+//!    nominal plant, the same with a load-model error (plant Kl, Ll, Ml × 1.25, controller
+//!    nominal), the adaptive controller over two sequences with a load error and sensor noise
+//!    (it learns), and the PWM + PID baseline. Each trace's header names the firmware preset
+//!    (`clutch_ecu::Preset`) that matches the FMU's parameters. Per sample: t, position_ref, position, pressure as raw f64
 //!    bits (`traceK.bin`), and the FMU's valve/mode/fault outputs (`expectedK.bin`).
 //! 3. Build the `pil` firmware image (`ecu/`, thumbv7em-none-eabihf, release) and run it under
 //!    `qemu-system-arm -machine mps2-an386 -icount shift=3` in the trace directory; it reads
@@ -36,14 +38,22 @@ import struct, sys
 from pathlib import Path
 root = Path(sys.argv[1]); out = Path(sys.argv[2]); precision = int(sys.argv[3])
 sys.path.insert(0, str(root / "tests" / "python"))
-from cosim import cosimulate, clutch_sequence
+from cosim import cosimulate, clutch_sequence, clutch_sequences, ADAPTIVE, NOISY_SENSORS
 
 CASES = [
-    ("clutch sequence, nominal plant", {}),
-    ("clutch sequence, load-model error (plant Kl, Ll, Ml x 1.25)", {"Kl": 5000.0, "Ll": 625.0, "Ml": 25000.0}),
+    # (name, firmware preset: 0 Config::default(), 1 Config::adaptive(), 2 Config::pwm_pid(),
+    #  controller FMU parameters, plant parameters, reference, duration [s])
+    ("clutch sequence, nominal plant", 0, {}, {}, clutch_sequence, 3.0),
+    ("clutch sequence, load-model error (plant Kl, Ll, Ml x 1.25)", 0, {},
+     {"Kl": 5000.0, "Ll": 625.0, "Ml": 25000.0}, clutch_sequence, 3.0),
+    ("adaptive controller, two clutch sequences, plant Kl, Ll, Ml x 0.7, 1.3, 0.7, sensor noise", 1, ADAPTIVE,
+     {"Kl": 2800.0, "Ll": 650.0, "Ml": 14000.0, **NOISY_SENSORS}, clutch_sequences, 6.0),
+    ("PWM + PID baseline, clutch sequence, nominal plant, sensor noise", 2, {"law": 3}, dict(NOISY_SENSORS),
+     clutch_sequence, 3.0),
 ]
-for k, (name, plant) in enumerate(CASES):
-    res = cosimulate(reference=clutch_sequence, t_end=3.0, h=1e-3, plant=plant, controller={"precision": precision})
+for k, (name, preset, ctrl, plant, reference, t_end) in enumerate(CASES):
+    res = cosimulate(reference=reference, t_end=t_end, h=1e-3, plant=plant,
+                     controller={"precision": precision, **ctrl})
     # Row i: plant measurement at t_i (what the master set on the controller FMU before the
     # step from t_i) and the controller's decision from that sample. The last row only repeats
     # the previous decision, so it is left out.
@@ -52,7 +62,7 @@ for k, (name, plant) in enumerate(CASES):
     sup, exh = res["valve_supply"], res["valve_exhaust"]
     mode, code, fault = res["mode"], res["fault_code"], res["fault"]
     with open(out / f"trace{k}.bin", "wb") as f:
-        f.write(b"CLTRACE1" + struct.pack("<II", n, 0))
+        f.write(b"CLTRACE1" + struct.pack("<II", n, preset))
         for i in range(n):
             f.write(struct.pack("<4d", float(res.t[i]), float(res.ref[i]), float(pos[i]), float(pres[i])))
     with open(out / f"expected{k}.bin", "wb") as f:
@@ -127,6 +137,7 @@ fn mode_name(code: u8) -> &'static str {
         1 => "Local",
         2 => "Global",
         3 => "Fault",
+        4 => "Pwm",
         _ => "?",
     }
 }
@@ -333,7 +344,7 @@ fn pil_build(root: &Path, b: &Build, failures: &mut Vec<String>) -> Result<Figur
         let mut first = None;
         let mut differ = 0;
         let mut switches = 0;
-        let mut modes = [0usize; 4];
+        let mut modes = [0usize; 5];
         for i in 0..trace.len() {
             let (e, f) = (exp[i], fw[i]);
             // Firmware byte 3 holds the ECU fault bits; the FMU's fault flag is the controller's.
@@ -367,12 +378,13 @@ fn pil_build(root: &Path, b: &Build, failures: &mut Vec<String>) -> Result<Figur
             );
         }
         println!(
-            "  {} samples, valve state changes {switches}, FMU modes: Deactivated {} Local {} Global {} Fault {}",
+            "  {} samples, valve state changes {switches}, FMU modes: Deactivated {} Local {} Global {} Fault {} Pwm {}",
             trace.len(),
             modes[0],
             modes[1],
             modes[2],
-            modes[3]
+            modes[3],
+            modes[4]
         );
         match first {
             None => println!("  PIL: identical: valve, mode, fault code and fault flag equal in all {} samples", trace.len()),

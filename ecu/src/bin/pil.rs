@@ -1,8 +1,9 @@
 //! Processor-in-the-loop image for QEMU `mps2-an386`.
 //!
 //! Reads `trace0.bin`, `trace1.bin`, … (see `clutch_ecu::trace`) from QEMU's working
-//! directory through semihosting, builds the controller once with `Config::default()` (the
-//! FMU's defaults) and the build-time eps table (`clutch_ecu::default_controller`), and for
+//! directory through semihosting, builds the controller of each trace's preset (its header:
+//! `Config::default()`, the FMU's defaults, `Config::adaptive()` or `Config::pwm_pid()`) with the
+//! build-time eps table (`clutch_ecu::controller`; the default one is timed at boot), and for
 //! each trace runs the control task in the 1 kHz SysTick interrupt, one trace sample per period, through `ControlTask::step_si` (the path after the ADC
 //! conversion stage: the trace's f64 position/pressure bits go to the controller, rounded to
 //! `clutch_ecu::Float` exactly as the controller FMU rounds them with `precision = single`; with
@@ -107,9 +108,25 @@ fn main() -> ! {
             hprintln!("ERROR {}: short header", fname);
             board::exit(false);
         }
-        let Some(n) = trace::parse_header(&header) else {
+        let Some((n, preset)) = trace::parse_header(&header) else {
             hprintln!("ERROR {}: bad magic", fname);
             board::exit(false)
+        };
+        let Some(preset) = clutch_ecu::Preset::from_u32(preset) else {
+            hprintln!("ERROR {}: unknown controller preset {}", fname, preset);
+            board::exit(false)
+        };
+        // The boot-measured controller for the default preset; another preset builds its own.
+        let ctrl = if preset == clutch_ecu::Preset::Default {
+            ctrl
+        } else {
+            match clutch_ecu::controller(preset) {
+                Ok(c) => c,
+                Err(_) => {
+                    hprintln!("ERROR the firmware rejected preset {:?}", preset);
+                    board::exit(false)
+                }
+            }
         };
         let n = n as usize;
         if n > MAX_RECORDS {
