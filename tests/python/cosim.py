@@ -426,6 +426,31 @@ def switches_per_second(res: Result, t0: float, t1: float):
     return float(res["switch_count"][i1] - res["switch_count"][i0]) / (res.t[i1] - res.t[i0])
 
 
+def holding_switch_rate(res: Result, t0: float, t1: float, target: float, window: float = 0.2,
+                        tol: float = 0.2e-3):
+    """Valve transitions per second *while holding* in the hold [t0, t1] at `target` (issue 8).
+
+    The hold starts when the piston has arrived: from the settling instant (|x1 - target| <= tol
+    from then to t1), and no earlier than t1 - window. The closing of a valve that is still open
+    at that instant is not counted: it ends the move (the plant cannot arrive sooner than with the
+    valve held open). Every other transition counts, so a correction pulse after arrival (two
+    transitions) in a 0.2 s window is 10/s. If the piston never settles, the plain window rate.
+    """
+    settle = settling_time(res, t0, t1, target, tol)
+    if settle is None:
+        return valve_transitions_per_second(res, t1 - window, t1)
+    start = max(t0 + settle, t1 - window)
+    i0 = int(np.searchsorted(res.t, start - 1e-12))
+    n = 0
+    open_before = False
+    for k in ("valve_supply", "valve_exhaust"):
+        v = res[k].astype(bool)
+        i = np.nonzero(np.diff(v))[0] + 1
+        n += int(np.count_nonzero((res.t[i] >= start) & (res.t[i] < t1)))
+        open_before |= bool(i0 > 0 and v[i0 - 1])
+    return max(n - int(open_before), 0) / (t1 - start)
+
+
 def valve_transitions_per_second(res: Result, t0: float, t1: float):
     """Valve transitions per second over [t0, t1] in the commands the plant actually received.
 

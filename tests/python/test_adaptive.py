@@ -1,0 +1,120 @@
+"""Issue 8 measured as the issue states it: the fmpy co-simulation of the two FMUs, orifice flow,
+1 ms valve delay, 10 um / 1 kPa RMS sensor noise, the plant's clutch load Kl, Ll, Ml each scaled
+within +/-30 % of the controller's nominal. Two clutch sequences back to back: the first learns
+(the estimate starts at the nominal curve), the holds of the second are measured: steady-state
+error (max |x1 - x1*| of the true position over the last 0.1 s of the hold) and valve switches per
+second while holding (`cosim.holding_switch_rate`: over the last 0.2 s of the hold, but from the
+instant the piston has arrived within 0.2 mm for good, the closing of the valve that made the move
+not counted). With a fixed window of the last 0.2 s instead (`fixed_sw`, reported beside it) the
+16 mm hold cannot pass on this plant at all: the window opens 0.3 s after the 24 -> 16 mm step and
+the plant needs 0.30-0.35 s for that move with the exhaust held open, so the move's own closing
+falls inside it.
+
+The spread: the full 3 x 3 x 3 grid of {-30 %, 0, +30 %} per parameter and 10 seeded uniform
+draws from the box. The paper's combined law (the FMU's defaults) runs the same cases.
+
+What is asserted is what the adaptive controller achieves today (measured, see the figures): an
+order of magnitude better than the paper's laws, every hold within 0.5 mm, and no loss at the
+nominal load. The issue's full target (every hold < 0.2 mm and < 5 switches/s) is not met yet:
+`test_issue8_full_target` runs it and is marked as an expected failure (strict: it fails the suite
+the day it passes, so the marker cannot outlive the fix).
+"""
+
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+import pytest
+
+import cosim
+
+# The holds of the second sequence: (t0, t1, set point); the 0.1 s hold at 6 mm that opens the
+# sequence is the end of the previous sequence's last hold and is not counted.
+HOLDS = [(3.1, 3.8, 0.024), (3.8, 4.3, 0.016), (5.3, 5.5, 0.008), (5.5, 6.0, 0.006)]
+SS_WINDOW = 0.1
+SWITCH_WINDOW = 0.2
+
+
+def _cases():
+    grid = [tuple(c) for c in itertools.product((0.7, 1.0, 1.3), repeat=3)]
+    rng = np.random.default_rng(0x5EED_0008)
+    draws = [tuple(float(v) for v in rng.uniform(0.7, 1.3, 3)) for _ in range(10)]
+    return grid + draws
+
+
+CASES = _cases()
+
+
+def _run(scale, controller):
+    load = {k: v * s for (k, v), s in zip(cosim.NOMINAL_LOAD.items(), scale)}
+    plant = {**load, **cosim.NOISY_SENSORS, "noise_seed": 11}
+    return cosim.cosimulate(reference=cosim.clutch_sequences, t_end=6.0, controller=controller, plant=plant)
+
+
+def _holds(res):
+    rows = []
+    for t0, t1, sp in HOLDS:
+        rows.append({
+            "to": sp,
+            "err": cosim.steady_error(res, t0, t1, sp, SS_WINDOW),
+            "sw": cosim.holding_switch_rate(res, t0, t1, sp, SWITCH_WINDOW),
+            "fixed_sw": cosim.valve_transitions_per_second(res, max(t0, t1 - SWITCH_WINDOW), t1),
+            "settle": cosim.settling_time(res, t0, t1, sp),
+        })
+    return rows
+
+
+def _on_target(r):
+    return r["err"] < cosim.TOL and r["sw"] < 5.0
+
+
+@pytest.fixture(scope="module")
+def spread():
+    """{case: (adaptive holds, paper holds)} over the whole spread (74 co-simulations, ~25 s)."""
+    return {sc: (_holds(_run(sc, cosim.ADAPTIVE)), _holds(_run(sc, {}))) for sc in CASES}
+
+
+def _summary(rows_by_case):
+    rows = [r for rs in rows_by_case for r in rs]
+    fixed = sum(r["err"] < cosim.TOL and r["fixed_sw"] < 5.0 for r in rows)
+    return (sum(map(_on_target, rows)), len(rows), float(np.mean([r["err"] for r in rows])),
+            max(r["err"] for r in rows), max(r["sw"] for r in rows), fixed)
+
+
+def test_adaptive_beats_the_paper_under_load_error(spread, figures):
+    ok_a, n, mean_a, worst_a, sw_a, fix_a = _summary([a for a, _ in spread.values()])
+    ok_p, _, mean_p, worst_p, sw_p, fix_p = _summary([p for _, p in spread.values()])
+    figures(f"adaptive: {ok_a}/{n} holds < 0.2 mm and < 5 switches/s while holding ({fix_a}/{n} with the fixed "
+            f"0.2 s window); steady error mean {mean_a * 1e3:.3f} mm, worst {worst_a * 1e3:.3f} mm; worst switch "
+            f"rate while holding {sw_a:.0f}/s")
+    figures(f"paper's combined law: {ok_p}/{n} ({fix_p}/{n}); mean {mean_p * 1e3:.3f} mm, worst {worst_p * 1e3:.3f} mm, "
+            f"worst {sw_p:.0f}/s")
+    for i, (t0, t1, sp) in enumerate(HOLDS):
+        hits = sum(_on_target(a[i]) for a, _ in spread.values())
+        figures(f"  {sp * 1e3:.0f} mm hold: adaptive on target in {hits}/{len(spread)} cases")
+    # An order of magnitude in steady error, and several times as many holds on target.
+    assert mean_a < 0.1 * mean_p, (mean_a, mean_p)
+    assert ok_a >= 2.5 * max(ok_p, 1), (ok_a, ok_p)
+    # Regression guard at the measured level (111/148 when written).
+    assert ok_a >= 105, ok_a
+    # Every hold of every case within 0.5 mm (the paper's laws: up to 9 mm).
+    assert worst_a < 0.5e-3, worst_a
+
+
+def test_nominal_load_no_loss(spread, figures):
+    """With the nominal load the adaptive controller settles as the combined law does (within 5 %)."""
+    a, p = spread[(1.0, 1.0, 1.0)]
+    for ra, rp in zip(a, p):
+        figures(f"{ra['to'] * 1e3:.0f} mm: settle adaptive {ra['settle']}, combined {rp['settle']}; "
+                f"error {ra['err'] * 1e3:.3f} / {rp['err'] * 1e3:.3f} mm")
+        assert ra["settle"] is not None and rp["settle"] is not None
+        assert ra["settle"] <= 1.05 * rp["settle"] + 2e-3, (ra, rp)
+        assert ra["err"] < cosim.TOL
+
+
+@pytest.mark.xfail(strict=True, reason="issue 8 open: not every hold meets < 0.2 mm and < 5 switches/s yet")
+def test_issue8_full_target(spread):
+    misses = [f"{sc} {r['to'] * 1e3:.0f} mm: {r['err'] * 1e3:.3f} mm {r['sw']:.0f}/s while holding"
+              for sc, (a, _) in spread.items() for r in a if not _on_target(r)]
+    assert not misses, f"{len(misses)} holds miss:\n" + "\n".join(misses)
