@@ -3,7 +3,7 @@
 //! interpolation, filter and valve driver all run). Plain Instant + black_box.
 //! Run: `cargo bench -p clutch-control`.
 
-use clutch_control::{model, Config, Controller, DeactivationMode, Law, Measurement};
+use clutch_control::{model, Config, Controller, DeactivationMode, Law, Measurement, Real};
 use core::hint::black_box;
 use std::time::Instant;
 
@@ -11,7 +11,7 @@ use std::time::Instant;
 /// sequence, so the benchmark replays realistic measurements.
 fn record(cfg: &Config, n: usize) -> Vec<(Measurement, f64)> {
     let p = cfg.params;
-    let mut ctl = Controller::new(cfg).expect("config");
+    let mut ctl = Controller::<f64>::new(cfg).expect("config");
     let mut x = [0.010, 0.0, model::x3_star(&p, 0.010)];
     let mut pending = 0.0;
     let mut seq = Vec::with_capacity(n);
@@ -39,6 +39,26 @@ fn record(cfg: &Config, n: usize) -> Vec<(Measurement, f64)> {
     seq
 }
 
+/// Best ns per step over `reps` replays of `seq` with the controller in `R` (the measurements
+/// rounded to R as the FMU does).
+fn bench<R: Real>(cfg: &Config, seq: &[(Measurement, f64)], reps: usize) -> f64 {
+    let seq: Vec<(Measurement<R>, R)> = seq
+        .iter()
+        .map(|(m, xr)| (Measurement { position: R::of(m.position), pressure: R::of(m.pressure), age: m.age }, R::of(*xr)))
+        .collect();
+    let ctl0 = Controller::<R>::new(cfg).expect("config");
+    let mut best = f64::INFINITY;
+    for _ in 0..reps {
+        let mut ctl = ctl0;
+        let t0 = Instant::now();
+        for &(m, xr) in &seq {
+            black_box(ctl.step(black_box(m), black_box(xr)));
+        }
+        best = best.min(t0.elapsed().as_secs_f64() * 1e9 / seq.len() as f64);
+    }
+    best
+}
+
 fn main() {
     let n = 3000;
     let reps = 50;
@@ -48,22 +68,16 @@ fn main() {
             cfg.law = law;
             cfg.deactivation = deact;
             let seq = record(&cfg, n);
-            let ctl0 = Controller::new(&cfg).expect("config");
-            let mut best = f64::INFINITY;
-            for _ in 0..reps {
-                let mut ctl = ctl0;
-                let t0 = Instant::now();
-                for &(m, xr) in &seq {
-                    black_box(ctl.step(black_box(m), black_box(xr)));
-                }
-                let dt = t0.elapsed().as_secs_f64() * 1e9 / n as f64;
-                best = best.min(dt);
-            }
-            println!("step {law:?} deactivation {deact:?}: {best:.1} ns/step (best of {reps} x {n} steps)");
+            let f64_ns = bench::<f64>(&cfg, &seq, reps);
+            let f32_ns = bench::<f32>(&cfg, &seq, reps);
+            println!(
+                "step {law:?} deactivation {deact:?}: f64 {f64_ns:.1} ns/step, f32 {f32_ns:.1} ns/step (f64/f32 {:.2}; best of {reps} x {n} steps)",
+                f64_ns / f32_ns
+            );
         }
     }
     let t0 = Instant::now();
-    let c = black_box(Controller::new(&Config::default()).expect("config"));
+    let c = black_box(Controller::<f64>::new(&Config::default()).expect("config"));
     println!("Controller::new (eps table, {} points): {:.1} ms", clutch_control::eps::TABLE_LEN, t0.elapsed().as_secs_f64() * 1e3);
     black_box(c.eps(0.01));
 }

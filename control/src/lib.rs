@@ -5,9 +5,11 @@
 //! electropneumatic clutch actuator with input restrictions" (ECC 2009), read as in the
 //! team's design note `reading-the-paper.md` (readings I1..I11).
 //!
-//! `#![no_std]`, no allocation, f64 with `libm` for exp/ln/sqrt so that host and MCU
-//! compute the same bits. The `std` feature only adds `std::error::Error` for
-//! [`ConfigError`].
+//! `#![no_std]`, no allocation, generic over the float type ([`Real`]: f64, the default, or
+//! f32, the Cortex-M4F's hardware float), with `libm` for exp/ln/sqrt so that host and MCU
+//! compute the same bits in either type. The configuration ([`Config`]) is always given in
+//! f64 and rounded to the controller's type when it is built. The `std` feature only adds
+//! `std::error::Error` for [`ConfigError`].
 //!
 //! Data flow per sample ([`Controller::step`]): measurement (position, pressure) →
 //! fault checks → velocity filter and x3 = p·V → law (local z-coordinates or global s,
