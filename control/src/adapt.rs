@@ -31,17 +31,88 @@ use crate::real::Real;
 /// Number of knots of the correction curve over [0, stroke].
 pub const KNOTS: usize = 13;
 
+/// Number of basis functions of the parametric correction.
+pub const BASIS: usize = 3;
+
+/// Rates of the two exponential basis functions, relative to the nominal Ll.
+const BASIS_RATES: [f64; 2] = [0.7, 1.3];
+
+/// Ridge of the parametric fit [samples]: the prior weight toward θ = 0 (the nominal
+/// curve) in every direction. Keeps the 3x3 system solvable from data at a single position
+/// (the minimum-norm fit then). Small, because above 6 mm the two exponentials differ
+/// little and a larger ridge biases the fit even at the data (1.0: 15 N at the rest points
+/// of the unit test; issue 8 over 12 plant seeds x 11 cases: 0.03 gives 560/660 holds,
+/// 0.1 551, 1.0 516).
+const RIDGE: f64 = 0.03;
+
 /// Piecewise-linear load correction c_i [N] at the knots x_i = stroke·i/(KNOTS−1).
 /// Starts at (and [`LoadEstimate::reset`]s to) zero: the nominal curve.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct LoadEstimate<R = f64> {
     /// Corrections at the knots [N].
     pub c: [R; KNOTS],
+    /// Parametric correction weights θ [N] on [`basis`] (solved from `info` and `rhs` by
+    /// [`LoadEstimate::fit`]).
+    pub theta: [R; BASIS],
+    /// Parametric fit: information matrix Σ w·φφ' (upper triangle 00 01 02 11 12 22).
+    pub info: [R; 6],
+    /// Parametric fit: right-hand side Σ w·φ·(force − fl_nom) [N].
+    pub rhs: [R; BASIS],
 }
 
 impl<R: Real> Default for LoadEstimate<R> {
     fn default() -> Self {
-        LoadEstimate { c: [R::ZERO; KNOTS] }
+        LoadEstimate { c: [R::ZERO; KNOTS], theta: [R::ZERO; BASIS], info: [R::ZERO; 6], rhs: [R::ZERO; BASIS] }
+    }
+}
+
+/// Basis of the parametric correction at x (clamped to [0, stroke]): 1 − e^(−0.7·Ll·x),
+/// 1 − e^(−1.3·Ll·x), x/stroke, with the nominal Ll. Why these: the error of the nominal
+/// curve for Kl, Ll, Ml each within ±30 % is a smooth function of the whole stroke that
+/// these three span to within 20 N (least squares over 4-25 mm, corners of the box), so
+/// data at a few rest positions and sweeps determine it everywhere.
+pub fn basis<R: Real>(p: &Params<R>, x: R) -> [R; BASIS] {
+    let xc = clamp_stroke(p, x);
+    let [a, b] = BASIS_RATES.map(|k| R::of(k) * p.Ll);
+    [R::ONE - (-a * xc).exp(), R::ONE - (-b * xc).exp(), xc / p.stroke]
+}
+
+/// x clamped to [0, stroke] (NaN to 0).
+fn clamp_stroke<R: Real>(p: &Params<R>, x: R) -> R {
+    if x > R::ZERO { if x < p.stroke { x } else { p.stroke } } else { R::ZERO }
+}
+
+fn dot<R: Real>(a: &[R; BASIS], b: &[R; BASIS]) -> R {
+    a.iter().zip(b.iter()).fold(R::ZERO, |s, (x, y)| s + *x * *y)
+}
+
+/// Solve (M + ridge·I)·θ = r for the symmetric 3x3 M (upper triangle 00 01 02 11 12 22) by
+/// Cholesky; None if it is not positive definite (or not finite).
+fn solve3<R: Real>(m: &[R; 6], r: &[R; BASIS], ridge: R) -> Option<[R; BASIS]> {
+    let [m00, m01, m02, m11, m12, m22] = *m;
+    let [r0, r1, r2] = *r;
+    // A non-positive pivot makes the sqrt NaN, which runs through to the check at the end.
+    let d0 = m00 + ridge;
+    let l00 = d0.sqrt();
+    let l10 = m01 / l00;
+    let l20 = m02 / l00;
+    let d1 = m11 + ridge - l10 * l10;
+    let l11 = d1.sqrt();
+    let l21 = (m12 - l20 * l10) / l11;
+    let d2 = m22 + ridge - l20 * l20 - l21 * l21;
+    let l22 = d2.sqrt();
+    let y0 = r0 / l00;
+    let y1 = (r1 - l10 * y0) / l11;
+    let y2 = (r2 - l20 * y0 - l21 * y1) / l22;
+    let t2 = y2 / l22;
+    let t1 = (y1 - l21 * t2) / l11;
+    let t0 = (y0 - l10 * t1 - l20 * t2) / l00;
+    let t = [t0, t1, t2];
+    let pd = d0 > R::ZERO && d1 > R::ZERO && d2 > R::ZERO;
+    if pd && t.iter().all(|v| v.is_finite()) {
+        Some(t)
+    } else {
+        None
     }
 }
 
@@ -67,17 +138,22 @@ impl<R: Real> LoadEstimate<R> {
         self.c.get(i).copied().unwrap_or(R::ZERO)
     }
 
-    /// Back to the nominal curve (all corrections zero).
+    /// Back to the nominal curve (all corrections zero, fit forgotten).
     pub fn reset(&mut self) {
-        self.c = [R::ZERO; KNOTS];
+        *self = Self::default();
     }
 
-    /// Correction Σ c_i·hat_i(x) [N] (constant beyond the ends of the stroke).
+    /// Correction θ·φ(x) + Σ c_i·hat_i(x) [N] (constant beyond the ends of the stroke).
     pub fn correction(&self, p: &Params<R>, x: R) -> R {
         let (i, t) = segment(p, x);
         let a = self.knot(i);
         let b = self.knot(i + 1);
-        a + (b - a) * t
+        self.parametric(p, x) + (a + (b - a) * t)
+    }
+
+    /// Parametric part θ·φ(x) of the correction [N].
+    pub fn parametric(&self, p: &Params<R>, x: R) -> R {
+        dot(&self.theta, &basis(p, x))
     }
 
     /// Slope of the correction [N/m] (0 beyond the ends of the stroke).
@@ -86,7 +162,9 @@ impl<R: Real> LoadEstimate<R> {
             return R::ZERO;
         }
         let (i, _) = segment(p, x);
-        (self.knot(i + 1) - self.knot(i)) / Self::spacing(p)
+        let [a, b] = BASIS_RATES.map(|k| R::of(k) * p.Ll);
+        let dphi = [a * (-a * x).exp(), b * (-b * x).exp(), R::ONE / p.stroke];
+        dot(&self.theta, &dphi) + (self.knot(i + 1) - self.knot(i)) / Self::spacing(p)
     }
 
     /// ∫₀^x correction [J] (x < 0 and x > stroke extend the end values).
@@ -106,7 +184,41 @@ impl<R: Real> LoadEstimate<R> {
         }
         let a = self.knot(i);
         let b = self.knot(i + 1);
-        sum + h * (a * t + R::of(0.5) * (b - a) * t * t) + below + beyond
+        // Parametric part: ∫₀^xc φ exactly, extended linearly with φ(xc) beyond the stroke.
+        let xc = clamp_stroke(p, x);
+        let [ka, kb] = BASIS_RATES.map(|k| R::of(k) * p.Ll);
+        let phi = basis(p, x);
+        let [pa, pb, _] = phi;
+        let iphi = [xc - pa / ka, xc - pb / kb, R::of(0.5) * xc * xc / p.stroke];
+        let param = dot(&self.theta, &iphi) + dot(&self.theta, &phi) * (x - xc);
+        sum + h * (a * t + R::of(0.5) * (b - a) * t * t) + below + beyond + param
+    }
+
+    /// One weighted least-squares update of the parametric correction with the load value
+    /// `force` [N] at x [m]: info and rhs are multiplied by `forget` (in (0, 1]) and the
+    /// sample added with `weight`; θ is re-solved (ridge [`RIDGE`] toward the nominal) and
+    /// each θ_k clamped to ±bound. The fit is to force − fl_nom(x), the knots excluded (they
+    /// take the residual by [`LoadEstimate::update`]). Non-finite inputs, x outside the
+    /// stroke or a singular system leave θ unchanged.
+    // max/min instead of f64::clamp (clamp asserts min <= max: a panic path).
+    #[allow(clippy::manual_clamp)]
+    pub fn fit(&mut self, p: &Params<R>, x: R, force: R, weight: R, forget: R, bound: R) {
+        let r = force - fl(p, x);
+        if !(x >= R::ZERO && x <= p.stroke && r.is_finite() && weight.is_finite() && forget.is_finite()) {
+            return;
+        }
+        let [f0, f1, f2] = basis(p, x);
+        let outer = [f0 * f0, f0 * f1, f0 * f2, f1 * f1, f1 * f2, f2 * f2];
+        for (m, o) in self.info.iter_mut().zip(outer.iter()) {
+            *m = forget * *m + weight * *o;
+        }
+        for (b, f) in self.rhs.iter_mut().zip([f0, f1, f2].iter()) {
+            *b = forget * *b + weight * *f * r;
+        }
+        let bound = if bound.is_finite() { bound.max(R::ZERO) } else { R::ZERO };
+        if let Some(t) = solve3(&self.info, &self.rhs, R::of(RIDGE)) {
+            self.theta = t.map(|v| v.max(-bound).min(bound));
+        }
     }
 
     /// Estimated load fl_nom(x) + correction(x) [N].

@@ -322,11 +322,31 @@ pub struct Config<R = f64> {
     /// Steady-motion learning: |velocity estimate| bound [m/s]. Default 0.06.
     pub adapt_move_v_max: R,
     /// Bound on each knot correction [N]. Default 2000 (50 % of the nominal Kl = 4000 N,
-    /// the load's plateau).
+    /// the load's plateau). The parametric weights are bounded by 2·adapt_bound.
     pub adapt_bound: R,
+    /// Parametric load correction ([`adapt::basis`], issue 8): every learning sample (rest
+    /// and steady motion) also updates a weighted least-squares fit of three smooth basis
+    /// functions over the whole stroke, and the knots learn only what that fit leaves.
+    /// Why: the knots see data at a few rest positions only; a single rest point fixes one
+    /// combination of its two knots and leaves the other free, so a knot not yet learnt
+    /// (still at the nominal, 1000 N off for a 30 % plant) mirrors its error into the
+    /// learnt one (up to ±650 N). Default false.
+    pub adapt_param: bool,
+    /// Forgetting factor of the parametric fit per learning sample [-], in (0, 1].
+    /// Default 0.9995 (a memory of about 2000 samples: two clutch sequences).
+    pub adapt_forget: R,
     /// No learning within this distance of the end stops [m] (the stop force is not the
     /// load there). Default 0.5e-3.
     pub adapt_margin: R,
+    /// A rest (or a still piston) counts as at an end stop only within this distance of it
+    /// [m]; rests between this and `adapt_margin` learn as free rests. Default 0.5e-3 (the
+    /// margin: off). Why (issue 8): the stops are hard (the piston touches at exactly 0 or
+    /// stroke, read within the position noise), and the 24 mm hold's overshoot stops at
+    /// 24.5-24.9 mm: with the margin as the test its accurate rest force was discarded, the
+    /// set-point integral stepped by `adapt_stop_step` as if at the stop, and the upper-stop
+    /// bound was applied to a piston still decelerating (5 samples within ±adapt_pos_tol
+    /// pass at up to 10 mm/s), lowering the load at 24 mm by 100-350 N.
+    pub adapt_stop_tol: R,
     /// Boundary layer on the switching variable [J]: w = 0 while |z3| (local law) or |s|
     /// (global law) ≤ boundary_layer, against limit cycles. Default 0 (off, the paper's
     /// laws). One sample of full valve flow moves x3 by R·T0·Umax·Ts = 0.253 J, and the
@@ -419,7 +439,10 @@ impl Default for Config<f64> {
             adapt_move_settle: 0.15,
             adapt_move_v_max: 0.06,
             adapt_bound: 2000.0,
+            adapt_param: false,
+            adapt_forget: 0.9995,
             adapt_margin: 0.5e-3,
+            adapt_stop_tol: 0.5e-3,
             boundary_layer: 0.0,
             boundary_layer_leave: 0.0,
             x3_average: false,
@@ -456,6 +479,14 @@ impl Config<f64> {
             // otherwise an extrapolation; 6 seeds x 11 cases: 254/330 holds on target
             // against 238/330 with 0.06).
             adapt_move_v_max: 0.1,
+            // Issue 8, 6 plant seeds x 11 cases (330 holds; see adapt_stop_tol,
+            // adapt_param): 254/330 without these three, worst 3.22 mm; 255 (0.35 mm) with
+            // the stop tolerance alone; 260 (0.24 mm) with the parametric fit too; 267/330,
+            // worst 0.198 mm, with half the hysteresis bands on the ramp as well (without
+            // the fit the ramp bands lose: 250, 0.99 mm, the knots being fragile).
+            adapt_stop_tol: 50e-6,
+            adapt_param: true,
+            ramp_band_scale: 0.5,
             ..Config::default()
         }
     }
@@ -523,7 +554,10 @@ impl<R: Real> Config<R> {
             adapt_move_settle: S::of(self.adapt_move_settle.to_f64()),
             adapt_move_v_max: S::of(self.adapt_move_v_max.to_f64()),
             adapt_bound: S::of(self.adapt_bound.to_f64()),
+            adapt_param: self.adapt_param,
+            adapt_forget: S::of(self.adapt_forget.to_f64()),
             adapt_margin: S::of(self.adapt_margin.to_f64()),
+            adapt_stop_tol: S::of(self.adapt_stop_tol.to_f64()),
             boundary_layer: S::of(self.boundary_layer.to_f64()),
             boundary_layer_leave: S::of(self.boundary_layer_leave.to_f64()),
             x3_average: self.x3_average,
@@ -595,7 +629,12 @@ impl<R: Real> Config<R> {
         }
         non_negative("adapt_move_v_max", self.adapt_move_v_max)?;
         non_negative("adapt_bound", self.adapt_bound)?;
+        positive("adapt_forget", self.adapt_forget)?;
+        if self.adapt_forget > R::ONE {
+            return Err(ConfigError::new("adapt_forget", "must be <= 1"));
+        }
         non_negative("adapt_margin", self.adapt_margin)?;
+        non_negative("adapt_stop_tol", self.adapt_stop_tol)?;
         non_negative("boundary_layer", self.boundary_layer)?;
         non_negative("boundary_layer_leave", self.boundary_layer_leave)?;
         non_negative("adapt_tol", self.adapt_tol)?;
@@ -718,6 +757,12 @@ pub struct ControllerState {
     pub stuck_position_count: u32,
     /// Load estimate: corrections at the knots [N] ([`LoadEstimate::c`]).
     pub load_c: [f64; adapt::KNOTS],
+    /// Load estimate: parametric weights [N] ([`LoadEstimate::theta`]).
+    pub load_theta: [f64; adapt::BASIS],
+    /// Load estimate: information matrix of the parametric fit ([`LoadEstimate::info`]).
+    pub load_info: [f64; 6],
+    /// Load estimate: right-hand side of the parametric fit [N] ([`LoadEstimate::rhs`]).
+    pub load_rhs: [f64; adapt::BASIS],
     /// Rest detector: consecutive samples within the position tolerance.
     pub rest_still: u32,
     /// Rest detector: consecutive informative samples.
@@ -918,6 +963,14 @@ impl<R: Real> Controller<R> {
         for (d, s) in self.load.c.iter_mut().zip(est.c.iter()) {
             *d = if s.is_finite() { s.max(-b).min(b) } else { R::ZERO };
         }
+        let b2 = R::of(2.0) * b;
+        for (d, s) in self.load.theta.iter_mut().zip(est.theta.iter()) {
+            *d = if s.is_finite() { s.max(-b2).min(b2) } else { R::ZERO };
+        }
+        // The fit's sums travel as they are (non-finite ones restart the fit).
+        let finite = est.info.iter().chain(est.rhs.iter()).all(|v| v.is_finite());
+        self.load.info = if finite { est.info } else { [R::ZERO; 6] };
+        self.load.rhs = if finite { est.rhs } else { [R::ZERO; adapt::BASIS] };
     }
 
     /// The configuration this controller was built from.
@@ -954,6 +1007,9 @@ impl<R: Real> Controller<R> {
             prev_ref: self.prev_ref.to_f64(),
             stuck_position_count: self.stuck_position_count,
             load_c: self.load.c.map(R::to_f64),
+            load_theta: self.load.theta.map(R::to_f64),
+            load_info: self.load.info.map(R::to_f64),
+            load_rhs: self.load.rhs.map(R::to_f64),
             rest_still: self.rest.still,
             rest_n: self.rest.n,
             rest_anchor: self.rest.anchor.to_f64(),
@@ -994,6 +1050,9 @@ impl<R: Real> Controller<R> {
         // Exact copy: restore(state()) is the identity (also for non-finite knots, which
         // a later update or the law tolerates; use set_load_estimate to sanitise).
         self.load.c = s.load_c.map(R::of);
+        self.load.theta = s.load_theta.map(R::of);
+        self.load.info = s.load_info.map(R::of);
+        self.load.rhs = s.load_rhs.map(R::of);
         self.rest.still = s.rest_still;
         self.rest.n = s.rest_n;
         self.rest.anchor = R::of(s.rest_anchor);
@@ -1038,9 +1097,10 @@ impl<R: Real> Controller<R> {
             let k_air = p.A * p.P0 * p.A / vr;
             let k = if k > k_air { k } else { k_air };
             let mut step = -k * d;
-            if x1 > p.stroke - margin && d > R::ZERO {
+            let stop = self.cfg.adapt_stop_tol;
+            if x1 > p.stroke - stop && d > R::ZERO {
                 step -= self.cfg.adapt_stop_step;
-            } else if x1 < margin && d < R::ZERO {
+            } else if x1 < stop && d < R::ZERO {
                 step += self.cfg.adapt_stop_step;
             }
             b += step;
@@ -1085,10 +1145,14 @@ impl<R: Real> Controller<R> {
             return false;
         }
         let force = p.A * (x3 / v - p.P0);
-        let upper = x1 > p.stroke - margin;
-        let lower = x1 < margin;
+        let stop = self.cfg.adapt_stop_tol;
+        let upper = x1 > p.stroke - stop;
+        let lower = x1 < stop;
         let mut moving = false;
         if !upper && !lower {
+            if self.cfg.adapt_param {
+                self.load.fit(&p, x1, force, R::ONE, self.cfg.adapt_forget, R::of(2.0) * bound);
+            }
             let e = self.load.update(&p, x1, force, g, bound);
             moving |= e.abs() > self.cfg.adapt_tol;
         }
@@ -1301,12 +1365,16 @@ impl<R: Real> Controller<R> {
             // Steady motion: one valve state held long enough for the velocity filter to
             // have converged; x2' ≈ 0, so fl(x1) = A·(p − P0) − D·x2 (eq. 2).
             let force = p.A * (m.pressure - p.P0) - p.D * x2;
+            if self.cfg.adapt_param {
+                let b2 = R::of(2.0) * self.cfg.adapt_bound;
+                self.load.fit(&p, x1, force, R::of(0.5), self.cfg.adapt_forget, b2);
+            }
             self.load.update(&p, x1, force, R::of(0.5) * self.cfg.adapt_gain, self.cfg.adapt_bound);
             learning = true;
         }
         if adaptive
             && self.rest.still >= STOP_STILL
-            && x1 > p.stroke - self.cfg.adapt_margin
+            && x1 > p.stroke - self.cfg.adapt_stop_tol
             && m.pressure >= self.cfg.p_min
             && m.pressure <= p.PS
         {

@@ -59,6 +59,42 @@ fn correction_curve_formulas() {
     assert_eq!(e.correction(&p, f64::NAN), e.c[0]);
 }
 
+/// The parametric part (adapt_param): slope and integral exact against finite differences
+/// and quadrature, constant beyond the stroke; the fit recovers a correction that lies in
+/// the basis from data at a few positions, over the stroke from 5 mm.
+#[test]
+fn parametric_correction_formulas_and_fit() {
+    let p = clutch_control::Params::default();
+    let mut e = LoadEstimate::default();
+    e.theta = [1500.0, -800.0, 120.0];
+    for &x in &[0.3e-3, 3.1e-3, 12.5e-3, 24.9e-3] {
+        let d = 1e-7;
+        let fd = (e.correction(&p, x + d) - e.correction(&p, x - d)) / (2.0 * d);
+        assert!((e.correction_slope(&p, x) - fd).abs() < 1e-3 * fd.abs().max(1.0), "x {x}");
+    }
+    for &x in &[0.0, 3.1e-3, 12.5e-3, 25e-3, 26e-3] {
+        let n = 20_000;
+        let q: f64 = (0..n).map(|j| e.correction(&p, (j as f64 + 0.5) * x / n as f64) * x / n as f64).sum();
+        assert!((e.correction_integral(&p, x) - q).abs() < 1e-6, "x {x}");
+    }
+    assert_eq!(e.correction(&p, 1.0), e.correction(&p, p.stroke));
+    // Fit: true correction in the span, data (rest-like) at 6, 8, 16 and 24 mm only.
+    let target = e;
+    let mut f = LoadEstimate::default();
+    for _ in 0..50 {
+        for &x in &[6e-3, 8e-3, 16e-3, 24e-3] {
+            let force = clutch_control::model::fl(&p, x) + target.parametric(&p, x);
+            f.fit(&p, x, force, 1.0, 0.9995, 4000.0);
+        }
+    }
+    // From 5 mm (below the lowest data point the three functions are extrapolated).
+    for i in 10..=50 {
+        let x = i as f64 * 0.5e-3;
+        let d = f.parametric(&p, x) - target.parametric(&p, x);
+        assert!(d.abs() < 30.0, "x {x}: {d}");
+    }
+}
+
 #[test]
 fn defaults_keep_the_paper_laws() {
     let d = Config::default();

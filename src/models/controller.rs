@@ -18,7 +18,7 @@ use clutch_control as cc;
 
 persist_struct!(cc::ControllerState {
     filter_x, filter_v, filter_ready, valve, valve_held, switch_count, deact_latched, fault, good_count,
-    prev_pressure, stuck_count, prev_position, prev_ref, stuck_position_count, load_c, rest_still, rest_n, rest_anchor, x3_sum, x3_n, layer_off, pwm_phase,
+    prev_pressure, stuck_count, prev_position, prev_ref, stuck_position_count, load_c, load_theta, load_info, load_rhs, rest_still, rest_n, rest_anchor, x3_sum, x3_n, layer_off, pwm_phase,
     pwm_on, pwm_dir, pid_integral, sp_bias, sp_ref, sp_engaged,
 });
 persist_struct!(cc::Output {
@@ -228,7 +228,8 @@ impl Model for Controller {
         stop_margin => cfg.stop_margin, adapt_gain => cfg.adapt_gain, boundary_layer => cfg.boundary_layer,
         boundary_layer_leave => cfg.boundary_layer_leave, pwm_period => cfg.pwm_period, pid_kp => cfg.pid_kp,
         pid_ki => cfg.pid_ki, pid_kd => cfg.pid_kd, adapt_integral_period => cfg.adapt_integral_period,
-        adapt_move_v_max => cfg.adapt_move_v_max,
+        adapt_move_v_max => cfg.adapt_move_v_max, adapt_forget => cfg.adapt_forget,
+        adapt_stop_tol => cfg.adapt_stop_tol, ramp_band_scale => cfg.ramp_band_scale,
         Ts => cfg.params.Ts, delta => cfg.params.delta, k => cfg.params.k, b => cfg.params.b,
         alpha1 => cfg.params.alpha1, beta1 => cfg.params.beta1, lambda1 => cfg.params.lambda1,
         alpha2 => cfg.params.alpha2, beta2 => cfg.params.beta2, lambda2 => cfg.params.lambda2,
@@ -242,7 +243,7 @@ impl Model for Controller {
     });
     crate::settable_fields!(get_boolean_in, set_boolean, BooleanIn, bool {
         adaptive => cfg.adaptive, adapt_moving => cfg.adapt_moving, adapt_integral => cfg.adapt_integral,
-        x3_average => cfg.x3_average, nan_is_sensor_fault => nan_is_sensor_fault,
+        x3_average => cfg.x3_average, nan_is_sensor_fault => nan_is_sensor_fault, adapt_param => cfg.adapt_param,
     });
 
     /// Before the first sample the valves are closed and nothing has been computed (zeros).
@@ -375,15 +376,15 @@ mod tests {
     #[test]
     fn readme_adaptive_parameters_are_config_adaptive() {
         let mut m = Controller::new();
-        for (v, x) in [(BooleanIn::adaptive, true), (BooleanIn::adapt_moving, true), (BooleanIn::adapt_integral, true), (BooleanIn::x3_average, true)] {
+        for (v, x) in [(BooleanIn::adaptive, true), (BooleanIn::adapt_moving, true), (BooleanIn::adapt_integral, true), (BooleanIn::x3_average, true), (BooleanIn::adapt_param, true)] {
             m.set_boolean(v, x);
         }
-        for (v, x) in [(RealIn::adapt_move_v_max, 0.1), (RealIn::adapt_gain, 0.1), (RealIn::boundary_layer, 0.3), (RealIn::boundary_layer_leave, 0.6)] {
+        for (v, x) in [(RealIn::adapt_move_v_max, 0.1), (RealIn::adapt_gain, 0.1), (RealIn::boundary_layer, 0.3), (RealIn::boundary_layer_leave, 0.6), (RealIn::adapt_stop_tol, 50e-6), (RealIn::ramp_band_scale, 0.5)] {
             m.set_real(v, x);
         }
         assert_eq!(m.config().unwrap(), cc::Config::adaptive());
         let readme = include_str!("../../README.md");
-        for name in ["adaptive = true", "adapt_moving = true", "adapt_move_v_max = 0.1", "adapt_integral = true", "adapt_gain = 0.1", "boundary_layer = 0.3", "boundary_layer_leave = 0.6", "x3_average = true"] {
+        for name in ["adaptive = true", "adapt_moving = true", "adapt_move_v_max = 0.1", "adapt_integral = true", "adapt_gain = 0.1", "boundary_layer = 0.3", "boundary_layer_leave = 0.6", "x3_average = true", "adapt_param = true", "adapt_stop_tol = 5e-5", "ramp_band_scale = 0.5"] {
             assert!(readme.contains(&format!("`{name}`")), "README lacks `{name}`");
         }
     }
