@@ -9,7 +9,7 @@ use plant_sim::*;
 
 fn main() {
     let seed: u64 = std::env::args().nth(1).map_or(11, |s| s.parse().unwrap());
-    let cfg = Config::adaptive();
+    let cfg = env_overrides(Config::adaptive());
     let mut cases = corners();
     cases.extend(random_scales(0x5eed_0008, 3));
     let (mut ok_all, mut n_all, mut worst_e, mut worst_sw) = (0, 0, 0.0f64, 0.0f64);
@@ -39,4 +39,15 @@ fn main() {
     }
     println!("alternative reading (switches from settling, move's closing excluded, no waiver): {ok_settled}/{n_all}");
     println!("total {ok_all}/{n_all}, worst {:.3} mm, {:.0}/s", worst_e * 1e3, worst_sw);
+}
+
+/// Experiment overrides from the environment (ADAPT_PARAM, ADAPT_FORGET, STOP_TOL, RAMP_BAND, ADAPT_GAIN).
+fn env_overrides(mut cfg: Config) -> Config {
+    let get = |k: &str| std::env::var(k).ok();
+    if let Some(v) = get("ADAPT_PARAM") { cfg.adapt_param = v == "1"; }
+    if let Some(v) = get("ADAPT_FORGET") { cfg.adapt_forget = v.parse().unwrap(); }
+    if let Some(v) = get("RAMP_BAND") { cfg.ramp_band_scale = v.parse().unwrap(); }
+    if let Some(v) = get("STOP_TOL") { cfg.adapt_stop_tol = v.parse().unwrap(); }
+    if let Some(v) = get("ADAPT_GAIN") { cfg.adapt_gain = v.parse().unwrap(); }
+    cfg
 }

@@ -10,7 +10,7 @@ fn main() {
     let sc = [a[0], a[1], a[2]];
     let (t0, t1, every) = (a.get(3).copied().unwrap_or(0.0), a.get(4).copied().unwrap_or(6.0), a.get(5).copied().unwrap_or(10.0) as usize);
     let pp = plant_params(sc, a.get(6).map_or(7, |&s| s as u64));
-    let cfg = Config::adaptive();
+    let cfg = env_overrides(Config::adaptive());
     let mut ctl = Controller::new(&cfg).unwrap();
     let mut plant = Plant::new(pp.clone(), Init::AtRest { x1: 6e-3 }, 0.0).unwrap();
     for k in 0..((t1 / TS) as usize) {
@@ -36,4 +36,15 @@ fn main() {
             println!("{:.1} s: fl_est - fl_true at the knots [mm:N] {}", (k + 1) as f64 * TS, cells.join(" "));
         }
     }
+}
+
+/// Experiment overrides from the environment (ADAPT_PARAM, ADAPT_FORGET, STOP_TOL, RAMP_BAND, ADAPT_GAIN).
+fn env_overrides(mut cfg: Config) -> Config {
+    let get = |k: &str| std::env::var(k).ok();
+    if let Some(v) = get("ADAPT_PARAM") { cfg.adapt_param = v == "1"; }
+    if let Some(v) = get("ADAPT_FORGET") { cfg.adapt_forget = v.parse().unwrap(); }
+    if let Some(v) = get("RAMP_BAND") { cfg.ramp_band_scale = v.parse().unwrap(); }
+    if let Some(v) = get("STOP_TOL") { cfg.adapt_stop_tol = v.parse().unwrap(); }
+    if let Some(v) = get("ADAPT_GAIN") { cfg.adapt_gain = v.parse().unwrap(); }
+    cfg
 }
