@@ -480,10 +480,11 @@ impl Config<f64> {
             // against 238/330 with 0.06).
             adapt_move_v_max: 0.1,
             // Issue 8, 6 plant seeds x 11 cases (330 holds; see adapt_stop_tol,
-            // adapt_param): 254/330 without these three, worst 3.22 mm; 255 (0.35 mm) with
-            // the stop tolerance alone; 260 (0.24 mm) with the parametric fit too; 267/330,
-            // worst 0.198 mm, with half the hysteresis bands on the ramp as well (without
-            // the fit the ramp bands lose: 250, 0.99 mm, the knots being fragile).
+            // adapt_param; scripts/issue8_spread.py): 254/330 without these three, worst
+            // 3.22 mm; with all three 284/330, worst 0.33 mm (seeds 17-22: 258 -> 276).
+            // Leaving one out: the stop tolerance 279 (0.28 mm), the fit 250 (0.99 mm: the
+            // ramp bands need a sound curve, alone they lose), the ramp bands 275 (0.34 mm;
+            // 0.3: 281, 0.4: 281).
             adapt_stop_tol: 50e-6,
             adapt_param: true,
             ramp_band_scale: 0.5,

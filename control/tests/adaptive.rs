@@ -168,13 +168,15 @@ fn adaptive_beats_the_paper_under_load_error() {
     // Regression guard on what is achieved now (with the upper-stop load bound and
     // adapt_move_v_max 0.1: measured 22/44 holds on target and 0.072 mm mean error, against
     // 5/44 and 3.6 mm; 21/44 and 0.138 mm before them, 17/44 and 0.146 mm before the
-    // set-point integral action): NOT the full issue-8 target, which issue8_full_target
+    // set-point integral action; 28/44 and 0.047 mm with adapt_stop_tol, adapt_param and
+    // ramp_band_scale 0.5): NOT the full issue-8 target, which issue8_full_target
     // states and which fails today.
     assert!(err_a < 0.1 * err_c, "mean error {err_a} vs paper {err_c}");
     assert!(ok_a >= 4 * ok_c, "{ok_a}/{n} vs {ok_c}/{n}");
     // With the 16 mm hold's switch criterion waived where the plant cannot meet it
-    // (switch_window_unreachable), over all 55 holds: measured 41/55 (38/55 before the
-    // upper-stop bound and adapt_move_v_max 0.1).
+    // (switch_window_unreachable), over all 55 holds: measured 48/55 (41/55 before
+    // adapt_stop_tol, adapt_param and ramp_band_scale 0.5; 38/55 before the upper-stop
+    // bound and adapt_move_v_max 0.1).
     let mut ok_w = 0;
     for sc in cases() {
         let pp = plant_params(sc, 11);
