@@ -59,6 +59,42 @@ fn correction_curve_formulas() {
     assert_eq!(e.correction(&p, f64::NAN), e.c[0]);
 }
 
+/// The parametric part (adapt_param): slope and integral exact against finite differences
+/// and quadrature, constant beyond the stroke; the fit recovers a correction that lies in
+/// the basis from data at a few positions, over the stroke from 5 mm.
+#[test]
+fn parametric_correction_formulas_and_fit() {
+    let p = clutch_control::Params::default();
+    let mut e = LoadEstimate::default();
+    e.theta = [1500.0, -800.0, 120.0];
+    for &x in &[0.3e-3, 3.1e-3, 12.5e-3, 24.9e-3] {
+        let d = 1e-7;
+        let fd = (e.correction(&p, x + d) - e.correction(&p, x - d)) / (2.0 * d);
+        assert!((e.correction_slope(&p, x) - fd).abs() < 1e-3 * fd.abs().max(1.0), "x {x}");
+    }
+    for &x in &[0.0, 3.1e-3, 12.5e-3, 25e-3, 26e-3] {
+        let n = 20_000;
+        let q: f64 = (0..n).map(|j| e.correction(&p, (j as f64 + 0.5) * x / n as f64) * x / n as f64).sum();
+        assert!((e.correction_integral(&p, x) - q).abs() < 1e-6, "x {x}");
+    }
+    assert_eq!(e.correction(&p, 1.0), e.correction(&p, p.stroke));
+    // Fit: true correction in the span, data (rest-like) at 6, 8, 16 and 24 mm only.
+    let target = e;
+    let mut f = LoadEstimate::default();
+    for _ in 0..50 {
+        for &x in &[6e-3, 8e-3, 16e-3, 24e-3] {
+            let force = clutch_control::model::fl(&p, x) + target.parametric(&p, x);
+            f.fit(&p, x, force, 1.0, 0.9995, 4000.0);
+        }
+    }
+    // From 5 mm (below the lowest data point the three functions are extrapolated).
+    for i in 10..=50 {
+        let x = i as f64 * 0.5e-3;
+        let d = f.parametric(&p, x) - target.parametric(&p, x);
+        assert!(d.abs() < 30.0, "x {x}: {d}");
+    }
+}
+
 #[test]
 fn defaults_keep_the_paper_laws() {
     let d = Config::default();
@@ -132,13 +168,15 @@ fn adaptive_beats_the_paper_under_load_error() {
     // Regression guard on what is achieved now (with the upper-stop load bound and
     // adapt_move_v_max 0.1: measured 22/44 holds on target and 0.072 mm mean error, against
     // 5/44 and 3.6 mm; 21/44 and 0.138 mm before them, 17/44 and 0.146 mm before the
-    // set-point integral action): NOT the full issue-8 target, which issue8_full_target
+    // set-point integral action; 28/44 and 0.047 mm with adapt_stop_tol, adapt_param and
+    // ramp_band_scale 0.5): NOT the full issue-8 target, which issue8_full_target
     // states and which fails today.
     assert!(err_a < 0.1 * err_c, "mean error {err_a} vs paper {err_c}");
     assert!(ok_a >= 4 * ok_c, "{ok_a}/{n} vs {ok_c}/{n}");
     // With the 16 mm hold's switch criterion waived where the plant cannot meet it
-    // (switch_window_unreachable), over all 55 holds: measured 41/55 (38/55 before the
-    // upper-stop bound and adapt_move_v_max 0.1).
+    // (switch_window_unreachable), over all 55 holds: measured 48/55 (41/55 before
+    // adapt_stop_tol, adapt_param and ramp_band_scale 0.5; 38/55 before the upper-stop
+    // bound and adapt_move_v_max 0.1).
     let mut ok_w = 0;
     for sc in cases() {
         let pp = plant_params(sc, 11);
