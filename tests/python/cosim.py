@@ -438,7 +438,8 @@ def holding_switch_rate(res: Result, t0: float, t1: float, target: float, window
     transitions) in a 0.2 s window is 10/s. If the piston never settles, the plain window rate.
     """
     settle = settling_time(res, t0, t1, target, tol)
-    if settle is None:
+    # Never settled, or only at the hold's last sample: no holding phase to measure.
+    if settle is None or t0 + settle >= t1 - 1e-9:
         return valve_transitions_per_second(res, t1 - window, t1)
     start = max(t0 + settle, t1 - window)
     i0 = int(np.searchsorted(res.t, start - 1e-12))
