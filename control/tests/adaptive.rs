@@ -199,18 +199,18 @@ fn switch_window_unreachable(pp: &clutch_plant::Params, hold: usize) -> bool {
 }
 
 /// The issue-8 target: every hold of the second sequence below 0.2 mm steady-state error
-/// with < 5 switches/s (the switch criterion waived only where
-/// [`switch_window_unreachable`] shows the plant cannot meet it).
+/// with < 5 switches/s while holding (`HoldMetric::sw_settled_per_s`, the fmpy suite's
+/// `cosim.holding_switch_rate`: from the piston's arrival, the move's own closing excluded; no
+/// waiver needed). The fmpy suite (tests/python/test_adaptive.py) runs the same target over a
+/// wider spread as a strict expected failure.
 #[test]
 #[ignore = "issue-8 target not met on every case yet: see the report and adaptive_cases"]
 fn issue8_full_target() {
     let mut fails = vec![];
     for sc in cases() {
-        let pp = plant_params(sc, 11);
-        for (i, (_, e, sw)) in settle(&Config::adaptive(), sc).into_iter().enumerate() {
-            let sw_ok = sw < 5.0 || switch_window_unreachable(&pp, i);
-            if !(e < 0.2e-3 && sw_ok) {
-                fails.push(format!("{sc:?} hold {i}: {:.3} mm {sw:.0}/s", e * 1e3));
+        for (i, h) in holds(&run(&Config::adaptive(), plant_params(sc, 11), 2), 1).iter().enumerate() {
+            if !(h.ss_err < 0.2e-3 && h.sw_settled_per_s < 5.0) {
+                fails.push(format!("{sc:?} hold {i}: {:.3} mm {:.0}/s while holding", h.ss_err * 1e3, h.sw_settled_per_s));
             }
         }
     }
