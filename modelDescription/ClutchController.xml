@@ -130,6 +130,7 @@
     <ScalarVariable name="adapt_forget" valueReference="65" description="Load estimator (adapt_param): forgetting factor of the parametric fit per learning sample, in (0, 1]" causality="parameter" variability="fixed" initial="exact"><Real unit="1" start="0.9995" min="0" max="1"/></ScalarVariable>
     <ScalarVariable name="adapt_stop_tol" valueReference="66" description="Load estimator: a rest counts as at an end stop only within this distance of it [m]; rests further in learn as free rests. The recommended adaptive setting is 5e-5" causality="parameter" variability="fixed" initial="exact"><Real unit="m" start="0.0005" min="0"/></ScalarVariable>
     <ScalarVariable name="ramp_band_scale" valueReference="67" description="Hysteresis rule: factor on band_enter and band_leave while the set point moves (a ramp), in (0, 1]; the recommended adaptive setting is 0.5" causality="parameter" variability="fixed" initial="exact"><Real unit="1" start="1" min="0" max="1"/></ScalarVariable>
+    <ScalarVariable name="rest_predict" valueReference="210" description="Position rules: while the valves are closed (longer than the dead time) and the piston still moves, judge its predicted closed-valve rest position (where x3 = x3*) instead of its position; the recommended adaptive setting is true" causality="parameter" variability="fixed" initial="exact"><Boolean start="false"/></ScalarVariable>
   </ModelVariables>
   <ModelStructure>
     <Outputs>

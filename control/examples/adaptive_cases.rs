@@ -49,5 +49,6 @@ fn env_overrides(mut cfg: Config) -> Config {
     if let Some(v) = get("RAMP_BAND") { cfg.ramp_band_scale = v.parse().unwrap(); }
     if let Some(v) = get("STOP_TOL") { cfg.adapt_stop_tol = v.parse().unwrap(); }
     if let Some(v) = get("ADAPT_GAIN") { cfg.adapt_gain = v.parse().unwrap(); }
+    if let Some(v) = get("REST_PREDICT") { cfg.rest_predict = v == "1"; }
     cfg
 }

@@ -20,6 +20,12 @@ fn main() {
         let o = ctl.step(m, r);
         if t >= t0 && k % every == 0 {
             let st = ctl.state();
+            let cp = cfg.params;
+            let x3a = if st.x3_n > 0 { st.x3_sum / st.x3_n as f64 } else { o.x3_est };
+            let x3s = clutch_control::model::x3_star_fl(&cp, r, o.fl_ref);
+            let k = (o.fl_ref + cp.A * cp.P0) + clutch_control::model::volume(&cp, r) / cp.A * clutch_control::model::fl_prime(&cp, r);
+            let xp = r + (x3a - x3s) / k;
+            print!("xp {:6.3} ", xp * 1e3);
             println!("{t:.3} ref {:5.2} x {:6.3} v {:7.2}mm/s {:?} {:?} learn {} lay {} n {} fl_est {:7.1} fl_true {:7.1} sw {}",
                 r * 1e3, plant.x1() * 1e3, o.velocity_est * 1e3, o.mode, o.valve, o.learning as u8, st.layer_off as u8, st.x3_n,
                 o.fl_ref, clutch_plant::fl(&pp, r), o.switch_count);
@@ -46,5 +52,6 @@ fn env_overrides(mut cfg: Config) -> Config {
     if let Some(v) = get("RAMP_BAND") { cfg.ramp_band_scale = v.parse().unwrap(); }
     if let Some(v) = get("STOP_TOL") { cfg.adapt_stop_tol = v.parse().unwrap(); }
     if let Some(v) = get("ADAPT_GAIN") { cfg.adapt_gain = v.parse().unwrap(); }
+    if let Some(v) = get("REST_PREDICT") { cfg.rest_predict = v == "1"; }
     cfg
 }

@@ -367,6 +367,20 @@ pub struct Config<R = f64> {
     /// then instead of the single sample (x3 is constant with closed valves, eq. 2).
     /// Default false.
     pub x3_average: bool,
+    /// Closed-valve rest prediction (issue 8): while both valves have been closed for longer
+    /// than `valve_dead_time` (so the chamber air mass, hence x3 = p·V, is constant, eq. 2;
+    /// averaged by `x3_average`, at least 4 samples) and the piston has not yet come to rest
+    /// (its position still, within ±`adapt_pos_tol`, for `valve_dead_time` + `adapt_settle`:
+    /// the rest detector's test, valves or not), the position rules (hysteresis, position) judge
+    /// the piston's predicted closed-valve rest position instead of its position: the
+    /// position x_rest where x3 = x3*(x_rest), x_rest − x1* ≈ (x3 − x3*(x1*)) / (dx3*/dx1)(x1*)
+    /// with the law's set-point load. Once at rest, the measured position decides again.
+    /// Why: with closed valves the piston is a damped air spring that comes to rest at
+    /// x_rest; judged by its position, a piston still coasting into the band (and the laws,
+    /// judging it by the lagging −40 rad/s velocity estimate) gets a correction pulse it does
+    /// not need (issue 8: the pulse after the 24 -> 16 mm move), and one coasting through the
+    /// band to a rest outside it is deactivated until it has left band_leave. Default false.
+    pub rest_predict: bool,
     /// Learning tolerance [N]: while at rest and the estimate still moves by more than
     /// this (|error| of an update), the valves are held closed so the law acts on a
     /// settled estimate. Default 10.
@@ -448,6 +462,7 @@ impl Default for Config<f64> {
             boundary_layer: 0.0,
             boundary_layer_leave: 0.0,
             x3_average: false,
+            rest_predict: false,
             adapt_tol: 10.0,
             adapt_stop_step: 300.0,
             adapt_integral: false,
@@ -490,6 +505,10 @@ impl Config<f64> {
             adapt_stop_tol: 50e-6,
             adapt_param: true,
             ramp_band_scale: 0.5,
+            // Issue 8, holding metric (HoldMetric::sw_settled_per_s < 5/s and ss error
+            // < 0.2 mm), 6 plant seeds x 11 cases: seeds 11-16 288 -> 301/330 (worst 0.33 ->
+            // 0.26 mm), seeds 17-22 282 -> 302/330; the 16 mm hold 34 -> 24 misses.
+            rest_predict: true,
             ..Config::default()
         }
     }
@@ -564,6 +583,7 @@ impl<R: Real> Config<R> {
             boundary_layer: S::of(self.boundary_layer.to_f64()),
             boundary_layer_leave: S::of(self.boundary_layer_leave.to_f64()),
             x3_average: self.x3_average,
+            rest_predict: self.rest_predict,
             adapt_tol: S::of(self.adapt_tol.to_f64()),
             adapt_stop_step: S::of(self.adapt_stop_step.to_f64()),
             adapt_integral: self.adapt_integral,
@@ -1412,11 +1432,36 @@ impl<R: Real> Controller<R> {
         } else {
             self.thresholds
         };
+        // Closed-valve rest prediction (Config::rest_predict): the position the hysteresis
+        // rule judges is the predicted rest position while it is known and the piston moves.
+        let x1_rule = if self.cfg.rest_predict
+            && law != Law::PwmPid
+            && self.x3_n >= MIN_LAYER_SAMPLES
+            && self.rest.still < need
+        {
+            self.setpoint.load(&p, &c);
+            let sp = self.setpoint;
+            let fl_ref = if adaptive {
+                let bias = if integral { self.sp_bias } else { R::ZERO };
+                sp.fl + self.load.correction(&p, xr) + bias
+            } else {
+                sp.fl
+            };
+            let x3s = sp.vr_a * (fl_ref + c.ap0);
+            // dx3*/dx1 at x1* (V/A times the rest stiffness, at least the air's).
+            let k = (fl_ref + c.ap0) + sp.vr_a * model::fl_prime(&p, xr);
+            let k = if k > c.ap0 { k } else { c.ap0 };
+            let xp = xr + (x3_law - x3s) / k;
+            if xp.is_finite() { xp } else { x1 }
+        } else {
+            x1
+        };
+
         let off_pre = if law != Law::PwmPid && !lyap {
             Some(deactivation::deactivate(
                 self.cfg.deactivation,
                 &th,
-                x1,
+                x1_rule,
                 xr,
                 R::NAN,
                 R::NAN,
