@@ -63,8 +63,10 @@ const MAX_SAMPLES_PER_STEP: f64 = 1e8;
 /// Tolerance of the sample grid against the master's rounding of t + h, as a fraction of Ts.
 const GRID_TOL: f64 = 1e-6;
 
-/// The controller in the float type the `precision` parameter chose.
+/// The controller in the float type the `precision` parameter chose. (One per FMU instance,
+/// kept by value: the binding copies it to preview the first sample.)
 #[derive(Clone, Copy, Debug)]
+#[allow(clippy::large_enum_variant)]
 enum Ctl {
     Double(cc::Controller<f64>),
     /// The ECU firmware's arithmetic: the inputs are rounded to f32 as the firmware's

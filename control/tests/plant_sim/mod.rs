@@ -176,3 +176,17 @@ pub fn corners() -> Vec<[f64; 3]> {
     }
     v
 }
+
+/// Experiment overrides from the environment (ADAPT_PARAM, ADAPT_FORGET, STOP_TOL, RAMP_BAND,
+/// ADAPT_GAIN, REST_PREDICT), for the examples.
+#[allow(dead_code)]
+pub fn env_overrides(mut cfg: Config) -> Config {
+    let get = |k: &str| std::env::var(k).ok();
+    if let Some(v) = get("ADAPT_PARAM") { cfg.adapt_param = v == "1"; }
+    if let Some(v) = get("ADAPT_FORGET") { cfg.adapt_forget = v.parse().expect("ADAPT_FORGET"); }
+    if let Some(v) = get("RAMP_BAND") { cfg.ramp_band_scale = v.parse().expect("RAMP_BAND"); }
+    if let Some(v) = get("STOP_TOL") { cfg.adapt_stop_tol = v.parse().expect("STOP_TOL"); }
+    if let Some(v) = get("ADAPT_GAIN") { cfg.adapt_gain = v.parse().expect("ADAPT_GAIN"); }
+    if let Some(v) = get("REST_PREDICT") { cfg.rest_predict = v == "1"; }
+    cfg
+}
