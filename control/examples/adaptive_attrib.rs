@@ -41,7 +41,7 @@ fn main() {
             let src = if st.rest_n > 0 { 0 } else if m.position > cp.stroke - cfg.adapt_margin { 2 } else { 1 };
             let force = match src {
                 0 => {
-                    let x3 = if st.x3_n > 0 { st.x3_sum / st.x3_n as f64 } else { m.pressure * (cp.A * m.position + cp.V0) };
+                    let x3 = if st.x3_n > 0 { st.x3_mean } else { m.pressure * (cp.A * m.position + cp.V0) };
                     cp.A * (x3 / (cp.A * m.position + cp.V0) - cp.P0)
                 }
                 _ => cp.A * (m.pressure - cp.P0) - cp.D * o.velocity_est,

@@ -21,7 +21,7 @@ fn main() {
         if t >= t0 && k % every == 0 {
             let st = ctl.state();
             let cp = cfg.params;
-            let x3a = if st.x3_n > 0 { st.x3_sum / st.x3_n as f64 } else { o.x3_est };
+            let x3a = if st.x3_n > 0 { st.x3_mean } else { o.x3_est };
             let x3s = clutch_control::model::x3_star_fl(&cp, r, o.fl_ref);
             let k = (o.fl_ref + cp.A * cp.P0) + clutch_control::model::volume(&cp, r) / cp.A * clutch_control::model::fl_prime(&cp, r);
             let xp = r + (x3a - x3s) / k;

@@ -151,8 +151,13 @@ impl<R: Real> LoadEstimate<R> {
         self.parametric(p, x) + (a + (b - a) * t)
     }
 
-    /// Parametric part θ·φ(x) of the correction [N].
+    /// Parametric part θ·φ(x) of the correction [N]. Zero without evaluating the basis while
+    /// θ = 0 (fit off or not yet learnt): saves two exp per call, and an absurd Ll that
+    /// overflows the basis cannot turn an unused fit into NaN. (Same bits: 0·φ summed is +0.)
     pub fn parametric(&self, p: &Params<R>, x: R) -> R {
+        if self.theta.iter().all(|t| *t == R::ZERO) {
+            return R::ZERO;
+        }
         dot(&self.theta, &basis(p, x))
     }
 

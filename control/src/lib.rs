@@ -522,6 +522,9 @@ impl Config<f64> {
 /// Averaged air samples before a boundary-layer hold may end (noise of the mean).
 const MIN_LAYER_SAMPLES: u32 = 4;
 
+/// Samples after which the closed-valve air mean becomes an exponential average (4 s).
+const X3_AVG_CAP: u32 = 4096;
+
 /// Set-point tolerance of the integral action [m]: x1* moving further than this from the
 /// set point the bias belongs to resets the bias (a new hold, or a ramp).
 pub const SP_TOL: f64 = 1e-6;
@@ -792,8 +795,8 @@ pub struct ControllerState {
     pub rest_n: u32,
     /// Rest detector: position at the start of the still window [m].
     pub rest_anchor: f64,
-    /// Closed-valve air averaging: sum of x3 [J].
-    pub x3_sum: f64,
+    /// Closed-valve air averaging: mean of x3 [J].
+    pub x3_mean: f64,
     /// Closed-valve air averaging: number of samples.
     pub x3_n: u32,
     /// Boundary-layer hold active.
@@ -838,7 +841,7 @@ pub struct Controller<R = f64> {
     stuck_position_count: u32,
     settle_samples: u32,
     move_samples: u32,
-    x3_sum: R,
+    x3_mean: R,
     x3_n: u32,
     layer_off: bool,
     load: LoadEstimate<R>,
@@ -883,7 +886,7 @@ impl<R: Real> Controller<R> {
     /// field `eps_table`). With the table of `new` the controller is identical to `new`'s.
     pub fn with_eps_table(cfg: &Config, table: &[f64; eps::TABLE_LEN]) -> Result<Controller<R>, ConfigError> {
         cfg.validate()?;
-        if !table.iter().all(|v| v.is_finite() && *v >= 0.0 && R::of(*v).is_finite()) {
+        if !table.iter().all(|v| v.is_finite() && *v >= 0.0) {
             return Err(ConfigError::new("eps_table", "values must be finite and >= 0"));
         }
         Controller::build(cfg, EpsTable::from_values(*table, cfg.params.stroke))
@@ -893,6 +896,10 @@ impl<R: Real> Controller<R> {
     fn build(cfg64: &Config, eps: EpsTable<R>) -> Result<Controller<R>, ConfigError> {
         let cfg: Config<R> = cfg64.cast();
         cfg.validate()?;
+        // The same check for `new` and `with_eps_table`: a level finite in f64 may overflow R.
+        if !eps.values().iter().all(|v| v.is_finite()) {
+            return Err(ConfigError::new("eps_table", "eps(x1*) overflows the controller's float type"));
+        }
         // Sample counts from the f64 values (the same integers whatever R is).
         let p64 = &cfg64.params;
         let cfg = &cfg;
@@ -923,7 +930,7 @@ impl<R: Real> Controller<R> {
             stuck_position_count: 0,
             settle_samples: samples(cfg64.adapt_settle, p64.Ts),
             move_samples: samples(cfg64.adapt_move_settle, p64.Ts),
-            x3_sum: R::ZERO,
+            x3_mean: R::ZERO,
             x3_n: 0,
             layer_off: false,
             load: LoadEstimate::default(),
@@ -1036,7 +1043,7 @@ impl<R: Real> Controller<R> {
             rest_still: self.rest.still,
             rest_n: self.rest.n,
             rest_anchor: self.rest.anchor.to_f64(),
-            x3_sum: self.x3_sum.to_f64(),
+            x3_mean: self.x3_mean.to_f64(),
             x3_n: self.x3_n,
             layer_off: self.layer_off,
             pwm_phase: self.pwm.phase,
@@ -1079,7 +1086,7 @@ impl<R: Real> Controller<R> {
         self.rest.still = s.rest_still;
         self.rest.n = s.rest_n;
         self.rest.anchor = R::of(s.rest_anchor);
-        self.x3_sum = R::of(s.x3_sum);
+        self.x3_mean = R::of(s.x3_mean);
         self.x3_n = s.x3_n;
         self.layer_off = s.layer_off;
         self.pwm.phase = s.pwm_phase;
@@ -1309,7 +1316,7 @@ impl<R: Real> Controller<R> {
             self.filter.reset();
             self.deact_latched = false;
             self.rest = RestDetector::default();
-            self.x3_sum = R::ZERO;
+            self.x3_mean = R::ZERO;
             self.x3_n = 0;
             self.layer_off = false;
             self.pwm = PwmPid { integral: R::ZERO, ..PwmPid::default() };
@@ -1338,14 +1345,19 @@ impl<R: Real> Controller<R> {
         // time) the chamber air mass is constant, so x3 = m·R·T0 is constant (eq. 2,
         // isothermal) and the mean of the measured x3 since then is its best estimate.
         let closed = if self.driver.valve == Valve::Closed { self.driver.held } else { 0 };
+        // A running mean, not a sum divided at the end: a sum of an hour-long hold (3.6e6
+        // samples of about 100 J) loses its last digits in f32 and drifts by joules. After
+        // X3_AVG_CAP samples it becomes an exponential average of that length.
         if self.cfg.x3_average && closed > self.dead_samples && x3_meas.is_finite() {
-            self.x3_sum += x3_meas;
-            self.x3_n = self.x3_n.saturating_add(1);
+            if self.x3_n < X3_AVG_CAP {
+                self.x3_n += 1;
+            }
+            self.x3_mean += (x3_meas - self.x3_mean) / R::of_u32(self.x3_n);
         } else {
-            self.x3_sum = R::ZERO;
+            self.x3_mean = R::ZERO;
             self.x3_n = 0;
         }
-        let x3_law = if self.x3_n > 0 { self.x3_sum / R::of_u32(self.x3_n) } else { x3_est };
+        let x3_law = if self.x3_n > 0 { self.x3_mean } else { x3_est };
         // Rest detection and learning (before the law, so it uses this sample).
         let need = self.dead_samples.saturating_add(self.settle_samples);
         let rest = self.rest.informative(

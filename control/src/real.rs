@@ -66,9 +66,11 @@ pub trait Real:
     fn is_finite(self) -> bool;
     /// Is NaN.
     fn is_nan(self) -> bool;
-    /// The larger, ignoring a NaN operand (as `f64::max`).
+    /// The larger, ignoring a NaN operand (as `f64::max`); of two equal values (±0) `self`,
+    /// on every platform.
     fn max(self, other: Self) -> Self;
-    /// The smaller, ignoring a NaN operand (as `f64::min`).
+    /// The smaller, ignoring a NaN operand (as `f64::min`); of two equal values (±0) `self`,
+    /// on every platform.
     fn min(self, other: Self) -> Self;
     /// The bit pattern, widened to u64 (a cache key: equal bits, equal value).
     fn bits(self) -> u64;
@@ -131,13 +133,16 @@ macro_rules! impl_real {
             fn is_nan(self) -> bool {
                 <$t>::is_nan(self)
             }
+            // Written out rather than `<$t>::max/min`: those leave the choice between −0 and +0
+            // (equal values) to the platform, and x86-64 and the M4F's libcall differ there.
+            // Here a tie returns `self` (what x86-64 gave before), a NaN operand the other one.
             #[inline]
             fn max(self, other: Self) -> Self {
-                <$t>::max(self, other)
+                if self >= other || other.is_nan() { self } else { other }
             }
             #[inline]
             fn min(self, other: Self) -> Self {
-                <$t>::min(self, other)
+                if self <= other || other.is_nan() { self } else { other }
             }
             #[inline]
             fn bits(self) -> u64 {

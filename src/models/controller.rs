@@ -18,7 +18,7 @@ use clutch_control as cc;
 
 persist_struct!(cc::ControllerState {
     filter_x, filter_v, filter_ready, valve, valve_held, switch_count, deact_latched, fault, good_count,
-    prev_pressure, stuck_count, prev_position, prev_ref, stuck_position_count, load_c, load_theta, load_info, load_rhs, rest_still, rest_n, rest_anchor, x3_sum, x3_n, layer_off, pwm_phase,
+    prev_pressure, stuck_count, prev_position, prev_ref, stuck_position_count, load_c, load_theta, load_info, load_rhs, rest_still, rest_n, rest_anchor, x3_mean, x3_n, layer_off, pwm_phase,
     pwm_on, pwm_dir, pid_integral, sp_bias, sp_ref, sp_engaged,
 });
 persist_struct!(cc::Output {

@@ -429,29 +429,35 @@ def switches_per_second(res: Result, t0: float, t1: float):
 
 
 def holding_switch_rate(res: Result, t0: float, t1: float, target: float, window: float = 0.2,
-                        tol: float = 0.2e-3):
+                        tol: float = 0.2e-3, from_arrival: bool = True):
     """Valve transitions per second *while holding* in the hold [t0, t1] at `target` (issue 8).
 
     The hold starts when the piston has arrived: from the settling instant (|x1 - target| <= tol
-    from then to t1), and no earlier than t1 - window. The closing of a valve that is still open
-    at that instant is not counted: it ends the move (the plant cannot arrive sooner than with the
-    valve held open). Every other transition counts, so a correction pulse after arrival (two
-    transitions) in a 0.2 s window is 10/s. If the piston never settles, the plain window rate.
+    from then to t1), and no earlier than t1 - window. If it starts at the arrival, the closing of
+    a valve still open then is not counted: it ends the move (the plant cannot arrive sooner than
+    with the valve held open). Every other transition counts, so a correction pulse after arrival
+    (two transitions) in a 0.2 s window is 10/s, one transition exactly 5/s. If the piston never
+    settles (or only at the hold's last sample), or with `from_arrival` false, the plain last
+    `window` of the hold. Rates are counts over whole samples (no rounding of t1 - t0 decides a
+    threshold).
     """
+    h = float(np.median(np.diff(res.t)))
     settle = settling_time(res, t0, t1, target, tol)
-    # Never settled, or only at the hold's last sample: no holding phase to measure.
-    if settle is None or t0 + settle >= t1 - 1e-9:
-        return valve_transitions_per_second(res, t1 - window, t1)
-    start = max(t0 + settle, t1 - window)
-    i0 = int(np.searchsorted(res.t, start - 1e-12))
+    arrived = from_arrival and settle is not None and t0 + settle < t1 - 1e-9
+    start = max(t0 + settle, t1 - window) if arrived else t1 - window
+    from_arrival = arrived and t0 + settle >= t1 - window
+    i0 = int(np.searchsorted(res.t, start - 1e-9))
+    i1 = int(np.searchsorted(res.t, t1 - 1e-9))
     n = 0
-    open_before = False
     for k in ("valve_supply", "valve_exhaust"):
         v = res[k].astype(bool)
         i = np.nonzero(np.diff(v))[0] + 1
-        n += int(np.count_nonzero((res.t[i] >= start) & (res.t[i] < t1)))
-        open_before |= bool(i0 > 0 and v[i0 - 1])
-    return max(n - int(open_before), 0) / (t1 - start)
+        inside = i[(i >= i0) & (i < i1)]
+        n += len(inside)
+        # The valve that made the move closes at the first of its transitions after arrival.
+        if from_arrival and i0 > 0 and v[i0 - 1] and len(inside) > 0:
+            n -= 1
+    return n / ((i1 - i0) * h)
 
 
 def valve_transitions_per_second(res: Result, t0: float, t1: float):

@@ -59,7 +59,7 @@ def _holds(res):
             "to": sp,
             "err": cosim.steady_error(res, t0, t1, sp, SS_WINDOW),
             "sw": cosim.holding_switch_rate(res, t0, t1, sp, SWITCH_WINDOW),
-            "fixed_sw": cosim.valve_transitions_per_second(res, max(t0, t1 - SWITCH_WINDOW), t1),
+            "fixed_sw": cosim.holding_switch_rate(res, t0, t1, sp, SWITCH_WINDOW, from_arrival=False),
             "settle": cosim.settling_time(res, t0, t1, sp),
         })
     return rows

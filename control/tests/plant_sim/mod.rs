@@ -125,8 +125,12 @@ pub fn holds<R: Real>(tr: &Trace<R>, seq: usize) -> Vec<HoldMetric> {
             }
             let sw = tr.sw[ib - 1] - tr.sw[i_sw.saturating_sub(1)];
             let sw_per_s = sw as f64 / ((ib - i_sw) as f64 * TS);
-            let i_st = settle.map_or(ib - 1, |s| (ia + (s / TS).round() as usize).max(i_sw).min(ib - 1));
-            let was_open = i_st > 0 && tr.open[i_st - 1];
+            let i_arr = settle.map_or(ib - 1, |s| ia + (s / TS).round() as usize);
+            let i_st = i_arr.max(i_sw).min(ib - 1);
+            // The closing of the valve that made the move is excluded only if the window starts
+            // at the arrival (not when it was clamped to the last 0.2 s) and that valve does close
+            // inside the window.
+            let was_open = i_arr >= i_sw && i_st > 0 && tr.open[i_st - 1] && tr.open[i_st..ib].iter().any(|o| !o);
             let sw_st = (tr.sw[ib - 1] - tr.sw[i_st.saturating_sub(1)]).saturating_sub(u32::from(was_open));
             // Never settled: no holding phase; the plain window rate (as cosim.holding_switch_rate).
             let sw_settled_per_s = if settle.is_some() { sw_st as f64 / ((ib - i_st) as f64 * TS) } else { sw_per_s };
