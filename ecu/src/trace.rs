@@ -3,22 +3,22 @@
 //! Input file: `MAGIC` (8 bytes), `u32` record count, `u32` controller preset
 //! ([`crate::Preset`] code: 0 default, 1 adaptive, 2 PWM + PID), then per record four f64 as
 //! raw IEEE-754 bits: t [s], position_ref [m], position [m], pressure [Pa].
-//! Output file: `OUT_MAGIC`, `u32` count, `u32` 0, then per record 4 bytes: coils valve code
+//! Output file: `OUT_MAGIC`, `u32` count, `u32` 0, then per record 20 bytes: coils valve code
 //! (0 Closed, 1 Supply, 2 Exhaust), mode code, controller fault code (0 none), [`EcuFaults`]
-//! bits.
+//! bits, then the controller's velocity estimate and x3 widened to f64, as raw bits.
 //!
 //! [`EcuFaults`]: crate::task::EcuFaults
 
 /// Input magic.
 pub const MAGIC: &[u8; 8] = b"CLTRACE1";
 /// Output magic.
-pub const OUT_MAGIC: &[u8; 8] = b"CLDECID1";
+pub const OUT_MAGIC: &[u8; 8] = b"CLDECID2";
 /// Header length (both files).
 pub const HEADER: usize = 16;
 /// Input record length.
 pub const RECORD: usize = 32;
 /// Output record length.
-pub const OUT_RECORD: usize = 4;
+pub const OUT_RECORD: usize = 20;
 
 /// One input record.
 #[derive(Clone, Copy, Debug, PartialEq)]

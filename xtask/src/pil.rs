@@ -17,7 +17,8 @@
 //!    `qemu-system-arm -machine mps2-an386 -icount shift=3` in the trace directory; it reads
 //!    the traces by semihosting and writes `decisionsK.bin`.
 //! 4. Compare sample by sample: valve (supply/exhaust), mode, fault code and fault flag must be
-//!    identical; print the first difference with both sides' values. Print the timing figures.
+//!    identical, and so must the bits of the velocity estimate and of x3 (continuous state, not
+//!    only decisions); print the first difference with both sides' values. Print the timing figures.
 //!
 //! Files go to `$CARGO_TARGET_DIR/pil/{f32,f64}` (default `target/pil/...`). Uses only std.
 
@@ -66,11 +67,12 @@ for k, (name, preset, ctrl, plant, reference, t_end) in enumerate(CASES):
         for i in range(n):
             f.write(struct.pack("<4d", float(res.t[i]), float(res.ref[i]), float(pos[i]), float(pres[i])))
     with open(out / f"expected{k}.bin", "wb") as f:
-        f.write(b"CLEXPEC1" + struct.pack("<II", n, 0))
+        f.write(b"CLEXPEC2" + struct.pack("<II", n, 0))
         for i in range(n):
             s, e = bool(sup[i]), bool(exh[i])
             valve = 1 if s and not e else 2 if e and not s else 0 if not (s or e) else 255
-            f.write(struct.pack("<BBBB", valve, int(mode[i]), int(code[i]), 1 if fault[i] else 0))
+            f.write(struct.pack("<BBBBdd", valve, int(mode[i]), int(code[i]), 1 if fault[i] else 0,
+                                float(res["velocity_est"][i]), float(res["x3_est"][i])))
     (out / f"case{k}.txt").write_text(name + "\n")
     print(f"recorded trace{k}: {name}, controller precision {precision}: {n} samples")
 "#;
@@ -82,8 +84,18 @@ struct Sample {
     pressure: f64,
 }
 
-/// (valve code, mode, fault code, fault flag or ECU fault bits)
-type Decision = [u8; 4];
+/// One sample's result: (valve code, mode, fault code, fault flag or ECU fault bits), and the
+/// bits of the controller's velocity estimate and x3 (widened to f64; they carry the velocity
+/// filter's and the x3 path's state, so the continuous state is compared bit for bit too).
+#[derive(Clone, Copy)]
+struct Decision {
+    d: [u8; 4],
+    velocity_est: u64,
+    x3_est: u64,
+}
+
+/// Decision record length: 4 codes + 2 f64.
+const DECISION: usize = 20;
 
 fn read(path: &Path) -> Result<Vec<u8>, String> {
     std::fs::read(path).map_err(|e| format!("{}: {e}", path.display()))
@@ -114,10 +126,16 @@ fn read_trace(path: &Path) -> Result<Vec<Sample>, String> {
 fn read_decisions(path: &Path, magic: &[u8; 8]) -> Result<Vec<Decision>, String> {
     let b = read(path)?;
     let n = header(&b, magic, path)?;
-    if b.len() != 16 + 4 * n {
+    if b.len() != 16 + DECISION * n {
         return Err(format!("{}: {} bytes for {n} records", path.display(), b.len()));
     }
-    Ok((0..n).map(|i| b[16 + 4 * i..20 + 4 * i].try_into().expect("4 bytes")).collect())
+    let u = |o: usize| u64::from_le_bytes(b[o..o + 8].try_into().expect("8 bytes"));
+    Ok((0..n)
+        .map(|i| {
+            let o = 16 + DECISION * i;
+            Decision { d: b[o..o + 4].try_into().expect("4 bytes"), velocity_est: u(o + 4), x3_est: u(o + 12) }
+        })
+        .collect())
 }
 
 
@@ -333,8 +351,8 @@ fn pil_build(root: &Path, b: &Build, failures: &mut Vec<String>) -> Result<Figur
         }
         let case = std::fs::read_to_string(dir.join(format!("case{k}.txt"))).unwrap_or_default();
         let trace = read_trace(&tpath)?;
-        let exp = read_decisions(&dir.join(format!("expected{k}.bin")), b"CLEXPEC1")?;
-        let fw = read_decisions(&dir.join(format!("decisions{k}.bin")), b"CLDECID1")?;
+        let exp = read_decisions(&dir.join(format!("expected{k}.bin")), b"CLEXPEC2")?;
+        let fw = read_decisions(&dir.join(format!("decisions{k}.bin")), b"CLDECID2")?;
         println!("trace {k}: {}", case.trim());
         if exp.len() != trace.len() || fw.len() != trace.len() {
             failures.push(format!("{}: trace {k}: {} samples, FMU {} decisions, firmware {}", b.name, trace.len(), exp.len(), fw.len()));
@@ -346,15 +364,17 @@ fn pil_build(root: &Path, b: &Build, failures: &mut Vec<String>) -> Result<Figur
         let mut switches = 0;
         let mut modes = [0usize; 5];
         for i in 0..trace.len() {
-            let (e, f) = (exp[i], fw[i]);
+            let (e, f, ev, fv) = (exp[i].d, fw[i].d, exp[i], fw[i]);
             // Firmware byte 3 holds the ECU fault bits; the FMU's fault flag is the controller's.
             let fw_fault = u8::from(f[3] != 0);
-            let same = e[0] == f[0] && e[1] == f[1] && e[2] == f[2] && e[3] == fw_fault;
+            let same = e[0] == f[0] && e[1] == f[1] && e[2] == f[2] && e[3] == fw_fault
+                && ev.velocity_est == fv.velocity_est
+                && ev.x3_est == fv.x3_est;
             if !same {
                 differ += 1;
                 first.get_or_insert(i);
             }
-            if i > 0 && exp[i - 1][0] != e[0] {
+            if i > 0 && exp[i - 1].d[0] != e[0] {
                 switches += 1;
             }
             if let Some(m) = modes.get_mut(e[1] as usize) {
@@ -387,13 +407,17 @@ fn pil_build(root: &Path, b: &Build, failures: &mut Vec<String>) -> Result<Figur
             modes[4]
         );
         match first {
-            None => println!("  PIL: identical: valve, mode, fault code and fault flag equal in all {} samples", trace.len()),
+            None => println!(
+                "  PIL: identical: valve, mode, fault code, fault flag and the bits of velocity_est and x3_est equal in all {} samples",
+                trace.len()
+            ),
             Some(i) => {
-                let (s, e, f) = (&trace[i], exp[i], fw[i]);
+                let (s, e, f) = (&trace[i], exp[i].d, fw[i].d);
+                let (ev, fv) = (exp[i], fw[i]);
                 let msg = format!(
                     "{} build, trace {k}: {differ} of {} samples differ; first at sample {i}, t = {} s, position_ref = {:e} m, position = {:e} m, pressure = {:e} Pa\n    \
-                     FMU:      valve {} mode {} fault_code {} fault {}\n    \
-                     firmware: valve {} mode {} fault_code {} ECU fault bits 0x{:02x}",
+                     FMU:      valve {} mode {} fault_code {} fault {} velocity_est {:e} x3_est {:e}\n    \
+                     firmware: valve {} mode {} fault_code {} ECU fault bits 0x{:02x} velocity_est {:e} x3_est {:e}",
                     b.name,
                     trace.len(),
                     s.t,
@@ -404,10 +428,14 @@ fn pil_build(root: &Path, b: &Build, failures: &mut Vec<String>) -> Result<Figur
                     mode_name(e[1]),
                     e[2],
                     e[3],
+                    f64::from_bits(ev.velocity_est),
+                    f64::from_bits(ev.x3_est),
                     valve_name(f[0]),
                     mode_name(f[1]),
                     f[2],
-                    f[3]
+                    f[3],
+                    f64::from_bits(fv.velocity_est),
+                    f64::from_bits(fv.x3_est)
                 );
                 println!("  PIL: DIFFERENT: {msg}");
                 failures.push(msg);

@@ -261,6 +261,8 @@ fn SysTick() {
         rec[1] = r.decision.mode as i32 as u8;
         rec[2] = r.decision.fault.map_or(0, |f| f.code()) as u8;
         rec[3] = r.faults.0;
+        rec[4..12].copy_from_slice(&f64::from(r.decision.velocity_est).to_bits().to_le_bytes());
+        rec[12..20].copy_from_slice(&f64::from(r.decision.x3_est).to_bits().to_le_bytes());
         run.entry_min = run.entry_min.min(t_start);
         run.min = run.min.min(ticks);
         run.max = run.max.max(ticks);
