@@ -407,6 +407,29 @@ pub struct Config<R = f64> {
     /// Rest samples between two integral steps [s] (the first comes 5 samples into a rest
     /// phase). Default 0.025.
     pub adapt_integral_period: R,
+    /// Set-point integral step from the measured rest force (issue 8, with
+    /// `adapt_integral`): away from the end stops the step sets the set-point load to the
+    /// force measured at the rest position, A·(x3/V(x1) − P0) with the closed-valve mean
+    /// x3, carried to x1* along the estimated curve's slope: bias = A·(x3/V(x1) − P0) +
+    /// fl_est'(x1*)·(x1* − x1) − fl_est(x1*), instead of the step −K·(x1 − x1*). Why: K
+    /// attributes all of the rest offset to load error, but part of it is where the
+    /// boundary layer closed (|s| up to 0.3 J, 0.09 mm at 16 mm); at 16 mm a 0.24 mm rest
+    /// stepped 29 N where 15 N were off, and the correction took several pulses.
+    /// Default false.
+    pub adapt_integral_force: bool,
+    /// Timed correction pulse (issue 8, `adaptive` and `rest_predict` only): when a law
+    /// opens a valve from a closed-valve hold (averaged x3, at least 4 samples) with the
+    /// predicted rest within [`PULSE_RANGE`] of x1* and the valve pushing x3 toward
+    /// x3*(x1*), the valve is held open for n = round(|x3*(x1*) − x3| / q) samples (at most
+    /// [`PULSE_MAX`]; none: no opening), q the choked flow per sample (supply R·T0·Umax·Ts,
+    /// exhaust the same times p/PS), whatever the laws and the position rules say meanwhile,
+    /// then closed with the boundary-layer hold on. Why: with the laws the pulse ends when
+    /// the single-sample x3 (noisy by 0.35 J, 0.1 mm of rest position at 16 mm) first
+    /// enters the 0.3 J layer, i.e. on its edge (0.09 mm) or earlier, and the rest lands
+    /// 0.1-0.2 mm off: a second correction, counted as chattering while holding. The
+    /// averaged x3 before the opening is accurate (about 0.05 J), so a pulse of the
+    /// computed length lands near x1* at once. Default false.
+    pub correction_pulse: bool,
     /// PWM period of [`Law::PwmPid`] [s] (rounded up to whole samples). Default 0.01.
     pub pwm_period: R,
     /// PID proportional gain [1/m] (duty per metre of error). Default 1000.
@@ -467,6 +490,8 @@ impl Default for Config<f64> {
             adapt_stop_step: 300.0,
             adapt_integral: false,
             adapt_integral_period: 0.025,
+            adapt_integral_force: false,
+            correction_pulse: false,
             pwm_period: 0.01,
             pid_kp: 1000.0,
             pid_ki: 0.0,
@@ -509,6 +534,11 @@ impl Config<f64> {
             // < 0.2 mm), 6 plant seeds x 11 cases: seeds 11-16 288 -> 301/330 (worst 0.33 ->
             // 0.26 mm), seeds 17-22 282 -> 302/330; the 16 mm hold 34 -> 24 misses.
             rest_predict: true,
+            // Issue 8, holding metric, 6 plant seeds x 11 cases: seeds 11-16 301 -> 312/330
+            // (worst 0.26 -> 0.16 mm), seeds 17-22 302 -> 314/330 (0.25 -> 0.21 mm). Alone:
+            // the force step 301/307, the pulse 304/313.
+            adapt_integral_force: true,
+            correction_pulse: true,
             ..Config::default()
         }
     }
@@ -524,6 +554,13 @@ const MIN_LAYER_SAMPLES: u32 = 4;
 
 /// Samples after which the closed-valve air mean becomes an exponential average (4 s).
 const X3_AVG_CAP: u32 = 4096;
+
+/// Timed correction pulse ([`Config::correction_pulse`]): largest distance of the predicted
+/// rest from x1* [m] for which an opening is timed (further off, the laws move the piston).
+pub const PULSE_RANGE: f64 = 1e-3;
+
+/// Timed correction pulse: most samples of one pulse (50 ms: 1.3 mm of exhaust at 16 mm).
+pub const PULSE_MAX: u32 = 50;
 
 /// Set-point tolerance of the integral action [m]: x1* moving further than this from the
 /// set point the bias belongs to resets the bias (a new hold, or a ramp).
@@ -591,6 +628,8 @@ impl<R: Real> Config<R> {
             adapt_stop_step: S::of(self.adapt_stop_step.to_f64()),
             adapt_integral: self.adapt_integral,
             adapt_integral_period: S::of(self.adapt_integral_period.to_f64()),
+            adapt_integral_force: self.adapt_integral_force,
+            correction_pulse: self.correction_pulse,
             pwm_period: S::of(self.pwm_period.to_f64()),
             pid_kp: S::of(self.pid_kp.to_f64()),
             pid_ki: S::of(self.pid_ki.to_f64()),
@@ -816,6 +855,10 @@ pub struct ControllerState {
     /// Set-point integral action: the piston has rested in this hold (the set-point load
     /// is frozen against data updates from then on).
     pub sp_engaged: bool,
+    /// Timed correction pulse: samples left (`correction_pulse`).
+    pub pulse_left: u32,
+    /// Timed correction pulse: direction (1 supply, −1 exhaust, 0 none).
+    pub pulse_dir: i32,
 }
 
 /// The controller. `Copy` on purpose: the FMU previews a sample on a copy.
@@ -851,6 +894,8 @@ pub struct Controller<R = f64> {
     sp_bias: R,
     sp_ref: R,
     sp_engaged: bool,
+    pulse_left: u32,
+    pulse_dir: i32,
     integral_samples: u32,
     /// Parameter products and quotients used every sample (from `cfg`).
     consts: Consts<R>,
@@ -949,6 +994,8 @@ impl<R: Real> Controller<R> {
             sp_bias: R::ZERO,
             sp_ref: -R::ONE,
             sp_engaged: false,
+            pulse_left: 0,
+            pulse_dir: 0,
             integral_samples: samples(cfg64.adapt_integral_period, p64.Ts).max(1),
             consts: Consts::new(p),
             setpoint: SetPoint::INVALID,
@@ -1053,6 +1100,8 @@ impl<R: Real> Controller<R> {
             sp_bias: self.sp_bias.to_f64(),
             sp_ref: self.sp_ref.to_f64(),
             sp_engaged: self.sp_engaged,
+            pulse_left: self.pulse_left,
+            pulse_dir: self.pulse_dir,
         }
     }
 
@@ -1096,6 +1145,8 @@ impl<R: Real> Controller<R> {
         self.sp_bias = R::of(s.sp_bias);
         self.sp_ref = R::of(s.sp_ref);
         self.sp_engaged = s.sp_engaged;
+        self.pulse_left = s.pulse_left;
+        self.pulse_dir = s.pulse_dir.signum();
         // Derived state: recomputed from cfg and x1* by the next step.
         self.setpoint = SetPoint::INVALID;
     }
@@ -1105,7 +1156,7 @@ impl<R: Real> Controller<R> {
     /// them) and, at rest far from x1*, step the bias toward the set point.
     // max/min instead of f64::clamp (clamp asserts min <= max: a panic path).
     #[allow(clippy::manual_clamp)]
-    fn integral_step(&mut self, x1: R, xr: R, corr_before: R, rest: bool) {
+    fn integral_step(&mut self, x1: R, xr: R, x3: R, corr_before: R, rest: bool) {
         let p = self.cfg.params;
         let bound = if self.cfg.adapt_bound.is_finite() { self.cfg.adapt_bound } else { R::ZERO };
         let moved = if self.sp_engaged { self.load.correction(&p, xr) - corr_before } else { R::ZERO };
@@ -1128,6 +1179,19 @@ impl<R: Real> Controller<R> {
             let k = if k > k_air { k } else { k_air };
             let mut step = -k * d;
             let stop = self.cfg.adapt_stop_tol;
+            let at_stop = x1 > p.stroke - stop || x1 < stop;
+            if self.cfg.adapt_integral_force && !at_stop {
+                // The load at x1 is measured (eq. 2 at rest); carried to x1* along the
+                // estimated slope, it is the set-point load the law needs.
+                let v = model::volume(&p, x1);
+                let force = p.A * (x3 / v - p.P0);
+                let slope = self.load.fl_prime(&p, xr);
+                let target = force - slope * d;
+                let s2 = target - f_ref;
+                if s2.is_finite() {
+                    step = s2;
+                }
+            }
             if x1 > p.stroke - stop && d > R::ZERO {
                 step -= self.cfg.adapt_stop_step;
             } else if x1 < stop && d < R::ZERO {
@@ -1138,6 +1202,53 @@ impl<R: Real> Controller<R> {
             self.layer_off = false;
         }
         self.sp_bias = if b.is_finite() { b.max(-bound).min(bound) } else { R::ZERO };
+    }
+
+    /// Timed correction pulse ([`Config::correction_pulse`]): a valve opening from a closed
+    /// hold near x1* is held open for the number of samples that moves the (averaged) x3 to
+    /// x3*(x1*) at the valve's choked flow (supply R·T0·Umax·Ts, exhaust scaled by p/PS), then
+    /// closed with the boundary-layer hold on.
+    // `!(a <= b)` on purpose: a NaN distance must take the "not within" branch.
+    #[allow(clippy::manual_clamp, clippy::too_many_arguments, clippy::neg_cmp_op_on_partial_ord)]
+    fn pulse(&mut self, w: R, mode: Mode, pred: Option<(R, R)>, x3: R, pressure: R, xr: R, adaptive: bool) -> (R, Mode) {
+        let p = self.cfg.params;
+        let range = R::of(PULSE_RANGE);
+        if !self.cfg.correction_pulse || !adaptive {
+            return (w, mode);
+        }
+        if self.pulse_left > 0 && self.pulse_dir != 0 {
+            self.pulse_left -= 1;
+            if self.pulse_left == 0 {
+                self.layer_off = true;
+            }
+            let mode = if mode == Mode::Deactivated { Mode::Global } else { mode };
+            let w = if self.pulse_dir > 0 { p.Umax } else { -p.Umax };
+            return (w, mode);
+        }
+        self.pulse_dir = 0;
+        let Some((xp, x3s)) = pred else { return (w, mode) };
+        if w == R::ZERO || self.driver.valve != Valve::Closed || !((xp - xr).abs() <= range) {
+            return (w, mode);
+        }
+        let dx = x3s - x3;
+        let supply = dx > R::ZERO;
+        if supply != (w > R::ZERO) {
+            return (w, mode);
+        }
+        let q = p.R * p.T0 * p.Umax * p.Ts;
+        let q = if supply { q } else { q * (pressure / p.PS).max(R::of(0.05)).min(R::ONE) };
+        let n = (dx.abs() / q).to_f64() + 0.5;
+        let n = if n.is_finite() { n.max(0.0).min(f64::from(PULSE_MAX)) as u32 } else { 0 };
+        if n == 0 {
+            self.layer_off = true;
+            return (R::ZERO, mode);
+        }
+        self.pulse_dir = if supply { 1 } else { -1 };
+        self.pulse_left = n - 1;
+        if self.pulse_left == 0 {
+            self.layer_off = true;
+        }
+        (w, mode)
     }
 
     /// One rest sample of learning (position x1, reference xr, air x3 [J]). Returns true
@@ -1320,6 +1431,8 @@ impl<R: Real> Controller<R> {
             self.x3_n = 0;
             self.layer_off = false;
             self.pwm = PwmPid { integral: R::ZERO, ..PwmPid::default() };
+            self.pulse_left = 0;
+            self.pulse_dir = 0;
             let valve = self.driver.apply(Valve::Closed, 0, true);
             return Output {
                 valve,
@@ -1426,7 +1539,7 @@ impl<R: Real> Controller<R> {
             }
         }
         if integral {
-            self.integral_step(x1, xr, corr_before, rest && !learn_hold);
+            self.integral_step(x1, xr, x3_law, corr_before, rest && !learn_hold);
         }
         // z (eq. 5), s (eq. 11) and V2 (eq. 12) as local::z_fl, global::s_fl and
         // global::V2_fl compute them (same operations, same bits), with e^(−Ll·x1) and
@@ -1446,11 +1559,7 @@ impl<R: Real> Controller<R> {
         };
         // Closed-valve rest prediction (Config::rest_predict): the position the hysteresis
         // rule judges is the predicted rest position while it is known and the piston moves.
-        let x1_rule = if self.cfg.rest_predict
-            && law != Law::PwmPid
-            && self.x3_n >= MIN_LAYER_SAMPLES
-            && self.rest.still < need
-        {
+        let pred = if self.cfg.rest_predict && law != Law::PwmPid && self.x3_n >= MIN_LAYER_SAMPLES {
             self.setpoint.load(&p, &c);
             let sp = self.setpoint;
             let fl_ref = if adaptive {
@@ -1464,10 +1573,18 @@ impl<R: Real> Controller<R> {
             let k = (fl_ref + c.ap0) + sp.vr_a * model::fl_prime(&p, xr);
             let k = if k > c.ap0 { k } else { c.ap0 };
             let xp = xr + (x3_law - x3s) / k;
-            if xp.is_finite() { xp } else { x1 }
+            if xp.is_finite() && x3s.is_finite() { Some((xp, x3s)) } else { None }
         } else {
-            x1
+            None
         };
+        let x1_rule = match pred {
+            Some((xp, _)) if self.rest.still < need => xp,
+            _ => x1,
+        };
+        if ramping {
+            self.pulse_left = 0;
+            self.pulse_dir = 0;
+        }
 
         let off_pre = if law != Law::PwmPid && !lyap {
             Some(deactivation::deactivate(
@@ -1600,6 +1717,7 @@ impl<R: Real> Controller<R> {
             }
         };
         let (w, mode) = if off { (R::ZERO, Mode::Deactivated) } else { (w_law, mode) };
+        let (w, mode) = self.pulse(w, mode, pred, x3_law, m.pressure, xr, adaptive);
         let valve = self.driver.apply(Valve::from_w(w), self.dwell_samples, false);
         Output {
             valve,

@@ -19,7 +19,7 @@ use clutch_control as cc;
 persist_struct!(cc::ControllerState {
     filter_x, filter_v, filter_ready, valve, valve_held, switch_count, deact_latched, fault, good_count,
     prev_pressure, stuck_count, prev_position, prev_ref, stuck_position_count, load_c, load_theta, load_info, load_rhs, rest_still, rest_n, rest_anchor, x3_mean, x3_n, layer_off, pwm_phase,
-    pwm_on, pwm_dir, pid_integral, sp_bias, sp_ref, sp_engaged,
+    pwm_on, pwm_dir, pid_integral, sp_bias, sp_ref, sp_engaged, pulse_left, pulse_dir,
 });
 persist_struct!(cc::Output {
     valve, w, mode, V1, V2, velocity_est, x3_est, switch_count, fault, x1_ref, eps, fl_ref, learning,
@@ -246,7 +246,8 @@ impl Model for Controller {
     crate::settable_fields!(get_boolean_in, set_boolean, BooleanIn, bool {
         adaptive => cfg.adaptive, adapt_moving => cfg.adapt_moving, adapt_integral => cfg.adapt_integral,
         x3_average => cfg.x3_average, nan_is_sensor_fault => nan_is_sensor_fault, adapt_param => cfg.adapt_param,
-        rest_predict => cfg.rest_predict,
+        rest_predict => cfg.rest_predict, adapt_integral_force => cfg.adapt_integral_force,
+        correction_pulse => cfg.correction_pulse,
     });
 
     /// Before the first sample the valves are closed and nothing has been computed (zeros).
@@ -379,7 +380,7 @@ mod tests {
     #[test]
     fn readme_adaptive_parameters_are_config_adaptive() {
         let mut m = Controller::new();
-        for (v, x) in [(BooleanIn::adaptive, true), (BooleanIn::adapt_moving, true), (BooleanIn::adapt_integral, true), (BooleanIn::x3_average, true), (BooleanIn::adapt_param, true), (BooleanIn::rest_predict, true)] {
+        for (v, x) in [(BooleanIn::adaptive, true), (BooleanIn::adapt_moving, true), (BooleanIn::adapt_integral, true), (BooleanIn::x3_average, true), (BooleanIn::adapt_param, true), (BooleanIn::rest_predict, true), (BooleanIn::adapt_integral_force, true), (BooleanIn::correction_pulse, true)] {
             m.set_boolean(v, x);
         }
         for (v, x) in [(RealIn::adapt_move_v_max, 0.1), (RealIn::adapt_gain, 0.1), (RealIn::boundary_layer, 0.3), (RealIn::boundary_layer_leave, 0.6), (RealIn::adapt_stop_tol, 50e-6), (RealIn::ramp_band_scale, 0.5)] {
@@ -387,7 +388,7 @@ mod tests {
         }
         assert_eq!(m.config().unwrap(), cc::Config::adaptive());
         let readme = include_str!("../../README.md");
-        for name in ["adaptive = true", "adapt_moving = true", "adapt_move_v_max = 0.1", "adapt_integral = true", "adapt_gain = 0.1", "boundary_layer = 0.3", "boundary_layer_leave = 0.6", "x3_average = true", "adapt_param = true", "adapt_stop_tol = 5e-5", "ramp_band_scale = 0.5", "rest_predict = true"] {
+        for name in ["adaptive = true", "adapt_moving = true", "adapt_move_v_max = 0.1", "adapt_integral = true", "adapt_gain = 0.1", "boundary_layer = 0.3", "boundary_layer_leave = 0.6", "x3_average = true", "adapt_param = true", "adapt_stop_tol = 5e-5", "ramp_band_scale = 0.5", "rest_predict = true", "adapt_integral_force = true", "correction_pulse = true"] {
             assert!(readme.contains(&format!("`{name}`")), "README lacks `{name}`");
         }
     }

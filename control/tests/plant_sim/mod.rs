@@ -182,7 +182,7 @@ pub fn corners() -> Vec<[f64; 3]> {
 }
 
 /// Experiment overrides from the environment (ADAPT_PARAM, ADAPT_FORGET, STOP_TOL, RAMP_BAND,
-/// ADAPT_GAIN, REST_PREDICT), for the examples.
+/// ADAPT_GAIN, REST_PREDICT, INTEGRAL_FORCE, PULSE), for the examples.
 #[allow(dead_code)]
 pub fn env_overrides(mut cfg: Config) -> Config {
     let get = |k: &str| std::env::var(k).ok();
@@ -192,5 +192,7 @@ pub fn env_overrides(mut cfg: Config) -> Config {
     if let Some(v) = get("STOP_TOL") { cfg.adapt_stop_tol = v.parse().expect("STOP_TOL"); }
     if let Some(v) = get("ADAPT_GAIN") { cfg.adapt_gain = v.parse().expect("ADAPT_GAIN"); }
     if let Some(v) = get("REST_PREDICT") { cfg.rest_predict = v == "1"; }
+    if let Some(v) = get("PULSE") { cfg.correction_pulse = v == "1"; }
+    if let Some(v) = get("INTEGRAL_FORCE") { cfg.adapt_integral_force = v == "1"; }
     cfg
 }
