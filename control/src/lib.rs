@@ -1204,6 +1204,23 @@ impl<R: Real> Controller<R> {
         self.sp_bias = if b.is_finite() { b.max(-bound).min(bound) } else { R::ZERO };
     }
 
+    /// The load the laws use at x1* and x3*(x1*) from it: the nominal fl(x1*) from the
+    /// set-point cache, plus (adaptive) the estimate's correction and the integral bias.
+    /// Loads the set-point cache.
+    fn setpoint_load(&mut self, xr: R, adaptive: bool, integral: bool) -> (R, R) {
+        let p = self.cfg.params;
+        let c = self.consts;
+        self.setpoint.load(&p, &c);
+        let sp = self.setpoint;
+        if adaptive {
+            let bias = if integral { self.sp_bias } else { R::ZERO };
+            let fl_ref = sp.fl + self.load.correction(&p, xr) + bias;
+            (fl_ref, sp.vr_a * (fl_ref + c.ap0))
+        } else {
+            (sp.fl, sp.x3s)
+        }
+    }
+
     /// Timed correction pulse ([`Config::correction_pulse`]): a valve opening from a closed
     /// hold near x1* is held open for the number of samples that moves the (averaged) x3 to
     /// x3*(x1*) at the valve's choked flow (supply R·T0·Umax·Ts, exhaust scaled by p/PS), then
@@ -1559,16 +1576,12 @@ impl<R: Real> Controller<R> {
         };
         // Closed-valve rest prediction (Config::rest_predict): the position the hysteresis
         // rule judges is the predicted rest position while it is known and the piston moves.
+        // The law's set-point load and x3*(x1*): computed at most once per sample (after the
+        // learning and the integral step above, which are all that change them).
+        let mut sp_load: Option<(R, R)> = None;
         let pred = if self.cfg.rest_predict && law != Law::PwmPid && self.x3_n >= MIN_LAYER_SAMPLES {
-            self.setpoint.load(&p, &c);
+            let (fl_ref, x3s) = *sp_load.get_or_insert_with(|| self.setpoint_load(xr, adaptive, integral));
             let sp = self.setpoint;
-            let fl_ref = if adaptive {
-                let bias = if integral { self.sp_bias } else { R::ZERO };
-                sp.fl + self.load.correction(&p, xr) + bias
-            } else {
-                sp.fl
-            };
-            let x3s = sp.vr_a * (fl_ref + c.ap0);
             // dx3*/dx1 at x1* (V/A times the rest stiffness, at least the air's).
             let k = (fl_ref + c.ap0) + sp.vr_a * model::fl_prime(&p, xr);
             let k = if k > c.ap0 { k } else { c.ap0 };
@@ -1626,18 +1639,11 @@ impl<R: Real> Controller<R> {
         };
         let need_s = need_v2 || (need_sw && !use_local);
         let (sv, v2, fl_ref) = if need_s {
-            self.setpoint.load(&p, &c);
+            let (fl_ref, x3s) = *sp_load.get_or_insert_with(|| self.setpoint_load(xr, adaptive, integral));
             let sp = self.setpoint;
             // Lean mode without V2 and without the boundary layer needs only the sign of s
             // (w2 = −Umax·sgn(s)): cache::s_sign decides it without the log when it can.
             let sign_only = !need_v2 && !(layer_in > R::ZERO);
-            let (fl_ref, x3s) = if adaptive {
-                let bias = if integral { self.sp_bias } else { R::ZERO };
-                let fl_ref = sp.fl + self.load.correction(&p, xr) + bias;
-                (fl_ref, sp.vr_a * (fl_ref + c.ap0))
-            } else {
-                (sp.fl, sp.x3s)
-            };
             let ln = if sign_only { R::NAN } else { cache::ln_ratio(v_x1, sp.vr) };
             let sv = if sign_only {
                 cache::s_sign(&p, &c, x3_law, x3s, v_x1, sp.vr)
