@@ -69,9 +69,7 @@ impl<R: Real> Consts<R> {
 /// (one exp), computed on first use after x1* changed ([`SetPoint::load`]).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub(crate) struct SetPoint<R = f64> {
-    /// x1*.to_bits() the values belong to (meaningful only if `valid`).
-    key: u64,
-    /// x1* itself.
+    /// x1* the values belong to (meaningful only if `valid`; compared by its bits).
     xr: R,
     valid: bool,
     load_valid: bool,
@@ -93,7 +91,6 @@ pub(crate) struct SetPoint<R = f64> {
 impl<R: Real> SetPoint<R> {
     /// An empty cache (the next [`SetPoint::update`] computes).
     pub const INVALID: SetPoint<R> = SetPoint {
-        key: 0,
         xr: R::ZERO,
         valid: false,
         load_valid: false,
@@ -108,12 +105,11 @@ impl<R: Real> SetPoint<R> {
     /// Make the cache hold eps and V for `xr` (recomputed only if its bits changed; the
     /// load part is then invalid until [`SetPoint::load`]).
     pub fn update(&mut self, p: &Params<R>, table: &EpsTable<R>, xr: R) {
-        if self.valid && self.key == xr.bits() {
+        if self.valid && self.xr.bits() == xr.bits() {
             return;
         }
         let vr = p.A * xr + p.V0;
         *self = SetPoint {
-            key: xr.bits(),
             xr,
             valid: true,
             load_valid: false,
