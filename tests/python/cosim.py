@@ -428,6 +428,11 @@ def switches_per_second(res: Result, t0: float, t1: float):
     return float(res["switch_count"][i1] - res["switch_count"][i0]) / (res.t[i1] - res.t[i0])
 
 
+def _transition_rows(res: Result, valve: str):
+    """Rows i at which the command of `valve` changed (row i differs from row i-1)."""
+    return np.nonzero(np.diff(res[valve].astype(bool)))[0] + 1
+
+
 def holding_switch_rate(res: Result, t0: float, t1: float, target: float, window: float = 0.2,
                         tol: float = 0.2e-3, from_arrival: bool = True):
     """Valve transitions per second *while holding* in the hold [t0, t1] at `target` (issue 8).
@@ -451,7 +456,7 @@ def holding_switch_rate(res: Result, t0: float, t1: float, target: float, window
     n = 0
     for k in ("valve_supply", "valve_exhaust"):
         v = res[k].astype(bool)
-        i = np.nonzero(np.diff(v))[0] + 1
+        i = _transition_rows(res, k)
         inside = i[(i >= i0) & (i < i1)]
         n += len(inside)
         # The valve that made the move closes at the first of its transitions after arrival.
@@ -470,7 +475,7 @@ def valve_transitions_per_second(res: Result, t0: float, t1: float):
     # switch at the first instant of the next segment does not count in this one
     n = 0
     for k in ("valve_supply", "valve_exhaust"):
-        i = np.nonzero(np.diff(res[k].astype(bool)))[0] + 1
+        i = _transition_rows(res, k)
         n += int(np.count_nonzero((res.t[i] >= t0) & (res.t[i] < t1)))
     return n / (t1 - t0)
 
