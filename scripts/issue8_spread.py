@@ -1,15 +1,19 @@
 #!/usr/bin/env python3
 # Issue-8 multi-seed spread: adaptive_cases over plant seeds (default 11-16) x 11 cases x 5 holds
-# of the second sequence; totals, worst error, misses per hold (error / switch-only).
+# of the second sequence; totals, worst error, misses per hold (error / switch-only), with the
+# issue's fixed switch window (16 mm waiver) and with switches counted while holding (the fmpy
+# suite's metric, the example's "alternative reading" line).
 # Build first: cargo build -p clutch-control --release --examples. Env overrides as in the example.
 import subprocess, re, sys
 import os
 B = os.path.join(os.environ.get("CARGO_TARGET_DIR", "target"), "release/examples/adaptive_cases")
 seeds = [int(s) for s in sys.argv[1:]] or [11, 12, 13, 14, 15, 16]
-ok = n = 0; worst = (0, None); miss = [0]*5; err_miss = [0]*5; sw_miss=[0]*5
+ok = n = 0; held = 0; worst = (0, None); miss = [0]*5; err_miss = [0]*5; sw_miss=[0]*5
 for s in seeds:
     out = subprocess.run([B, str(s)], capture_output=True, text=True).stdout
     for line in out.splitlines():
+        m = re.match(r"alternative reading.*: (\d+)/\d+", line)
+        if m: held += int(m.group(1))
         if not line.startswith("["): continue
         case = line.split()[0]
         cells = line.split("|")[1].split()
@@ -23,4 +27,4 @@ for s in seeds:
                 else: sw_miss[i] += 1
             else: ok += 1
             if e > worst[0]: worst = (e, (s, case, i))
-print(f"SPREAD {ok}/{n} worst {worst[0]:.3f} mm at {worst[1]}; misses per hold {miss} (err {err_miss}, sw-only {sw_miss})")
+print(f"SPREAD {ok}/{n} (while holding: {held}/{n}) worst {worst[0]:.3f} mm at {worst[1]}; misses per hold {miss} (err {err_miss}, sw-only {sw_miss})")
