@@ -430,6 +430,18 @@ pub struct Config<R = f64> {
     /// averaged x3 before the opening is accurate (about 0.05 J), so a pulse of the
     /// computed length lands near x1* at once. Default false.
     pub correction_pulse: bool,
+    /// Reversal through a closed sample (issue 8, `adaptive` only): when a law asks for
+    /// the opposite valve of the one open, both close for this sample and the laws decide
+    /// again on the next one. Why: with the 1 ms valve dead time the command that reverses
+    /// is decided on a state the open valve is still changing; the one-sample reversals
+    /// seen at the end of moves (exhaust → supply for a sample, then closed: three
+    /// transitions) are the switching function jumping across the 0.3 J layer on the
+    /// 0.35 J noise of one x3 sample, and the brake they apply is 0.25 J, inside that
+    /// noise. Passing through closed lets the boundary layer see the averaged air first.
+    /// The law's sign is still applied from the next sample on, so the global law's V2
+    /// decrease (eq. 13) holds with one sample of w = 0 per reversal, as in any
+    /// deactivated sample. Default false.
+    pub reverse_via_closed: bool,
     /// PWM period of [`Law::PwmPid`] [s] (rounded up to whole samples). Default 0.01.
     pub pwm_period: R,
     /// PID proportional gain [1/m] (duty per metre of error). Default 1000.
@@ -492,6 +504,7 @@ impl Default for Config<f64> {
             adapt_integral_period: 0.025,
             adapt_integral_force: false,
             correction_pulse: false,
+            reverse_via_closed: false,
             pwm_period: 0.01,
             pid_kp: 1000.0,
             pid_ki: 0.0,
@@ -539,6 +552,10 @@ impl Config<f64> {
             // the force step 301/307, the pulse 304/313.
             adapt_integral_force: true,
             correction_pulse: true,
+            // Issue 8, holding metric, 12 plant seeds x 11 cases (660 holds): 626 -> 627
+            // (the 8 mm hold: 9 -> 4 misses; 16 mm 24 -> 28, seed-to-seed scatter); fmpy
+            // suite 137 -> 143/148 (8 mm hold 31 -> 37/37).
+            reverse_via_closed: true,
             ..Config::default()
         }
     }
@@ -630,6 +647,7 @@ impl<R: Real> Config<R> {
             adapt_integral_period: S::of(self.adapt_integral_period.to_f64()),
             adapt_integral_force: self.adapt_integral_force,
             correction_pulse: self.correction_pulse,
+            reverse_via_closed: self.reverse_via_closed,
             pwm_period: S::of(self.pwm_period.to_f64()),
             pid_kp: S::of(self.pid_kp.to_f64()),
             pid_ki: S::of(self.pid_ki.to_f64()),
@@ -1724,6 +1742,10 @@ impl<R: Real> Controller<R> {
         };
         let (w, mode) = if off { (R::ZERO, Mode::Deactivated) } else { (w_law, mode) };
         let (w, mode) = self.pulse(w, mode, pred, x3_law, m.pressure, xr, adaptive);
+        // Config::reverse_via_closed: no direct Supply <-> Exhaust.
+        let want = Valve::from_w(w);
+        let reversal = want != Valve::Closed && self.driver.valve != Valve::Closed && want != self.driver.valve;
+        let w = if adaptive && self.cfg.reverse_via_closed && reversal { R::ZERO } else { w };
         let valve = self.driver.apply(Valve::from_w(w), self.dwell_samples, false);
         Output {
             valve,

@@ -247,7 +247,7 @@ impl Model for Controller {
         adaptive => cfg.adaptive, adapt_moving => cfg.adapt_moving, adapt_integral => cfg.adapt_integral,
         x3_average => cfg.x3_average, nan_is_sensor_fault => nan_is_sensor_fault, adapt_param => cfg.adapt_param,
         rest_predict => cfg.rest_predict, adapt_integral_force => cfg.adapt_integral_force,
-        correction_pulse => cfg.correction_pulse,
+        correction_pulse => cfg.correction_pulse, reverse_via_closed => cfg.reverse_via_closed,
     });
 
     /// Before the first sample the valves are closed and nothing has been computed (zeros).
@@ -380,7 +380,7 @@ mod tests {
     #[test]
     fn readme_adaptive_parameters_are_config_adaptive() {
         let mut m = Controller::new();
-        for (v, x) in [(BooleanIn::adaptive, true), (BooleanIn::adapt_moving, true), (BooleanIn::adapt_integral, true), (BooleanIn::x3_average, true), (BooleanIn::adapt_param, true), (BooleanIn::rest_predict, true), (BooleanIn::adapt_integral_force, true), (BooleanIn::correction_pulse, true)] {
+        for (v, x) in [(BooleanIn::adaptive, true), (BooleanIn::adapt_moving, true), (BooleanIn::adapt_integral, true), (BooleanIn::x3_average, true), (BooleanIn::adapt_param, true), (BooleanIn::rest_predict, true), (BooleanIn::adapt_integral_force, true), (BooleanIn::correction_pulse, true), (BooleanIn::reverse_via_closed, true)] {
             m.set_boolean(v, x);
         }
         for (v, x) in [(RealIn::adapt_move_v_max, 0.1), (RealIn::adapt_gain, 0.1), (RealIn::boundary_layer, 0.3), (RealIn::boundary_layer_leave, 0.6), (RealIn::adapt_stop_tol, 50e-6), (RealIn::ramp_band_scale, 0.5)] {
@@ -388,7 +388,7 @@ mod tests {
         }
         assert_eq!(m.config().unwrap(), cc::Config::adaptive());
         let readme = include_str!("../../README.md");
-        for name in ["adaptive = true", "adapt_moving = true", "adapt_move_v_max = 0.1", "adapt_integral = true", "adapt_gain = 0.1", "boundary_layer = 0.3", "boundary_layer_leave = 0.6", "x3_average = true", "adapt_param = true", "adapt_stop_tol = 5e-5", "ramp_band_scale = 0.5", "rest_predict = true", "adapt_integral_force = true", "correction_pulse = true"] {
+        for name in ["adaptive = true", "adapt_moving = true", "adapt_move_v_max = 0.1", "adapt_integral = true", "adapt_gain = 0.1", "boundary_layer = 0.3", "boundary_layer_leave = 0.6", "x3_average = true", "adapt_param = true", "adapt_stop_tol = 5e-5", "ramp_band_scale = 0.5", "rest_predict = true", "adapt_integral_force = true", "correction_pulse = true", "reverse_via_closed = true"] {
             assert!(readme.contains(&format!("`{name}`")), "README lacks `{name}`");
         }
     }

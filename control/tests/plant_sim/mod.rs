@@ -194,5 +194,8 @@ pub fn env_overrides(mut cfg: Config) -> Config {
     if let Some(v) = get("REST_PREDICT") { cfg.rest_predict = v == "1"; }
     if let Some(v) = get("PULSE") { cfg.correction_pulse = v == "1"; }
     if let Some(v) = get("INTEGRAL_FORCE") { cfg.adapt_integral_force = v == "1"; }
+    if let Some(v) = get("ADAPT_MOVING") { cfg.adapt_moving = v == "1"; }
+    if let Some(v) = get("MOVE_VMAX") { cfg.adapt_move_v_max = v.parse().expect("MOVE_VMAX"); }
+    if let Some(v) = get("REVERSE") { cfg.reverse_via_closed = v == "1"; }
     cfg
 }
