@@ -183,14 +183,14 @@ macro_rules! persist_via {
 }
 persist_via!(f64 => f64, f64; u64 => u64, u64; u32 => u32, u32; i32 => i32, i32; u8 => u8, u8; bool => bool, bool);
 
-impl<const N: usize> Persist for [f64; N] {
+impl<T: Persist + Copy + Default, const N: usize> Persist for [T; N] {
     fn put(&self, w: &mut Writer) {
-        self.iter().for_each(|x| w.f64(*x));
+        self.iter().for_each(|x| x.put(w));
     }
     fn get(r: &mut Reader) -> Result<Self, StateError> {
-        let mut out = [0.0; N];
+        let mut out = [T::default(); N];
         for x in &mut out {
-            *x = r.f64()?;
+            *x = T::get(r)?;
         }
         Ok(out)
     }

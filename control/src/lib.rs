@@ -41,7 +41,7 @@ pub mod valve;
 pub use deactivation::DeactivationMode;
 pub use error::ConfigError;
 pub use params::Params;
-pub use adapt::LoadEstimate;
+pub use adapt::{LoadEstimate, SetPointMemory};
 pub use valve::Valve;
 pub use real::{Precision, Real};
 
@@ -442,6 +442,27 @@ pub struct Config<R = f64> {
     /// decrease (eq. 13) holds with one sample of w = 0 per reversal, as in any
     /// deactivated sample. Default false.
     pub reverse_via_closed: bool,
+    /// Set-point memory (issue 8, `adaptive` with `adapt_integral` only): when a hold at
+    /// which the piston rested within band_leave of x1* ends (x1* held at least
+    /// [`SP_MEMORY_HOLD`]), the load estimate at that x1* is remembered
+    /// ([`adapt::SetPointMemory`], the last [`adapt::SP_MEMORY`] set points); when a later
+    /// step of x1* (by more than [`SP_STEP`]) lands within [`SP_MEMORY_TOL`] of one, the
+    /// set-point integral offset starts at the remembered value instead of 0, so the laws
+    /// aim with the load measured there rather than with the curve the moves in between
+    /// have learnt. Not after ramps (a ramp's end continues the curve the ramp was tracked
+    /// with; switching the set-point load there would kick the hold's first samples).
+    /// Default false.
+    pub sp_memory: bool,
+    /// Landing pulse (issue 8, needs `rest_predict` and `correction_pulse`): after a step
+    /// of x1* (by more than [`SP_STEP`]), while the valves are closed and the piston still
+    /// moves, once the closed-valve x3 average has [`LANDING_SAMPLES`] samples and the
+    /// predicted rest is outside band_enter (and the position rule has not deactivated),
+    /// the timed correction pulse toward x3*(x1*) is started even though the switching
+    /// function is inside the boundary layer. Why: the layer leaves at 0.6 J, 0.2 mm of
+    /// rest position at 16 mm; without this the piston lands up to that far off and the
+    /// correction comes after it has entered the 0.2 mm band, i.e. while holding. With it
+    /// the correction is part of the move. Default false.
+    pub landing_pulse: bool,
     /// PWM period of [`Law::PwmPid`] [s] (rounded up to whole samples). Default 0.01.
     pub pwm_period: R,
     /// PID proportional gain [1/m] (duty per metre of error). Default 1000.
@@ -505,6 +526,8 @@ impl Default for Config<f64> {
             adapt_integral_force: false,
             correction_pulse: false,
             reverse_via_closed: false,
+            sp_memory: false,
+            landing_pulse: false,
             pwm_period: 0.01,
             pid_kp: 1000.0,
             pid_ki: 0.0,
@@ -556,6 +579,11 @@ impl Config<f64> {
             // (the 8 mm hold: 9 -> 4 misses; 16 mm 24 -> 28, seed-to-seed scatter); fmpy
             // suite 137 -> 143/148 (8 mm hold 31 -> 37/37).
             reverse_via_closed: true,
+            // Issue 8, holding metric, 12 plant seeds x 11 cases (660 holds): 627 -> 642 with
+            // the memory alone, 630 with the landing pulse alone, 652 with both (the 16 mm
+            // hold: 28 -> 6 misses); fmpy suite 143 -> 145/148.
+            sp_memory: true,
+            landing_pulse: true,
             ..Config::default()
         }
     }
@@ -565,6 +593,20 @@ impl Config<f64> {
         Config { law: Law::PwmPid, ..Config::default() }
     }
 }
+
+/// A change of x1* by more than this is a step (a new move), not a ramp [m]
+/// ([`Config::sp_memory`], [`Config::landing_pulse`]).
+pub const SP_STEP: f64 = 0.1e-3;
+
+/// Set-point memory: a set point within this of a remembered one is the same [m].
+pub const SP_MEMORY_TOL: f64 = 20e-6;
+
+/// Set-point memory: a hold is remembered only if x1* was held this long [s].
+pub const SP_MEMORY_HOLD: f64 = 0.05;
+
+/// Landing pulse: closed-valve x3 samples averaged before the predicted rest is judged
+/// (the mean of 12 samples: 0.03 mm of rest position at 16 mm, against 0.1 mm for one).
+pub const LANDING_SAMPLES: u32 = 12;
 
 /// Averaged air samples before a boundary-layer hold may end (noise of the mean).
 const MIN_LAYER_SAMPLES: u32 = 4;
@@ -648,6 +690,8 @@ impl<R: Real> Config<R> {
             adapt_integral_force: self.adapt_integral_force,
             correction_pulse: self.correction_pulse,
             reverse_via_closed: self.reverse_via_closed,
+            sp_memory: self.sp_memory,
+            landing_pulse: self.landing_pulse,
             pwm_period: S::of(self.pwm_period.to_f64()),
             pid_kp: S::of(self.pid_kp.to_f64()),
             pid_ki: S::of(self.pid_ki.to_f64()),
@@ -873,6 +917,20 @@ pub struct ControllerState {
     /// Set-point integral action: the piston has rested in this hold (the set-point load
     /// is frozen against data updates from then on).
     pub sp_engaged: bool,
+    /// Set-point memory: remembered set points [m] ([`SetPointMemory::x`]).
+    pub mem_x: [f64; adapt::SP_MEMORY],
+    /// Set-point memory: remembered loads [N] ([`SetPointMemory::f`]).
+    pub mem_f: [f64; adapt::SP_MEMORY],
+    /// Set-point memory: entry time stamps (0 empty).
+    pub mem_age: [u32; adapt::SP_MEMORY],
+    /// Set-point memory: stores so far.
+    pub mem_clock: u32,
+    /// Set-point memory: the piston's last rest in this hold was within band_leave.
+    pub hold_rested: bool,
+    /// Samples x1* has been held.
+    pub sp_held: u32,
+    /// The current x1* came by a step.
+    pub after_step: bool,
     /// Timed correction pulse: samples left (`correction_pulse`).
     pub pulse_left: u32,
     /// Timed correction pulse: direction (1 supply, −1 exhaust, 0 none).
@@ -912,6 +970,15 @@ pub struct Controller<R = f64> {
     sp_bias: R,
     sp_ref: R,
     sp_engaged: bool,
+    /// Set-point memory ([`Config::sp_memory`]).
+    memory: SetPointMemory<R>,
+    /// The piston rested within band_leave of x1* in this hold (its last rest).
+    hold_rested: bool,
+    /// Samples x1* has been held (saturating).
+    sp_held: u32,
+    /// The current x1* came by a step (not a ramp).
+    after_step: bool,
+    memory_hold_samples: u32,
     pulse_left: u32,
     pulse_dir: i32,
     integral_samples: u32,
@@ -1012,6 +1079,11 @@ impl<R: Real> Controller<R> {
             sp_bias: R::ZERO,
             sp_ref: -R::ONE,
             sp_engaged: false,
+            memory: SetPointMemory::default(),
+            hold_rested: false,
+            sp_held: 0,
+            after_step: false,
+            memory_hold_samples: samples(SP_MEMORY_HOLD, p64.Ts),
             pulse_left: 0,
             pulse_dir: 0,
             integral_samples: samples(cfg64.adapt_integral_period, p64.Ts).max(1),
@@ -1045,9 +1117,10 @@ impl<R: Real> Controller<R> {
         &self.load
     }
 
-    /// Back to the nominal load curve (forget what was learnt).
+    /// Back to the nominal load curve (forget what was learnt, the set-point memory too).
     pub fn reset_load_estimate(&mut self) {
         self.load.reset();
+        self.memory = SetPointMemory::default();
     }
 
     /// Set the load estimate (e.g. one learnt earlier), each knot clamped to ±adapt_bound;
@@ -1118,6 +1191,13 @@ impl<R: Real> Controller<R> {
             sp_bias: self.sp_bias.to_f64(),
             sp_ref: self.sp_ref.to_f64(),
             sp_engaged: self.sp_engaged,
+            mem_x: self.memory.x.map(R::to_f64),
+            mem_f: self.memory.f.map(R::to_f64),
+            mem_age: self.memory.age,
+            mem_clock: self.memory.clock,
+            hold_rested: self.hold_rested,
+            sp_held: self.sp_held,
+            after_step: self.after_step,
             pulse_left: self.pulse_left,
             pulse_dir: self.pulse_dir,
         }
@@ -1163,6 +1243,13 @@ impl<R: Real> Controller<R> {
         self.sp_bias = R::of(s.sp_bias);
         self.sp_ref = R::of(s.sp_ref);
         self.sp_engaged = s.sp_engaged;
+        self.memory.x = s.mem_x.map(R::of);
+        self.memory.f = s.mem_f.map(R::of);
+        self.memory.age = s.mem_age;
+        self.memory.clock = s.mem_clock;
+        self.hold_rested = s.hold_rested;
+        self.sp_held = s.sp_held;
+        self.after_step = s.after_step;
         self.pulse_left = s.pulse_left;
         self.pulse_dir = s.pulse_dir.signum();
         // Derived state: recomputed from cfg and x1* by the next step.
@@ -1245,7 +1332,7 @@ impl<R: Real> Controller<R> {
     /// closed with the boundary-layer hold on.
     // `!(a <= b)` on purpose: a NaN distance must take the "not within" branch.
     #[allow(clippy::manual_clamp, clippy::too_many_arguments, clippy::neg_cmp_op_on_partial_ord)]
-    fn pulse(&mut self, w: R, mode: Mode, pred: Option<(R, R)>, x3: R, pressure: R, xr: R, adaptive: bool) -> (R, Mode) {
+    fn pulse(&mut self, w: R, mode: Mode, pred: Option<(R, R)>, x3: R, pressure: R, xr: R, adaptive: bool, land: bool) -> (R, Mode) {
         let p = self.cfg.params;
         let range = R::of(PULSE_RANGE);
         if !self.cfg.correction_pulse || !adaptive {
@@ -1262,11 +1349,13 @@ impl<R: Real> Controller<R> {
         }
         self.pulse_dir = 0;
         let Some((xp, x3s)) = pred else { return (w, mode) };
+        let dx = x3s - x3;
+        let supply = dx > R::ZERO;
+        // A landing pulse (Config::landing_pulse) opens where the laws' layer holds.
+        let w = if land && w == R::ZERO { if supply { p.Umax } else { -p.Umax } } else { w };
         if w == R::ZERO || self.driver.valve != Valve::Closed || !((xp - xr).abs() <= range) {
             return (w, mode);
         }
-        let dx = x3s - x3;
-        let supply = dx > R::ZERO;
         if supply != (w > R::ZERO) {
             return (w, mode);
         }
@@ -1521,12 +1610,32 @@ impl<R: Real> Controller<R> {
         let mut learn_hold = false;
         let integral = adaptive && self.cfg.adapt_integral;
         if integral && !((xr - self.sp_ref).abs() <= R::of(SP_TOL)) {
-            // A new set point (or a moving one): no offset.
+            // A new set point (or a moving one): no offset, or the remembered one.
+            let step_in = !((xr - self.sp_ref).abs() <= R::of(SP_STEP));
+            let tol = R::of(SP_MEMORY_TOL);
+            if self.cfg.sp_memory && self.hold_rested && self.sp_held >= self.memory_hold_samples {
+                // The hold that ends: its set point and the estimate there (learnt at rest).
+                let xo = self.sp_ref;
+                self.memory.store(xo, model::fl(&p, xo) + self.load.correction(&p, xo), tol);
+            }
             self.sp_bias = R::ZERO;
             self.sp_ref = xr;
             self.sp_engaged = false;
+            self.hold_rested = false;
+            self.sp_held = 0;
+            self.after_step = step_in;
+            if self.cfg.sp_memory && step_in {
+                if let Some((xm, fm)) = self.memory.recall(xr, tol) {
+                    let f = fm + model::fl_prime(&p, xr) * (xr - xm);
+                    let b = f - (model::fl(&p, xr) + self.load.correction(&p, xr));
+                    let bound = self.cfg.adapt_bound;
+                    self.sp_bias = if b.is_finite() { b.max(-bound).min(bound) } else { R::ZERO };
+                }
+            }
         }
+        self.sp_held = self.sp_held.saturating_add(1);
         if integral && rest {
+            self.hold_rested = (x1 - xr).abs() <= self.cfg.band_leave;
             // The set-point load that brought the piston to this rest is what the integral
             // steps correct: from now on in this hold, data updates do not move it.
             self.sp_engaged = true;
@@ -1741,7 +1850,17 @@ impl<R: Real> Controller<R> {
             }
         };
         let (w, mode) = if off { (R::ZERO, Mode::Deactivated) } else { (w_law, mode) };
-        let (w, mode) = self.pulse(w, mode, pred, x3_law, m.pressure, xr, adaptive);
+        // Config::landing_pulse: the predicted rest of a step's move, judged on the
+        // averaged air while the piston still moves, outside band_enter.
+        let land = self.cfg.landing_pulse
+            && integral
+            && self.after_step
+            && !ramping
+            && !off
+            && self.rest.still < need
+            && self.x3_n >= LANDING_SAMPLES
+            && matches!(pred, Some((xp, _)) if (xp - xr).abs() > self.thresholds.band_enter);
+        let (w, mode) = self.pulse(w, mode, pred, x3_law, m.pressure, xr, adaptive, land);
         // Config::reverse_via_closed: no direct Supply <-> Exhaust.
         let want = Valve::from_w(w);
         let reversal = want != Valve::Closed && self.driver.valve != Valve::Closed && want != self.driver.valve;

@@ -39,6 +39,77 @@ fn estimator_starts_nominal_resets_and_stays_bounded() {
 }
 
 #[test]
+fn set_point_memory_stores_recalls_and_replaces_the_oldest() {
+    let tol = clutch_control::SP_MEMORY_TOL;
+    let mut m = clutch_control::SetPointMemory::<f64>::default();
+    assert_eq!(m.recall(0.016, tol), None, "starts empty");
+    m.store(0.016, 2400.0, tol);
+    assert_eq!(m.recall(0.016 + 0.5 * tol, tol), Some((0.016, 2400.0)));
+    assert_eq!(m.recall(0.016 + 2.0 * tol, tol), None, "outside the tolerance");
+    // The same set point again replaces its entry (no duplicate).
+    m.store(0.016 + 0.5 * tol, 2410.0, tol);
+    assert_eq!(m.recall(0.016, tol), Some((0.016 + 0.5 * tol, 2410.0)));
+    assert_eq!(m.age.iter().filter(|a| **a > 0).count(), 1);
+    // Non-finite values are not stored.
+    m.store(f64::NAN, 1.0, tol);
+    m.store(0.008, f64::INFINITY, tol);
+    assert_eq!(m.recall(0.008, tol), None);
+    // Full: the oldest entry (16 mm, stored first) goes.
+    for (i, x) in [0.006, 0.008, 0.024, 0.012].into_iter().enumerate() {
+        m.store(x, 100.0 * i as f64, tol);
+    }
+    assert_eq!(m.recall(0.016, tol), None, "oldest replaced");
+    for x in [0.006, 0.008, 0.024, 0.012] {
+        assert!(m.recall(x, tol).is_some(), "{x}");
+    }
+    // The controller forgets it with the load estimate.
+    let mut c = Controller::<f64>::new(&Config::adaptive()).unwrap();
+    let mut st = c.state();
+    st.mem_x = [0.016, 0.0, 0.0, 0.0];
+    st.mem_f = [2400.0, 0.0, 0.0, 0.0];
+    st.mem_age = [1, 0, 0, 0];
+    c.restore(&st);
+    assert_eq!(c.state().mem_age, [1, 0, 0, 0], "restored");
+    c.reset_load_estimate();
+    assert_eq!(c.state().mem_age, [0; 4], "reset with the estimate");
+}
+
+/// A remembered set point is used when a later step lands on it: the hold starts with the
+/// set-point load the previous hold ended with, not with the curve the moves left.
+#[test]
+fn set_point_memory_recalled_on_a_step_not_on_a_ramp() {
+    let cfg = Config::adaptive();
+    let pp = plant_params([1.3, 1.3, 0.7], 11);
+    let mut ctl = Controller::<f64>::new(&cfg).unwrap();
+    let mut plant = clutch_plant::Plant::new(pp, clutch_plant::Init::AtRest { x1: 6e-3 }, 0.0).unwrap();
+    let mut stored = None;
+    let mut fl_16_second = None;
+    for k in 0..6000usize {
+        let t = k as f64 * TS;
+        let m = Measurement { position: plant.measured_position(), pressure: plant.measured_pressure(), age: 0 };
+        let o = ctl.step(m, reference(t));
+        let st = ctl.state();
+        if stored.is_none() && (t - 1.302).abs() < 0.5 * TS {
+            // The 16 mm hold of the first sequence has just ended: remembered.
+            let i = st.mem_x.iter().position(|x| (x - 0.016).abs() < 1e-9).expect("16 mm remembered");
+            stored = Some(st.mem_f[i]);
+        }
+        if (t - 3.801).abs() < 0.5 * TS {
+            fl_16_second = Some(o.fl_ref);
+        }
+        // On the ramp (a new x1* every sample) nothing is recalled: no offset.
+        if t > 1.31 && t < 2.29 {
+            assert_eq!(st.sp_bias, 0.0, "t = {t}");
+        }
+        plant.set_valves(o.valve.supply_open(), o.valve.exhaust_open());
+        plant.advance(TS).unwrap();
+    }
+    let (f_mem, f_now) = (stored.unwrap(), fl_16_second.unwrap());
+    // The second sequence's 16 mm step aims with the remembered load.
+    assert!((f_now - f_mem).abs() < 1e-6, "fl_ref {f_now} vs remembered {f_mem}");
+}
+
+#[test]
 fn correction_curve_formulas() {
     let p = clutch_control::Params::default();
     let mut e = LoadEstimate::default();
@@ -203,8 +274,9 @@ fn switch_window_unreachable(pp: &clutch_plant::Params, hold: usize) -> bool {
 /// `cosim.holding_switch_rate`: from the piston's arrival, the move's own closing excluded; no
 /// waiver needed). The fmpy suite (tests/python/test_adaptive.py) runs the same target over a
 /// wider spread as a strict expected failure.
+// Passes since sp_memory and landing_pulse (plant seed 11). Over 12 plant seeds
+// (scripts/issue8_spread.py 11 ... 22) 652 of the 660 holds meet it: see the README.
 #[test]
-#[ignore = "issue-8 target not met on every case yet: see the report and adaptive_cases"]
 fn issue8_full_target() {
     let mut fails = vec![];
     for sc in cases() {
