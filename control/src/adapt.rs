@@ -293,7 +293,7 @@ pub struct SetPointMemory<R = f64> {
     pub f: [R; SP_MEMORY],
     /// Time stamp of each entry (0: empty): the oldest is replaced first.
     pub age: [u32; SP_MEMORY],
-    /// Stores so far (the time stamp of the next one, saturating).
+    /// Time stamp of the last store (stores so far; renumbered before it would overflow).
     pub clock: u32,
 }
 
@@ -309,6 +309,15 @@ impl<R: Real> SetPointMemory<R> {
     pub fn store(&mut self, x: R, f: R, tol: R) {
         if !(x.is_finite() && f.is_finite()) {
             return;
+        }
+        if self.clock == u32::MAX {
+            // Renumber the entries 1..=SP_MEMORY in their order (empty ones stay 0) so the
+            // newest keeps the highest stamp: ordering survives any number of stores.
+            let old = self.age;
+            for a in self.age.iter_mut().filter(|a| **a > 0) {
+                *a = old.iter().filter(|b| **b > 0 && **b <= *a).count() as u32;
+            }
+            self.clock = SP_MEMORY as u32;
         }
         self.clock = self.clock.saturating_add(1);
         let same = self.age.iter().zip(self.x.iter()).position(|(a, xi)| *a > 0 && (*xi - x).abs() <= tol);

@@ -437,7 +437,9 @@ pub struct Config<R = f64> {
     /// seen at the end of moves (exhaust → supply for a sample, then closed: three
     /// transitions) are the switching function jumping across the 0.3 J layer on the
     /// 0.35 J noise of one x3 sample, and the brake they apply is 0.25 J, inside that
-    /// noise. Passing through closed lets the boundary layer see the averaged air first.
+    /// noise. Passing through closed gives the laws one more sample, on the next x3 (not
+    /// yet the closed-valve average: that needs the dead time to pass; holding closed until
+    /// it has 4 samples was tried and lost, 652 -> 646 of 660 holds in the issue-8 spread).
     /// The law's sign is still applied from the next sample on, so the global law's V2
     /// decrease (eq. 13) holds with one sample of w = 0 per reversal, as in any
     /// deactivated sample. Default false.
@@ -453,12 +455,15 @@ pub struct Config<R = f64> {
     /// with; switching the set-point load there would kick the hold's first samples).
     /// Default false.
     pub sp_memory: bool,
-    /// Landing pulse (issue 8, needs `rest_predict` and `correction_pulse`): after a step
+    /// Landing pulse (issue 8, needs `adaptive`, `adapt_integral`, `x3_average`,
+    /// `rest_predict` and `correction_pulse`; the recommended adaptive setting has them all):
+    /// after a step
     /// of x1* (by more than [`SP_STEP`]), while the valves are closed and the piston still
     /// moves, once the closed-valve x3 average has [`LANDING_SAMPLES`] samples and the
     /// predicted rest is outside band_enter (and the position rule has not deactivated),
     /// the timed correction pulse toward x3*(x1*) is started even though the switching
-    /// function is inside the boundary layer. Why: the layer leaves at 0.6 J, 0.2 mm of
+    /// function is inside the boundary layer. Disarmed at the first rest within band_leave
+    /// of x1* (the move has landed; later corrections are the hold's). Why: the layer leaves at 0.6 J, 0.2 mm of
     /// rest position at 16 mm; without this the piston lands up to that far off and the
     /// correction comes after it has entered the 0.2 mm band, i.e. while holding. With it
     /// the correction is part of the move. Default false.
@@ -1121,6 +1126,9 @@ impl<R: Real> Controller<R> {
     pub fn reset_load_estimate(&mut self) {
         self.load.reset();
         self.memory = SetPointMemory::default();
+        // The current hold's rests were learnt into the estimate just forgotten: not to be
+        // remembered when it ends.
+        self.hold_rested = false;
     }
 
     /// Set the load estimate (e.g. one learnt earlier), each knot clamped to ±adapt_bound;
@@ -1246,7 +1254,9 @@ impl<R: Real> Controller<R> {
         self.memory.x = s.mem_x.map(R::of);
         self.memory.f = s.mem_f.map(R::of);
         self.memory.age = s.mem_age;
-        self.memory.clock = s.mem_clock;
+        // A clock behind its entries' stamps (a forged or corrupted state) would make the
+        // next store look older than they are.
+        self.memory.clock = s.mem_age.iter().fold(s.mem_clock, |c, a| c.max(*a));
         self.hold_rested = s.hold_rested;
         self.sp_held = s.sp_held;
         self.after_step = s.after_step;
@@ -1551,6 +1561,9 @@ impl<R: Real> Controller<R> {
             self.filter.reset();
             self.deact_latched = false;
             self.rest = RestDetector::default();
+            // A hold interrupted by a fault is not remembered, and no landing is pending.
+            self.hold_rested = false;
+            self.after_step = false;
             self.x3_mean = R::ZERO;
             self.x3_n = 0;
             self.layer_off = false;
@@ -1636,6 +1649,10 @@ impl<R: Real> Controller<R> {
         self.sp_held = self.sp_held.saturating_add(1);
         if integral && rest {
             self.hold_rested = (x1 - xr).abs() <= self.cfg.band_leave;
+            if self.hold_rested {
+                // Landed: the landing pulse (Config::landing_pulse) is for the move only.
+                self.after_step = false;
+            }
             // The set-point load that brought the piston to this rest is what the integral
             // steps correct: from now on in this hold, data updates do not move it.
             self.sp_engaged = true;

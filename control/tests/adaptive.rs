@@ -62,14 +62,22 @@ fn set_point_memory_stores_recalls_and_replaces_the_oldest() {
     for x in [0.006, 0.008, 0.024, 0.012] {
         assert!(m.recall(x, tol).is_some(), "{x}");
     }
+    // At the end of the clock the stamps are renumbered: the oldest (6 mm) still goes first.
+    m.clock = u32::MAX;
+    m.store(0.020, 1.0, tol);
+    assert_eq!(m.recall(0.006, tol), None, "oldest replaced after the renumbering");
+    assert!(m.age.iter().all(|a| *a >= 1 && *a <= 5), "{:?}", m.age);
+    assert_eq!(m.recall(0.020, tol), Some((0.020, 1.0)));
     // The controller forgets it with the load estimate.
     let mut c = Controller::<f64>::new(&Config::adaptive()).unwrap();
     let mut st = c.state();
     st.mem_x = [0.016, 0.0, 0.0, 0.0];
     st.mem_f = [2400.0, 0.0, 0.0, 0.0];
     st.mem_age = [1, 0, 0, 0];
+    st.mem_clock = 0; // behind its entry: restored as at least the newest stamp
     c.restore(&st);
     assert_eq!(c.state().mem_age, [1, 0, 0, 0], "restored");
+    assert_eq!(c.state().mem_clock, 1);
     c.reset_load_estimate();
     assert_eq!(c.state().mem_age, [0; 4], "reset with the estimate");
 }
@@ -97,8 +105,9 @@ fn set_point_memory_recalled_on_a_step_not_on_a_ramp() {
         if (t - 3.801).abs() < 0.5 * TS {
             fl_16_second = Some(o.fl_ref);
         }
-        // On the ramp (a new x1* every sample) nothing is recalled: no offset.
-        if t > 1.31 && t < 2.29 {
+        // On the ramp (a new x1* every sample) nothing is recalled: no offset. Its first
+        // samples (15.992, 15.984 mm) are the ones within reach of the remembered 16 mm.
+        if t > 1.3 + 0.5 * TS && t < 2.29 {
             assert_eq!(st.sp_bias, 0.0, "t = {t}");
         }
         plant.set_valves(o.valve.supply_open(), o.valve.exhaust_open());
