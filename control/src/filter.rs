@@ -71,3 +71,69 @@ impl<R: Real> VelocityFilter<R> {
 pub fn x3_from_measurement<R: Real>(p: &Params<R>, position: R, pressure: R) -> R {
     pressure * volume(p, position)
 }
+
+/// Forgetting of [`X3Track`]: each older sample weighs 15/16 of the next (a memory of
+/// about 16 samples, 16 ms at 1 kHz).
+pub const X3_TRACK_FORGET: f64 = 0.9375;
+/// Samples [`X3Track`] needs before its fit replaces the raw sample (a line through 2
+/// points is no better than the newest point).
+pub const X3_TRACK_MIN: u32 = 3;
+
+/// Open-valve x3 tracker (issue 8, `Config::x3_track`): the value at the newest sample of
+/// a straight line fitted by exponentially weighted least squares to the measured x3 of
+/// the current valve opening. Why a line: with one valve open the air flows at a nearly
+/// constant rate (choked, or slowly varying with p) so x3 is nearly linear over 16 ms,
+/// while one sample carries 1 kPa of pressure noise, 0.35 J of x3 at 16 mm, as much as
+/// the 0.3 J boundary layer the closing decision is taken on. The fit's value at the
+/// newest sample has about a third of that variance after 16 samples; its bias is the
+/// curvature of x3 over that memory (the flow changes with p over hundreds of ms).
+///
+/// Weighted sums over the samples k = 0 (newest), 1, 2, ... with weights λ^k and time
+/// t = −k: S0 = Σw, S1 = Σw·t, S2 = Σw·t², Sy = Σw·y, Sty = Σw·t·y, with y = x3 − y0
+/// relative to the opening's first sample y0 (f32: the sums stay tens of joules, not
+/// thousands). Each sample shifts t by −1 (S1 −= S0, S2 −= 2·S1 − S0, Sty −= Sy), weighs
+/// them by λ and adds the new sample at t = 0; the fitted value at t = 0 is
+/// (S2·Sy − S1·Sty)/(S0·S2 − S1²).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct X3Track<R = f64> {
+    /// S0, S1, S2, Sy, Sty (see the type's doc).
+    pub s: [R; 5],
+    /// First sample of the opening [J] (the origin of y).
+    pub y0: R,
+    /// Samples in the fit (saturating).
+    pub n: u32,
+}
+
+impl<R: Real> X3Track<R> {
+    /// Forget the opening (the next sample starts a new fit).
+    pub fn reset(&mut self) {
+        *self = X3Track { s: [R::ZERO; 5], y0: R::ZERO, n: 0 };
+    }
+
+    /// Add a measured x3 [J] (finite); returns the fitted x3 at this sample, or the sample
+    /// itself until [`X3_TRACK_MIN`] samples are in (or if the fit is degenerate).
+    #[allow(clippy::neg_cmp_op_on_partial_ord)]
+    pub fn update(&mut self, x3: R) -> R {
+        if self.n == 0 {
+            self.y0 = x3;
+        }
+        let lam = R::of(X3_TRACK_FORGET);
+        let [s0, s1, s2, sy, sty] = self.s;
+        let y = x3 - self.y0;
+        // Shift the old samples one period back (t -> t - 1), forget, add the new at t = 0.
+        let n1 = s1 - s0;
+        let n2 = s2 - (s1 + s1) + s0;
+        let nty = sty - sy;
+        self.s = [lam * s0 + R::ONE, lam * n1, lam * n2, lam * sy + y, lam * nty];
+        self.n = self.n.saturating_add(1);
+        let [s0, s1, s2, sy, sty] = self.s;
+        let det = s0 * s2 - s1 * s1;
+        let fit = (s2 * sy - s1 * sty) / det + self.y0;
+        // det > 0 from 2 distinct samples on; `!(det > 0)` also catches NaN.
+        if self.n < X3_TRACK_MIN || !(det > R::ZERO) || !fit.is_finite() {
+            x3
+        } else {
+            fit
+        }
+    }
+}

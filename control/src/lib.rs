@@ -50,7 +50,7 @@ use eps::EpsTable;
 use error::{non_negative, positive};
 use adapt::RestDetector;
 use cache::{Consts, SetPoint};
-use filter::VelocityFilter;
+use filter::{VelocityFilter, X3Track};
 use pwm::{PwmGains, PwmPid};
 use valve::ValveDriver;
 
@@ -414,7 +414,10 @@ pub struct Config<R = f64> {
     /// fl_est'(x1*)·(x1* − x1) − fl_est(x1*), instead of the step −K·(x1 − x1*). Why: K
     /// attributes all of the rest offset to load error, but part of it is where the
     /// boundary layer closed (|s| up to 0.3 J, 0.09 mm at 16 mm); at 16 mm a 0.24 mm rest
-    /// stepped 29 N where 15 N were off, and the correction took several pulses.
+    /// stepped 29 N where 15 N were off, and the correction took several pulses. Only the
+    /// first step of a rest phase is the force step; the later ones of the same rest (the
+    /// piston has not moved: the first did not make the law act) are −K·(x1 − x1*), so a
+    /// rest held off x1* by the boundary layer alone is still corrected.
     /// Default false.
     pub adapt_integral_force: bool,
     /// Timed correction pulse (issue 8, `adaptive` and `rest_predict` only): when a law
@@ -468,6 +471,15 @@ pub struct Config<R = f64> {
     /// correction comes after it has entered the 0.2 mm band, i.e. while holding. With it
     /// the correction is part of the move. Default false.
     pub landing_pulse: bool,
+    /// Open-valve x3 tracking (issue 8, `adaptive` only): while one valve has been open
+    /// for longer than the dead time, the laws take x3 from a line fitted to this
+    /// opening's measured x3 ([`filter::X3Track`], about 16 samples of memory) instead of
+    /// the newest sample. Why: the closing decision at the end of a move is the switching
+    /// function entering the 0.3 J boundary layer, and one x3 sample carries 0.35 J of
+    /// pressure noise (1 kPa): the exhaust closed on a noise dip up to 0.15 mm early, a
+    /// rest inside the band the hysteresis then held, and the integral step corrected it
+    /// with a pulse while holding (the 16 mm hold's misses). Default false.
+    pub x3_track: bool,
     /// PWM period of [`Law::PwmPid`] [s] (rounded up to whole samples). Default 0.01.
     pub pwm_period: R,
     /// PID proportional gain [1/m] (duty per metre of error). Default 1000.
@@ -533,6 +545,7 @@ impl Default for Config<f64> {
             reverse_via_closed: false,
             sp_memory: false,
             landing_pulse: false,
+            x3_track: false,
             pwm_period: 0.01,
             pid_kp: 1000.0,
             pid_ki: 0.0,
@@ -589,6 +602,11 @@ impl Config<f64> {
             // hold: 28 -> 6 misses); fmpy suite 143 -> 145/148.
             sp_memory: true,
             landing_pulse: true,
+            // Issue 8, holding metric, 12 plant seeds x 11 cases (660 holds): 652 -> 651 alone,
+            // 653 with the integral's later stiffness steps (alone 651); the 16 mm hold 6 -> 0
+            // misses, worst steady error 0.201 -> 0.158 mm; fmpy suite 145 -> 147/148 (fixed
+            // 0.2 s window 133 -> 147).
+            x3_track: true,
             ..Config::default()
         }
     }
@@ -697,6 +715,7 @@ impl<R: Real> Config<R> {
             reverse_via_closed: self.reverse_via_closed,
             sp_memory: self.sp_memory,
             landing_pulse: self.landing_pulse,
+            x3_track: self.x3_track,
             pwm_period: S::of(self.pwm_period.to_f64()),
             pid_kp: S::of(self.pid_kp.to_f64()),
             pid_ki: S::of(self.pid_ki.to_f64()),
@@ -905,6 +924,12 @@ pub struct ControllerState {
     pub x3_mean: f64,
     /// Closed-valve air averaging: number of samples.
     pub x3_n: u32,
+    /// Open-valve x3 tracking ([`filter::X3Track`]): the weighted sums S0, S1, S2, Sy, Sty.
+    pub x3_track_s: [f64; 5],
+    /// Open-valve x3 tracking: the opening's first sample [J].
+    pub x3_track_y0: f64,
+    /// Open-valve x3 tracking: samples in the fit.
+    pub x3_track_n: u32,
     /// Boundary-layer hold active.
     pub layer_off: bool,
     /// PWM baseline: sample index in the period.
@@ -967,6 +992,7 @@ pub struct Controller<R = f64> {
     move_samples: u32,
     x3_mean: R,
     x3_n: u32,
+    x3_track: X3Track<R>,
     layer_off: bool,
     load: LoadEstimate<R>,
     rest: RestDetector<R>,
@@ -1067,6 +1093,7 @@ impl<R: Real> Controller<R> {
             move_samples: samples(cfg64.adapt_move_settle, p64.Ts),
             x3_mean: R::ZERO,
             x3_n: 0,
+            x3_track: X3Track::default(),
             layer_off: false,
             load: LoadEstimate::default(),
             rest: RestDetector::default(),
@@ -1191,6 +1218,9 @@ impl<R: Real> Controller<R> {
             rest_anchor: self.rest.anchor.to_f64(),
             x3_mean: self.x3_mean.to_f64(),
             x3_n: self.x3_n,
+            x3_track_s: self.x3_track.s.map(|v| v.to_f64()),
+            x3_track_y0: self.x3_track.y0.to_f64(),
+            x3_track_n: self.x3_track.n,
             layer_off: self.layer_off,
             pwm_phase: self.pwm.phase,
             pwm_on: self.pwm.on,
@@ -1243,6 +1273,7 @@ impl<R: Real> Controller<R> {
         self.rest.anchor = R::of(s.rest_anchor);
         self.x3_mean = R::of(s.x3_mean);
         self.x3_n = s.x3_n;
+        self.x3_track = X3Track { s: s.x3_track_s.map(R::of), y0: R::of(s.x3_track_y0), n: s.x3_track_n };
         self.layer_off = s.layer_off;
         self.pwm.phase = s.pwm_phase;
         self.pwm.on = s.pwm_on;
@@ -1295,7 +1326,12 @@ impl<R: Real> Controller<R> {
             let mut step = -k * d;
             let stop = self.cfg.adapt_stop_tol;
             let at_stop = x1 > p.stroke - stop || x1 < stop;
-            if self.cfg.adapt_integral_force && !at_stop {
+            // Only the rest's first step: the force step is idempotent (it sets the load to
+            // the measured one), so where the estimate already agrees with the data it is
+            // zero, and a rest held off x1* by the boundary layer alone would stay there for
+            // good (0.21-0.24 mm at 24 mm, Kl -30 %). The later steps of the same rest (the
+            // piston has not moved since) integrate -K·(x1 - x1*).
+            if self.cfg.adapt_integral_force && !at_stop && n == SP_FIRST {
                 // The load at x1 is measured (eq. 2 at rest); carried to x1* along the
                 // estimated slope, it is the set-point load the law needs.
                 let v = model::volume(&p, x1);
@@ -1566,6 +1602,7 @@ impl<R: Real> Controller<R> {
             self.after_step = false;
             self.x3_mean = R::ZERO;
             self.x3_n = 0;
+            self.x3_track.reset();
             self.layer_off = false;
             self.pwm = PwmPid { integral: R::ZERO, ..PwmPid::default() };
             self.pulse_left = 0;
@@ -1607,7 +1644,15 @@ impl<R: Real> Controller<R> {
             self.x3_mean = R::ZERO;
             self.x3_n = 0;
         }
-        let x3_law = if self.x3_n > 0 { self.x3_mean } else { x3_est };
+        // Open-valve tracking (Config::x3_track): the line fit over this opening.
+        let open = if self.driver.valve != Valve::Closed { self.driver.held } else { 0 };
+        let x3_open = if adaptive && self.cfg.x3_track && open > self.dead_samples && x3_meas.is_finite() {
+            self.x3_track.update(x3_meas)
+        } else {
+            self.x3_track.reset();
+            x3_est
+        };
+        let x3_law = if self.x3_n > 0 { self.x3_mean } else { x3_open };
         // Rest detection and learning (before the law, so it uses this sample).
         let need = self.dead_samples.saturating_add(self.settle_samples);
         let rest = self.rest.informative(

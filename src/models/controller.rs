@@ -18,7 +18,7 @@ use clutch_control as cc;
 
 persist_struct!(cc::ControllerState {
     filter_x, filter_v, filter_ready, valve, valve_held, switch_count, deact_latched, fault, good_count,
-    prev_pressure, stuck_count, prev_position, prev_ref, stuck_position_count, load_c, load_theta, load_info, load_rhs, rest_still, rest_n, rest_anchor, x3_mean, x3_n, layer_off, pwm_phase,
+    prev_pressure, stuck_count, prev_position, prev_ref, stuck_position_count, load_c, load_theta, load_info, load_rhs, rest_still, rest_n, rest_anchor, x3_mean, x3_n, x3_track_s, x3_track_y0, x3_track_n, layer_off, pwm_phase,
     pwm_on, pwm_dir, pid_integral, sp_bias, sp_ref, sp_engaged, mem_x, mem_f, mem_age, mem_clock, hold_rested,
     sp_held, after_step, pulse_left, pulse_dir,
 });
@@ -249,7 +249,7 @@ impl Model for Controller {
         x3_average => cfg.x3_average, nan_is_sensor_fault => nan_is_sensor_fault, adapt_param => cfg.adapt_param,
         rest_predict => cfg.rest_predict, adapt_integral_force => cfg.adapt_integral_force,
         correction_pulse => cfg.correction_pulse, reverse_via_closed => cfg.reverse_via_closed,
-        sp_memory => cfg.sp_memory, landing_pulse => cfg.landing_pulse,
+        sp_memory => cfg.sp_memory, landing_pulse => cfg.landing_pulse, x3_track => cfg.x3_track,
     });
 
     /// Before the first sample the valves are closed and nothing has been computed (zeros).
@@ -382,7 +382,7 @@ mod tests {
     #[test]
     fn readme_adaptive_parameters_are_config_adaptive() {
         let mut m = Controller::new();
-        for (v, x) in [(BooleanIn::adaptive, true), (BooleanIn::adapt_moving, true), (BooleanIn::adapt_integral, true), (BooleanIn::x3_average, true), (BooleanIn::adapt_param, true), (BooleanIn::rest_predict, true), (BooleanIn::adapt_integral_force, true), (BooleanIn::correction_pulse, true), (BooleanIn::reverse_via_closed, true), (BooleanIn::sp_memory, true), (BooleanIn::landing_pulse, true)] {
+        for (v, x) in [(BooleanIn::adaptive, true), (BooleanIn::adapt_moving, true), (BooleanIn::adapt_integral, true), (BooleanIn::x3_average, true), (BooleanIn::adapt_param, true), (BooleanIn::rest_predict, true), (BooleanIn::adapt_integral_force, true), (BooleanIn::correction_pulse, true), (BooleanIn::reverse_via_closed, true), (BooleanIn::sp_memory, true), (BooleanIn::landing_pulse, true), (BooleanIn::x3_track, true)] {
             m.set_boolean(v, x);
         }
         for (v, x) in [(RealIn::adapt_move_v_max, 0.1), (RealIn::adapt_gain, 0.1), (RealIn::boundary_layer, 0.3), (RealIn::boundary_layer_leave, 0.6), (RealIn::adapt_stop_tol, 50e-6), (RealIn::ramp_band_scale, 0.5)] {
@@ -390,7 +390,7 @@ mod tests {
         }
         assert_eq!(m.config().unwrap(), cc::Config::adaptive());
         let readme = include_str!("../../README.md");
-        for name in ["adaptive = true", "adapt_moving = true", "adapt_move_v_max = 0.1", "adapt_integral = true", "adapt_gain = 0.1", "boundary_layer = 0.3", "boundary_layer_leave = 0.6", "x3_average = true", "adapt_param = true", "adapt_stop_tol = 5e-5", "ramp_band_scale = 0.5", "rest_predict = true", "adapt_integral_force = true", "correction_pulse = true", "reverse_via_closed = true", "sp_memory = true", "landing_pulse = true"] {
+        for name in ["adaptive = true", "adapt_moving = true", "adapt_move_v_max = 0.1", "adapt_integral = true", "adapt_gain = 0.1", "boundary_layer = 0.3", "boundary_layer_leave = 0.6", "x3_average = true", "adapt_param = true", "adapt_stop_tol = 5e-5", "ramp_band_scale = 0.5", "rest_predict = true", "adapt_integral_force = true", "correction_pulse = true", "reverse_via_closed = true", "sp_memory = true", "landing_pulse = true", "x3_track = true"] {
             assert!(readme.contains(&format!("`{name}`")), "README lacks `{name}`");
         }
     }

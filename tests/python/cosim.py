@@ -77,7 +77,7 @@ ADAPTIVE = {"adaptive": True, "adapt_moving": True, "adapt_move_v_max": 0.1, "ad
             "adapt_gain": 0.1, "boundary_layer": 0.3, "boundary_layer_leave": 0.6, "x3_average": True,
             "adapt_param": True, "adapt_stop_tol": 50e-6, "ramp_band_scale": 0.5,
             "rest_predict": True, "adapt_integral_force": True, "correction_pulse": True, "reverse_via_closed": True,
-            "sp_memory": True, "landing_pulse": True}
+            "sp_memory": True, "landing_pulse": True, "x3_track": True}
 
 # The issue-8 sensors: 10 um RMS position noise, 1 kPa RMS pressure noise, sampled every 1 ms.
 NOISY_SENSORS = {"position_noise": 10e-6, "pressure_noise": 1e3, "sensor_period": 1e-3}

@@ -6,9 +6,9 @@ error (max |x1 - x1*| of the true position over the last 0.1 s of the hold) and 
 second while holding (`cosim.holding_switch_rate`: over the last 0.2 s of the hold, but from the
 instant the piston has arrived within 0.2 mm for good, the closing of the valve that made the move
 not counted). With a fixed window of the last 0.2 s instead (`fixed_sw`, reported beside it) the
-16 mm hold cannot pass on this plant at all: the window opens 0.3 s after the 24 -> 16 mm step and
-the plant needs 0.30-0.35 s for that move with the exhaust held open, so the move's own closing
-falls inside it.
+16 mm hold's window opens 0.3 s after the 24 -> 16 mm step, and the plant needs 0.30-0.35 s for that
+move with the exhaust held open all the way: it passes only where the controller closes the exhaust
+before the window and lets the piston coast in (with x3_track: in every case measured).
 
 The spread: the full 3 x 3 x 3 grid of {-30 %, 0, +30 %} per parameter and 10 seeded uniform
 draws from the box. The paper's combined law (the FMU's defaults) runs the same cases.
@@ -96,11 +96,12 @@ def test_adaptive_beats_the_paper_under_load_error(spread, figures):
     # An order of magnitude in steady error, and several times as many holds on target.
     assert mean_a < 0.1 * mean_p, (mean_a, mean_p)
     assert ok_a >= 2.5 * max(ok_p, 1), (ok_a, ok_p)
-    # Regression guard at the measured level (145/148 when written; 143 before sp_memory and
+    # Regression guard at the measured level (147/148 when written; 145 before x3_track and
+    # the integral's later stiffness steps, 143 before sp_memory and
     # landing_pulse, 137 before reverse_via_closed,
     # 135 before the force-based integral step and the timed correction pulse, 126 before
     # rest_predict, 111 before the parametric fit).
-    assert ok_a >= 143, ok_a
+    assert ok_a >= 147, ok_a
     # The steady-state half of the target holds everywhere: every hold of every case within
     # 0.2 mm (measured worst 0.158 mm; the paper's laws: up to 9 mm).
     assert worst_a < cosim.TOL, worst_a

@@ -199,5 +199,6 @@ pub fn env_overrides(mut cfg: Config) -> Config {
     if let Some(v) = get("REVERSE") { cfg.reverse_via_closed = v == "1"; }
     if let Some(v) = get("SP_MEMORY") { cfg.sp_memory = v == "1"; }
     if let Some(v) = get("LANDING") { cfg.landing_pulse = v == "1"; }
+    if let Some(v) = get("X3TRACK") { cfg.x3_track = v == "1"; }
     cfg
 }
