@@ -54,12 +54,16 @@ def _run(scale, controller):
 
 def _holds(res):
     rows = []
+    h = float(np.median(np.diff(res.t)))
     for t0, t1, sp in HOLDS:
         rows.append({
             "to": sp,
             "err": cosim.steady_error(res, t0, t1, sp, SS_WINDOW),
             "sw": cosim.holding_switch_rate(res, t0, t1, sp, SWITCH_WINDOW),
             "fixed_sw": cosim.holding_switch_rate(res, t0, t1, sp, SWITCH_WINDOW, from_arrival=False),
+            # The hold from its second sample, the first at which the controller sees x1* held
+            # (at the first, x1* has moved: by a step, or by the 8 mm hold's ramp's last step).
+            "held_sw": cosim.holding_switch_rate(res, t0 + h, t1, sp, SWITCH_WINDOW),
             "settle": cosim.settling_time(res, t0, t1, sp),
         })
     return rows
@@ -78,16 +82,17 @@ def spread():
 def _summary(rows_by_case):
     rows = [r for rs in rows_by_case for r in rs]
     fixed = sum(r["err"] < cosim.TOL and r["fixed_sw"] < 5.0 for r in rows)
+    held = sum(r["err"] < cosim.TOL and r["held_sw"] < 5.0 for r in rows)
     return (sum(map(_on_target, rows)), len(rows), float(np.mean([r["err"] for r in rows])),
-            max(r["err"] for r in rows), max(r["sw"] for r in rows), fixed)
+            max(r["err"] for r in rows), max(r["sw"] for r in rows), fixed, held)
 
 
 def test_adaptive_beats_the_paper_under_load_error(spread, figures):
-    ok_a, n, mean_a, worst_a, sw_a, fix_a = _summary([a for a, _ in spread.values()])
-    ok_p, _, mean_p, worst_p, sw_p, fix_p = _summary([p for _, p in spread.values()])
+    ok_a, n, mean_a, worst_a, sw_a, fix_a, held_a = _summary([a for a, _ in spread.values()])
+    ok_p, _, mean_p, worst_p, sw_p, fix_p, _ = _summary([p for _, p in spread.values()])
     figures(f"adaptive: {ok_a}/{n} holds < 0.2 mm and < 5 switches/s while holding ({fix_a}/{n} with the fixed "
-            f"0.2 s window); steady error mean {mean_a * 1e3:.3f} mm, worst {worst_a * 1e3:.3f} mm; worst switch "
-            f"rate while holding {sw_a:.0f}/s")
+            f"0.2 s window, {held_a}/{n} from the hold's second sample); steady error mean {mean_a * 1e3:.3f} mm, "
+            f"worst {worst_a * 1e3:.3f} mm; worst switch rate while holding {sw_a:.0f}/s")
     figures(f"paper's combined law: {ok_p}/{n} ({fix_p}/{n}); mean {mean_p * 1e3:.3f} mm, worst {worst_p * 1e3:.3f} mm, "
             f"worst {sw_p:.0f}/s")
     for i, (t0, t1, sp) in enumerate(HOLDS):
