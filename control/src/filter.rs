@@ -85,14 +85,17 @@ pub const X3_TRACK_MIN: u32 = 3;
 /// constant rate (choked, or slowly varying with p) so x3 is nearly linear over 16 ms,
 /// while one sample carries 1 kPa of pressure noise, 0.35 J of x3 at 16 mm, as much as
 /// the 0.3 J boundary layer the closing decision is taken on. The fit's value at the
-/// newest sample has about a third of that variance after 16 samples; its bias is the
-/// curvature of x3 over that memory (the flow changes with p over hundreds of ms).
+/// newest sample has about a quarter of that variance after 16 samples and about 1/12 in
+/// the steady state of the forgetting; its bias is the curvature of x3 over that memory
+/// (the flow changes with p over hundreds of ms).
 ///
 /// Weighted sums over the samples k = 0 (newest), 1, 2, ... with weights λ^k and time
 /// t = −k: S0 = Σw, S1 = Σw·t, S2 = Σw·t², Sy = Σw·y, Sty = Σw·t·y, with y = x3 − y0
-/// relative to the opening's first sample y0 (f32: the sums stay tens of joules, not
-/// thousands). Each sample shifts t by −1 (S1 −= S0, S2 −= 2·S1 − S0, Sty −= Sy), weighs
-/// them by λ and adds the new sample at t = 0; the fitted value at t = 0 is
+/// relative to the opening's first sample y0 (f32: with the 16-sample memory S0 ≤ 16,
+/// S1 ≥ −240, S2 ≤ 7440, det = S0·S2 − S1² ≈ 61 000 without cancellation; y stays within
+/// the opening's change of x3). Each sample moves the old ones one period back, from the
+/// old sums: S1' = S1 − S0, S2' = S2 − 2·S1 + S0, Sty' = Sty − Sy (S0, Sy unchanged),
+/// weighs them by λ and adds the new sample at t = 0; the fitted value at t = 0 is
 /// (S2·Sy − S1·Sty)/(S0·S2 − S1²).
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct X3Track<R = f64> {

@@ -415,9 +415,9 @@ pub struct Config<R = f64> {
     /// attributes all of the rest offset to load error, but part of it is where the
     /// boundary layer closed (|s| up to 0.3 J, 0.09 mm at 16 mm); at 16 mm a 0.24 mm rest
     /// stepped 29 N where 15 N were off, and the correction took several pulses. Only the
-    /// first step of a rest phase is the force step; the later ones of the same rest (the
-    /// piston has not moved: the first did not make the law act) are −K·(x1 − x1*), so a
-    /// rest held off x1* by the boundary layer alone is still corrected.
+    /// first step taken in a rest phase is the force step; the later ones of the same rest
+    /// (the piston has not moved: the first did not make the law act) are −K·(x1 − x1*), so
+    /// a rest held off x1* by the boundary layer alone is still corrected.
     /// Default false.
     pub adapt_integral_force: bool,
     /// Timed correction pulse (issue 8, `adaptive` and `rest_predict` only): when a law
@@ -965,6 +965,8 @@ pub struct ControllerState {
     pub pulse_left: u32,
     /// Timed correction pulse: direction (1 supply, −1 exhaust, 0 none).
     pub pulse_dir: i32,
+    /// Set-point integral: the current rest phase has had its force step.
+    pub rest_forced: bool,
 }
 
 /// The controller. `Copy` on purpose: the FMU previews a sample on a copy.
@@ -1012,6 +1014,8 @@ pub struct Controller<R = f64> {
     memory_hold_samples: u32,
     pulse_left: u32,
     pulse_dir: i32,
+    /// The current rest phase has had its force step (Config::adapt_integral_force).
+    rest_forced: bool,
     integral_samples: u32,
     /// Parameter products and quotients used every sample (from `cfg`).
     consts: Consts<R>,
@@ -1118,6 +1122,7 @@ impl<R: Real> Controller<R> {
             memory_hold_samples: samples(SP_MEMORY_HOLD, p64.Ts),
             pulse_left: 0,
             pulse_dir: 0,
+            rest_forced: false,
             integral_samples: samples(cfg64.adapt_integral_period, p64.Ts).max(1),
             consts: Consts::new(p),
             setpoint: SetPoint::INVALID,
@@ -1238,6 +1243,7 @@ impl<R: Real> Controller<R> {
             after_step: self.after_step,
             pulse_left: self.pulse_left,
             pulse_dir: self.pulse_dir,
+            rest_forced: self.rest_forced,
         }
     }
 
@@ -1293,6 +1299,7 @@ impl<R: Real> Controller<R> {
         self.after_step = s.after_step;
         self.pulse_left = s.pulse_left;
         self.pulse_dir = s.pulse_dir.signum();
+        self.rest_forced = s.rest_forced;
         // Derived state: recomputed from cfg and x1* by the next step.
         self.setpoint = SetPoint::INVALID;
     }
@@ -1308,6 +1315,10 @@ impl<R: Real> Controller<R> {
         let moved = if self.sp_engaged { self.load.correction(&p, xr) - corr_before } else { R::ZERO };
         let mut b = self.sp_bias - moved;
         let n = self.rest.n;
+        if n == 0 {
+            // A new rest phase (the piston moved, or the rest detector restarted).
+            self.rest_forced = false;
+        }
         let due = rest && n >= SP_FIRST && n.saturating_sub(SP_FIRST).checked_rem(self.integral_samples) == Some(0);
         let margin = self.cfg.adapt_margin;
         let d = x1 - xr;
@@ -1331,7 +1342,9 @@ impl<R: Real> Controller<R> {
             // zero, and a rest held off x1* by the boundary layer alone would stay there for
             // good (0.21-0.24 mm at 24 mm, Kl -30 %). The later steps of the same rest (the
             // piston has not moved since) integrate -K·(x1 - x1*).
-            if self.cfg.adapt_integral_force && !at_stop && n == SP_FIRST {
+            let first = !self.rest_forced;
+            self.rest_forced = true;
+            if self.cfg.adapt_integral_force && !at_stop && first {
                 // The load at x1 is measured (eq. 2 at rest); carried to x1* along the
                 // estimated slope, it is the set-point load the law needs.
                 let v = model::volume(&p, x1);

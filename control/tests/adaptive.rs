@@ -165,7 +165,48 @@ fn x3_track_fits_the_opening() {
             fit += (got - line(k)).powi(2);
         }
     }
-    assert!(fit < 0.65f64.powi(2) * raw, "fit {fit} raw {raw}");
+    // Measured 0.078 (a tracker restarted every 6 samples scores 0.82).
+    assert!(fit < 0.15 * raw, "fit {fit} raw {raw}");
+    // f32 (the firmware) on a long opening with a large drift (100 J over 5000 samples):
+    // the same fit as f64 to well below the noise.
+    let (mut t32, mut t64) = (X3Track::<f32>::default(), X3Track::<f64>::default());
+    let mut worst = 0.0f64;
+    for k in 0..5000u32 {
+        let y = 105.0 - 0.02 * f64::from(k) + noise();
+        let a = t32.update(y as f32);
+        let b = t64.update(f64::from(y as f32));
+        worst = worst.max((f64::from(a) - b).abs());
+    }
+    assert!(worst < 1e-3, "f32 vs f64: {worst} J");
+}
+
+/// A controller restored from a state taken while the tracker is mid-opening continues with
+/// the same decisions and outputs, bit for bit (the FMU's get/set state).
+#[test]
+fn x3_track_state_restores_mid_opening() {
+    let cfg = Config::adaptive();
+    let mut ctl = Controller::<f64>::new(&cfg).unwrap();
+    let mut plant = clutch_plant::Plant::new(plant_params([1.2, 0.8, 1.1], 5), clutch_plant::Init::AtRest { x1: 6e-3 }, 0.0).unwrap();
+    let mut twin: Option<Controller<f64>> = None;
+    let mut compared = 0;
+    for k in 0..3000usize {
+        let t = k as f64 * TS;
+        let m = Measurement { position: plant.measured_position(), pressure: plant.measured_pressure(), age: 0 };
+        if twin.is_none() && ctl.state().x3_track_n >= 5 {
+            let mut fresh = Controller::new(&cfg).unwrap();
+            fresh.restore(&ctl.state());
+            assert_eq!(fresh.state(), ctl.state());
+            twin = Some(fresh);
+        }
+        let o = ctl.step(m, reference(t));
+        if let Some(tw) = twin.as_mut() {
+            assert_eq!(tw.step(m, reference(t)), o, "t = {t}");
+            compared += 1;
+        }
+        plant.set_valves(o.valve.supply_open(), o.valve.exhaust_open());
+        plant.advance(TS).unwrap();
+    }
+    assert!(compared > 1000, "{compared}");
 }
 
 #[test]
