@@ -20,14 +20,12 @@ for seed in seeds:
     ok = held = n = 0
     worst = 0.0
     for sc in ta.CASES:
-        load = {k: v * s for (k, v), s in zip(cosim.NOMINAL_LOAD.items(), sc)}
-        plant = {**load, **cosim.NOISY_SENSORS, "noise_seed": seed}
-        res = cosim.cosimulate(reference=cosim.clutch_sequences, t_end=6.0, controller=cosim.ADAPTIVE, plant=plant)
-        for r in ta._holds(res):
+        for r in ta._holds(ta._run(sc, cosim.ADAPTIVE, seed)):
             n += 1
-            ok += ta._on_target(r)
-            misses[f"{r['to'] * 1e3:.0f} mm"] += not ta._on_target(r)
-            held += r["err"] < cosim.TOL and r["held_sw"] < 5.0
+            on = ta._on_target(r)
+            ok += on
+            misses[f"{r['to'] * 1e3:.0f} mm"] += not on
+            held += ta._on_target(r, "held_sw")
             worst = max(worst, r["err"])
     print(f"noise seed {seed}: {ok}/{n} on target ({held}/{n} from the hold's second sample), "
           f"worst steady error {worst * 1e3:.3f} mm", flush=True)

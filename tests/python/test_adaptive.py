@@ -46,9 +46,9 @@ def _cases():
 CASES = _cases()
 
 
-def _run(scale, controller):
+def _run(scale, controller, noise_seed=11):
     load = {k: v * s for (k, v), s in zip(cosim.NOMINAL_LOAD.items(), scale)}
-    plant = {**load, **cosim.NOISY_SENSORS, "noise_seed": 11}
+    plant = {**load, **cosim.NOISY_SENSORS, "noise_seed": noise_seed}
     return cosim.cosimulate(reference=cosim.clutch_sequences, t_end=6.0, controller=controller, plant=plant)
 
 
@@ -69,8 +69,9 @@ def _holds(res):
     return rows
 
 
-def _on_target(r):
-    return r["err"] < cosim.TOL and r["sw"] < 5.0
+def _on_target(r, sw="sw"):
+    """< 0.2 mm and < 5 switches/s by the switch count `sw` ("sw", "fixed_sw" or "held_sw")."""
+    return r["err"] < cosim.TOL and r[sw] < 5.0
 
 
 @pytest.fixture(scope="module")
@@ -81,8 +82,8 @@ def spread():
 
 def _summary(rows_by_case):
     rows = [r for rs in rows_by_case for r in rs]
-    fixed = sum(r["err"] < cosim.TOL and r["fixed_sw"] < 5.0 for r in rows)
-    held = sum(r["err"] < cosim.TOL and r["held_sw"] < 5.0 for r in rows)
+    fixed = sum(_on_target(r, "fixed_sw") for r in rows)
+    held = sum(_on_target(r, "held_sw") for r in rows)
     return (sum(map(_on_target, rows)), len(rows), float(np.mean([r["err"] for r in rows])),
             max(r["err"] for r in rows), max(r["sw"] for r in rows), fixed, held)
 
