@@ -94,10 +94,9 @@ fn parse(path: &Path, text: &str) -> Description {
             "Unit" => {
                 d.units.insert(a["name"].clone());
             }
-            "ModelVariables" | "Outputs" | "InitialUnknowns" | "UnitDefinitions" | "LogCategories" => {
-                if !is_empty {
-                    section = name.clone();
-                }
+            // An empty section element (`<Outputs/>`) opens no section.
+            "ModelVariables" | "Outputs" | "InitialUnknowns" | "UnitDefinitions" | "LogCategories" if !is_empty => {
+                section = name.clone();
             }
             "ScalarVariable" => {
                 let get = |k: &str| a.get(k).cloned();

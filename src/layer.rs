@@ -610,6 +610,9 @@ unsafe fn get<M: Model, V: Var, T: Copy>(
 }
 
 /// Shared body of fmi2SetReal/Integer/Boolean: all values are checked before any is applied.
+// The C call's own four arguments and its name, plus the three per-type behaviours (check,
+// sensor-fault rule, write); bundling them in a struct would only rename them.
+#[allow(clippy::too_many_arguments)]
 unsafe fn set<M: Model, V: Var, T: Copy>(
     c: fmi2Component,
     func: &'static str,

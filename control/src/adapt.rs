@@ -201,8 +201,8 @@ impl<R: Real> LoadEstimate<R> {
 
     /// One weighted least-squares update of the parametric correction with the load value
     /// `force` [N] at x [m]: info and rhs are multiplied by `forget` (in (0, 1]) and the
-    /// sample added with `weight`; θ is re-solved (ridge [`RIDGE`] toward the nominal) and
-    /// each θ_k clamped to ±bound. The fit is to force − fl_nom(x), the knots excluded (they
+    /// sample added with `weight`; θ is re-solved (a ridge prior of 0.03 samples toward the
+    /// nominal) and each θ_k clamped to ±bound. The fit is to force − fl_nom(x), the knots excluded (they
     /// take the residual by [`LoadEstimate::update`]). Non-finite inputs, x outside the
     /// stroke or a singular system leave θ unchanged.
     // max/min instead of f64::clamp (clamp asserts min <= max: a panic path).
