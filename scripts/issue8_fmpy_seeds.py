@@ -6,6 +6,7 @@
 # < 5 switches/s while holding) and the same counted from each hold's second sample, per seed and in
 # total. Run after `cargo xtask package --no-win64`, with the repo's venv:
 #   .venv/bin/python scripts/issue8_fmpy_seeds.py 11 12 13 14 15 16
+# With --preview: the adaptive controller with a 30 ms reference preview (cosim.ADAPTIVE_PREVIEW).
 import sys
 from pathlib import Path
 
@@ -13,14 +14,17 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "python")
 import cosim  # noqa: E402
 import test_adaptive as ta  # noqa: E402
 
-seeds = [int(s) for s in sys.argv[1:]] or [11]
+args = sys.argv[1:]
+preview = "--preview" in args  # the adaptive controller with its reference preview (cosim.ADAPTIVE_PREVIEW)
+controller = cosim.ADAPTIVE_PREVIEW if preview else cosim.ADAPTIVE
+seeds = [int(s) for s in args if s != "--preview"] or [11]
 total = total_held = n_total = 0
 misses = {f"{sp * 1e3:.0f} mm": 0 for _, _, sp in ta.HOLDS}
 for seed in seeds:
     ok = held = n = 0
     worst = 0.0
     for sc in ta.CASES:
-        for r in ta._holds(ta._run(sc, cosim.ADAPTIVE, seed)):
+        for r in ta._holds(ta._run(sc, controller, seed)):
             n += 1
             on = ta._on_target(r)
             ok += on

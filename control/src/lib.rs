@@ -480,6 +480,18 @@ pub struct Config<R = f64> {
     /// rest inside the band the hysteresis then held, and the integral step corrected it
     /// with a pulse while holding (the 16 mm hold's misses). Default false.
     pub x3_track: bool,
+    /// Reference preview horizon [s] (rounded up to whole samples), for
+    /// [`Controller::step_with_preview`], whose third argument is x1* this far ahead.
+    /// Default 0 (off: the preview is ignored). While x1* moves by ramp steps (more than
+    /// [`SP_TOL`], at most [`SP_STEP`] per sample) the laws track the previewed x1*,
+    /// at most this many ramp steps ahead and in the ramp's direction, the lead built up
+    /// over the ramp's first samples; on a hold or at a step x1* itself (a step inside the
+    /// horizon is not anticipated). Why (issue 8): on/off valves track a ramp by pulses, and
+    /// without a preview the ramp's last sample is one more ramp sample, so its pulse (or
+    /// the correction of the piston's lag behind the ramp) falls into the hold that
+    /// follows. With the preview the laws reach the ramp's end this much earlier and the
+    /// hold starts settled. The transmission controller that plans a slip ramp knows it.
+    pub ref_preview: R,
     /// PWM period of [`Law::PwmPid`] [s] (rounded up to whole samples). Default 0.01.
     pub pwm_period: R,
     /// PID proportional gain [1/m] (duty per metre of error). Default 1000.
@@ -546,6 +558,7 @@ impl Default for Config<f64> {
             sp_memory: false,
             landing_pulse: false,
             x3_track: false,
+            ref_preview: 0.0,
             pwm_period: 0.01,
             pid_kp: 1000.0,
             pid_ki: 0.0,
@@ -716,6 +729,7 @@ impl<R: Real> Config<R> {
             sp_memory: self.sp_memory,
             landing_pulse: self.landing_pulse,
             x3_track: self.x3_track,
+            ref_preview: S::of(self.ref_preview.to_f64()),
             pwm_period: S::of(self.pwm_period.to_f64()),
             pid_kp: S::of(self.pid_kp.to_f64()),
             pid_ki: S::of(self.pid_ki.to_f64()),
@@ -744,6 +758,10 @@ impl<R: Real> Config<R> {
         non_negative("min_dwell", self.min_dwell)?;
         if self.min_dwell / self.params.Ts > R::of(MAX_SAMPLES) {
             return Err(ConfigError::new("min_dwell", "must be <= 1e6 samples"));
+        }
+        non_negative("ref_preview", self.ref_preview)?;
+        if self.ref_preview / self.params.Ts > R::of(MAX_SAMPLES) {
+            return Err(ConfigError::new("ref_preview", "must be <= 1e6 samples"));
         }
         positive("velocity_pole", self.velocity_pole)?;
         non_negative("pos_margin", self.pos_margin)?;
@@ -967,6 +985,10 @@ pub struct ControllerState {
     pub pulse_dir: i32,
     /// Set-point integral: the current rest phase has had its force step.
     pub rest_forced: bool,
+    /// Reference preview: x1* as given at the previous sample [m] (NaN before the first).
+    pub prev_ref_in: f64,
+    /// Reference preview: consecutive ramp samples, at most the horizon in samples.
+    pub preview_k: u32,
 }
 
 /// The controller. `Copy` on purpose: the FMU previews a sample on a copy.
@@ -1016,6 +1038,11 @@ pub struct Controller<R = f64> {
     pulse_dir: i32,
     /// The current rest phase has had its force step (Config::adapt_integral_force).
     rest_forced: bool,
+    /// Reference preview ([`Config::ref_preview`]): horizon [samples], x1* as given at
+    /// the previous sample, consecutive ramp samples (capped at the horizon).
+    preview_samples: u32,
+    prev_ref_in: R,
+    preview_k: u32,
     integral_samples: u32,
     /// Parameter products and quotients used every sample (from `cfg`).
     consts: Consts<R>,
@@ -1123,6 +1150,9 @@ impl<R: Real> Controller<R> {
             pulse_left: 0,
             pulse_dir: 0,
             rest_forced: false,
+            preview_samples: samples(cfg64.ref_preview, p64.Ts),
+            prev_ref_in: R::NAN,
+            preview_k: 0,
             integral_samples: samples(cfg64.adapt_integral_period, p64.Ts).max(1),
             consts: Consts::new(p),
             setpoint: SetPoint::INVALID,
@@ -1244,6 +1274,8 @@ impl<R: Real> Controller<R> {
             pulse_left: self.pulse_left,
             pulse_dir: self.pulse_dir,
             rest_forced: self.rest_forced,
+            prev_ref_in: self.prev_ref_in.to_f64(),
+            preview_k: self.preview_k,
         }
     }
 
@@ -1300,6 +1332,8 @@ impl<R: Real> Controller<R> {
         self.pulse_left = s.pulse_left;
         self.pulse_dir = s.pulse_dir.signum();
         self.rest_forced = s.rest_forced;
+        self.prev_ref_in = R::of(s.prev_ref_in);
+        self.preview_k = s.preview_k;
         // Derived state: recomputed from cfg and x1* by the next step.
         self.setpoint = SetPoint::INVALID;
     }
@@ -1576,10 +1610,57 @@ impl<R: Real> Controller<R> {
     /// x1* outside [0, stroke] is clamped (a reference beyond the end stops is read as
     /// "go to the end stop"); a NaN/Inf x1* is a fault. Constant time, no allocation,
     /// no panic on any input.
+    pub fn step(&mut self, m: Measurement<R>, x1_ref: R) -> Output<R> {
+        self.step_with_preview(m, x1_ref, x1_ref)
+    }
+
+    /// [`Controller::step`] with a reference preview: `x1_ref_ahead` is x1* at
+    /// [`Config::ref_preview`] ahead of this sample (ignored when that is 0). The laws take
+    /// the reference [`Config::ref_preview`] describes; [`Output::x1_ref`] is that
+    /// reference. A non-finite `x1_ref_ahead` is not used (x1* itself is).
+    pub fn step_with_preview(&mut self, m: Measurement<R>, x1_ref: R, x1_ref_ahead: R) -> Output<R> {
+        let xr = self.preview_ref(x1_ref, x1_ref_ahead);
+        self.sample(m, xr)
+    }
+
+    /// The reference the laws take ([`Config::ref_preview`]): x1* itself off ramps, on a
+    /// ramp the preview clamped to [0, k·|Δx1*|] ahead in the ramp's direction (k ramp
+    /// samples so far, at most the horizon), so the lead builds up at one extra ramp step
+    /// per sample and never exceeds what the ramp promises.
+    // `!(a > b)` on purpose: a NaN lead must take the "no lead" branch.
+    #[allow(clippy::neg_cmp_op_on_partial_ord)]
+    fn preview_ref(&mut self, x1_ref: R, ahead: R) -> R {
+        let d = x1_ref - self.prev_ref_in;
+        self.prev_ref_in = x1_ref;
+        let n = self.preview_samples;
+        if n == 0 {
+            return x1_ref;
+        }
+        // NaN (first sample, non-finite x1*) compares false: not a ramp sample.
+        let ramp = d.abs() > R::of(SP_TOL) && d.abs() <= R::of(SP_STEP);
+        if !ramp {
+            self.preview_k = 0;
+            return x1_ref;
+        }
+        self.preview_k = self.preview_k.saturating_add(1).min(n);
+        let dir = if d > R::ZERO { R::ONE } else { -R::ONE };
+        let reach = d.abs() * R::of_u32(self.preview_k);
+        let lead = (ahead - x1_ref) * dir;
+        let lead = if !(lead > R::ZERO) {
+            R::ZERO
+        } else if lead > reach {
+            reach
+        } else {
+            lead
+        };
+        x1_ref + dir * lead
+    }
+
+    /// One sample with the reference the laws take.
     // max/min instead of f64::clamp: clamp carries an assert (panic path) for min > max.
     // `!(a <= b)` on purpose where it stands: a NaN must take the "not within" branch.
     #[allow(clippy::manual_clamp, clippy::neg_cmp_op_on_partial_ord)]
-    pub fn step(&mut self, m: Measurement<R>, x1_ref: R) -> Output<R> {
+    fn sample(&mut self, m: Measurement<R>, x1_ref: R) -> Output<R> {
         let fault = self.check(&m, x1_ref);
         let p = self.cfg.params;
         let xr = if x1_ref.is_finite() { x1_ref.max(R::ZERO).min(p.stroke) } else { R::ZERO };

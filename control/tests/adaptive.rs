@@ -397,3 +397,104 @@ fn issue8_target_over_twelve_plant_seeds() {
     assert!(other.is_empty(), "holds other than the 8 mm one miss:\n{}", other.join("\n"));
     assert!(ok >= 653, "{ok}/660 holds on target (653 measured)");
 }
+
+/// The reference preview (Config::ref_preview) on a ramp: the laws' reference (Output::x1_ref)
+/// leads x1* by one more ramp step per ramp sample up to the horizon, reaches the ramp's end a
+/// horizon early and stays there, takes x1* itself on holds (a step inside the horizon is not
+/// anticipated), ignores a preview against the ramp's direction or beyond the horizon's reach and
+/// a NaN preview; with ref_preview = 0 step_with_preview is step, bit for bit.
+#[test]
+fn reference_preview_leads_ramps_only() {
+    let cfg = Config { ref_preview: 0.005, ..Config::adaptive() }; // 5 samples
+    let n = 5usize;
+    let d = -8e-6; // ramp step [m/sample]
+    // Hold at 16 mm (10 samples), ramp 16 -> 15.84 mm (20 steps), hold, then a step to 6 mm.
+    let x = |k: usize| -> f64 {
+        if k < 10 {
+            16e-3
+        } else if k <= 30 {
+            16e-3 + d * (k - 10) as f64
+        } else if k < 60 {
+            16e-3 + d * 20.0
+        } else {
+            6e-3
+        }
+    };
+    let m = Measurement { position: 16e-3, pressure: 4.2e5, age: 0 };
+    let mut c = Controller::<f64>::new(&cfg).unwrap();
+    for k in 0..70 {
+        let o = c.step_with_preview(m, x(k), x(k + n));
+        let want = if (11..=30).contains(&k) {
+            // ramp samples: the lead builds up one step per sample, capped by the horizon and
+            // by what the preview shows (the ramp's end)
+            let lead = (k - 10).min(n) as f64 * d;
+            let lead = if lead < x(k + n) - x(k) { x(k + n) - x(k) } else { lead };
+            x(k) + lead
+        } else {
+            x(k) // holds, the ramp's first sample and the step: x1* itself
+        };
+        assert!((o.x1_ref - want).abs() < 1e-12, "sample {k}: {} mm, want {} mm", o.x1_ref * 1e3, want * 1e3);
+    }
+    // A preview against the ramp's direction, beyond its reach, or NaN.
+    for (ahead, want_lead) in [(16e-3 + 1e-4, 0.0), (15e-3, d), (f64::NAN, 0.0)] {
+        let mut c = Controller::<f64>::new(&cfg).unwrap();
+        c.step_with_preview(m, 16e-3, 16e-3);
+        let o = c.step_with_preview(m, 16e-3 + d, ahead);
+        assert!((o.x1_ref - (16e-3 + d + want_lead)).abs() < 1e-12, "ahead {ahead}: {}", o.x1_ref);
+    }
+    // Off: the preview argument changes nothing.
+    let off = Config::adaptive();
+    let (mut a, mut b) = (Controller::<f64>::new(&off).unwrap(), Controller::<f64>::new(&off).unwrap());
+    for k in 0..70 {
+        let (oa, ob) = (a.step(m, x(k)), b.step_with_preview(m, x(k), 3e-3));
+        assert_eq!(format!("{oa:?}"), format!("{ob:?}"), "sample {k}");
+    }
+    assert_eq!(a.state(), b.state());
+}
+
+/// A state restored mid-ramp continues the preview bit for bit (prev_ref_in, preview_k).
+#[test]
+fn reference_preview_state_restores_mid_ramp() {
+    let cfg = Config { ref_preview: 0.01, ..Config::adaptive() };
+    let x = |k: usize| if k < 5 { 16e-3 } else { 16e-3 - 8e-6 * (k - 5) as f64 };
+    let m = Measurement { position: 16e-3, pressure: 4.2e5, age: 0 };
+    let mut c = Controller::<f64>::new(&cfg).unwrap();
+    let mut twin = Controller::<f64>::new(&cfg).unwrap();
+    for k in 0..40 {
+        if k == 12 {
+            twin.restore(&c.state());
+        }
+        let o = c.step_with_preview(m, x(k), x(k + 10));
+        if k >= 12 {
+            let ot = twin.step_with_preview(m, x(k), x(k + 10));
+            assert_eq!(o.x1_ref.to_bits(), ot.x1_ref.to_bits(), "sample {k}");
+        }
+    }
+    assert_eq!(c.state().preview_k, 10);
+}
+
+/// The issue-8 target with a 30 ms reference preview (Config::ref_preview = 0.03, the
+/// controller also given x1* 30 ms ahead) over the same 12 plant seeds x 11 cases: every hold
+/// below 0.2 mm, < 5 switches/s while holding in at least 659 of 660 (660 measured; without
+/// the preview 653), and none of the misses in the 8 mm hold after the ramp.
+#[test]
+fn issue8_target_with_reference_preview() {
+    let cfg = Config { ref_preview: 0.03, ..Config::adaptive() };
+    let (mut ok, mut n, mut at_8mm) = (0, 0, vec![]);
+    for seed in 11..=22 {
+        for sc in cases() {
+            for (i, h) in holds(&run(&cfg, plant_params(sc, seed), 2), 1).iter().enumerate() {
+                n += 1;
+                assert!(h.ss_err < 0.2e-3, "seed {seed} {sc:?} hold {i}: {:.3} mm", h.ss_err * 1e3);
+                if h.sw_settled_per_s < 5.0 {
+                    ok += 1;
+                } else if i == 3 {
+                    at_8mm.push(format!("seed {seed} {sc:?}: {:.0}/s while holding", h.sw_settled_per_s));
+                }
+            }
+        }
+    }
+    assert_eq!(n, 660);
+    assert!(at_8mm.is_empty(), "the 8 mm hold misses:\n{}", at_8mm.join("\n"));
+    assert!(ok >= 659, "{ok}/660 holds on target (660 measured)");
+}

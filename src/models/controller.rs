@@ -20,7 +20,7 @@ persist_struct!(cc::ControllerState {
     filter_x, filter_v, filter_ready, valve, valve_held, switch_count, deact_latched, fault, good_count,
     prev_pressure, stuck_count, prev_position, prev_ref, stuck_position_count, load_c, load_theta, load_info, load_rhs, rest_still, rest_n, rest_anchor, x3_mean, x3_n, x3_track_s, x3_track_y0, x3_track_n, layer_off, pwm_phase,
     pwm_on, pwm_dir, pid_integral, sp_bias, sp_ref, sp_engaged, mem_x, mem_f, mem_age, mem_clock, hold_rested,
-    sp_held, after_step, pulse_left, pulse_dir, rest_forced,
+    sp_held, after_step, pulse_left, pulse_dir, rest_forced, prev_ref_in, preview_k,
 });
 persist_struct!(cc::Output {
     valve, w, mode, V1, V2, velocity_est, x3_est, switch_count, fault, x1_ref, eps, fl_ref, learning,
@@ -97,12 +97,12 @@ impl Ctl {
         }
     }
 
-    fn step(&mut self, position: f64, pressure: f64, x1_ref: f64) -> cc::Output {
+    fn step(&mut self, position: f64, pressure: f64, x1_ref: f64, x1_ref_ahead: f64) -> cc::Output {
         match self {
-            Ctl::Double(c) => c.step(cc::Measurement { position, pressure, age: 0 }, x1_ref),
+            Ctl::Double(c) => c.step_with_preview(cc::Measurement { position, pressure, age: 0 }, x1_ref, x1_ref_ahead),
             Ctl::Single(c) => {
                 let m = cc::Measurement { position: position as f32, pressure: pressure as f32, age: 0 };
-                c.step(m, x1_ref as f32).to_f64()
+                c.step_with_preview(m, x1_ref as f32, x1_ref_ahead as f32).to_f64()
             }
         }
     }
@@ -142,6 +142,8 @@ pub struct Controller {
     /// NaN/Inf measurements are sensor faults rather than errors (parameter nan_is_sensor_fault).
     nan_is_sensor_fault: bool,
     position_ref: f64,
+    /// x1* at ref_preview ahead (input position_ref_preview).
+    position_ref_preview: f64,
     position: f64,
     pressure: f64,
     ctrl: Option<Ctl>,
@@ -190,7 +192,7 @@ impl Controller {
         let on_start = (k as f64 * self.cfg.params.Ts - start_time).abs() <= GRID_TOL * self.cfg.params.Ts;
         self.out = on_start.then(|| {
             let mut copy = *ctrl;
-            copy.step(self.position, self.pressure, self.position_ref)
+            copy.step(self.position, self.pressure, self.position_ref, self.position_ref_preview)
         });
     }
 }
@@ -213,6 +215,7 @@ impl Model for Controller {
             recovery_samples: 1,
             nan_is_sensor_fault: false,
             position_ref: 0.0,
+            position_ref_preview: 0.0,
             position: 0.0,
             pressure: 0.0,
             ctrl: None,
@@ -223,7 +226,8 @@ impl Model for Controller {
     }
 
     crate::settable_fields!(get_real_in, set_real, RealIn, f64 {
-        position_ref => position_ref, position => position, pressure => pressure,
+        position_ref => position_ref, position_ref_preview => position_ref_preview, position => position,
+        pressure => pressure, ref_preview => cfg.ref_preview,
         c1 => cfg.c1, c2 => cfg.c2, band => cfg.band, band_enter => cfg.band_enter, band_leave => cfg.band_leave,
         min_dwell => cfg.min_dwell, velocity_pole => cfg.velocity_pole, pos_margin => cfg.pos_margin,
         p_min => cfg.p_min, p_max => cfg.p_max, valve_dead_time => cfg.valve_dead_time,
@@ -315,7 +319,7 @@ impl Model for Controller {
 
     fn do_step(&mut self, t: f64, h: f64, log: &Log) -> Result<(), String> {
         let ts = self.cfg.params.Ts;
-        let (position, pressure, x1_ref) = (self.position, self.pressure, self.position_ref);
+        let (position, pressure, x1_ref, ahead) = (self.position, self.pressure, self.position_ref, self.position_ref_preview);
         let end = t + h - GRID_TOL * ts;
         // Bounded work: a step longer than MAX_SAMPLES_PER_STEP samples (1e8 samples: a day of
         // controller time) is refused rather than computed for hours; and the sample counter must
@@ -330,7 +334,7 @@ impl Model for Controller {
         let ctrl = self.ctrl.as_mut().ok_or("the controller was not initialised")?;
         while (self.next_sample as f64) * ts < end {
             let before = self.out.map(|o| (o.mode, o.fault));
-            let o = ctrl.step(position, pressure, x1_ref);
+            let o = ctrl.step(position, pressure, x1_ref, ahead);
             if before != Some((o.mode, o.fault)) {
                 let tk = self.next_sample as f64 * ts;
                 log.event(|| format!("t = {tk:.4} s: mode {:?}, fault {:?}", o.mode, o.fault));

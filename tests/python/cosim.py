@@ -78,6 +78,8 @@ ADAPTIVE = {"adaptive": True, "adapt_moving": True, "adapt_move_v_max": 0.1, "ad
             "adapt_param": True, "adapt_stop_tol": 50e-6, "ramp_band_scale": 0.5,
             "rest_predict": True, "adapt_integral_force": True, "correction_pulse": True, "reverse_via_closed": True,
             "sp_memory": True, "landing_pulse": True, "x3_track": True}
+# The adaptive controller with a 30 ms reference preview (the master feeds x1* 30 ms ahead).
+ADAPTIVE_PREVIEW = {**ADAPTIVE, "ref_preview": 0.03}
 
 # The issue-8 sensors: 10 um RMS position noise, 1 kPa RMS pressure noise, sampled every 1 ms.
 NOISY_SENSORS = {"position_noise": 10e-6, "pressure_noise": 1e3, "sensor_period": 1e-3}
@@ -178,6 +180,10 @@ class CoSimulation:
         self.plant.setdefault("position_start", x_start)
         self.t = np.arange(self.n + 1) * h
         self.ref = np.array([reference(t) for t in self.t])
+        # With a reference preview (controller parameter ref_preview > 0) the controller also
+        # gets x1* that far ahead (input position_ref_preview).
+        self.preview = float(self.controller.get("ref_preview", 0.0))
+        self.ref_ahead = np.array([reference(t + self.preview) for t in self.t]) if self.preview > 0 else None
         self.ctrl = Fmu(CONTROLLER_FMU, "controller")
         self.act = Fmu(ACTUATOR_FMU, "actuator")
         self.i = 0  # the next communication step to take
@@ -193,6 +199,8 @@ class CoSimulation:
             f.slave.enterInitializationMode()
         pos, pres = self.act.real("position", "pressure")
         self.ctrl.set(position=pos, pressure=pres, position_ref=self.ref[0])
+        if self.ref_ahead is not None:
+            self.ctrl.set(position_ref_preview=self.ref_ahead[0])
         for f in (self.act, self.ctrl):
             f.slave.exitInitializationMode()
         self.i = 0
@@ -219,6 +227,8 @@ class CoSimulation:
         if self.sensor is not None:
             pos, pres = self.sensor(t, pos, pres)
         self.ctrl.set(position=pos, pressure=pres, position_ref=self.ref[i])
+        if self.ref_ahead is not None:
+            self.ctrl.set(position_ref_preview=self.ref_ahead[i])
         self.ctrl.slave.doStep(t, h)
         # The valve commands valid over [t, t+h] are the ones decided at the samples in it.
         self._record(i)

@@ -13,11 +13,14 @@ before the window and lets the piston coast in (with x3_track: in every case mea
 The spread: the full 3 x 3 x 3 grid of {-30 %, 0, +30 %} per parameter and 10 seeded uniform
 draws from the box. The paper's combined law (the FMU's defaults) runs the same cases.
 
-What is asserted is what the adaptive controller achieves today (measured, see the figures): an
-order of magnitude better than the paper's laws, every hold within 0.5 mm, and no loss at the
-nominal load. The issue's full target (every hold < 0.2 mm and < 5 switches/s) is not met yet:
-`test_issue8_full_target` runs it and is marked as an expected failure (strict: it fails the suite
-the day it passes, so the marker cannot outlive the fix).
+What is asserted is what the adaptive controller achieves (measured, see the figures): an order
+of magnitude better than the paper's laws, every hold within 0.2 mm, and no loss at the nominal
+load. The issue's full target (every hold < 0.2 mm and < 5 switches/s) is met with the reference
+preview (`cosim.ADAPTIVE_PREVIEW`: the master also feeds x1* 30 ms ahead, input
+position_ref_preview), `test_issue8_full_target_with_reference_preview`. Without the preview one
+hold misses: the 8 mm hold that begins at the ramp's last sample, where a ramp-following pulse is
+counted as the hold's; `test_issue8_full_target` runs that and is marked as an expected failure
+(strict: it fails the suite the day it passes, so the marker cannot outlive a fix).
 """
 
 from __future__ import annotations
@@ -129,3 +132,24 @@ def test_issue8_full_target(spread):
     misses = [f"{sc} {r['to'] * 1e3:.0f} mm: {r['err'] * 1e3:.3f} mm {r['sw']:.0f}/s while holding"
               for sc, (a, _) in spread.items() for r in a if not _on_target(r)]
     assert not misses, f"{len(misses)} holds miss:\n" + "\n".join(misses)
+
+
+@pytest.fixture(scope="module")
+def spread_preview():
+    """{case: adaptive holds} with the 30 ms reference preview over the same spread (37 runs)."""
+    return {sc: _holds(_run(sc, cosim.ADAPTIVE_PREVIEW)) for sc in CASES}
+
+
+def test_issue8_full_target_with_reference_preview(spread, spread_preview, figures):
+    """The issue's full target with the reference preview: every hold of every case < 0.2 mm and
+    < 5 switches/s while holding; and with the nominal load it settles as the combined law does."""
+    ok, n, mean, worst, sw, fixed, _ = _summary(list(spread_preview.values()))
+    figures(f"adaptive with a 30 ms reference preview: {ok}/{n} holds < 0.2 mm and < 5 switches/s while holding "
+            f"({fixed}/{n} with the fixed 0.2 s window); steady error mean {mean * 1e3:.3f} mm, worst "
+            f"{worst * 1e3:.3f} mm; worst switch rate while holding {sw:.0f}/s")
+    misses = [f"{sc} {r['to'] * 1e3:.0f} mm: {r['err'] * 1e3:.3f} mm {r['sw']:.0f}/s while holding"
+              for sc, rows in spread_preview.items() for r in rows if not _on_target(r)]
+    assert not misses, f"{len(misses)} holds miss:\n" + "\n".join(misses)
+    _, p = spread[(1.0, 1.0, 1.0)]
+    for ra, rp in zip(spread_preview[(1.0, 1.0, 1.0)], p):
+        assert ra["settle"] is not None and ra["settle"] <= 1.05 * rp["settle"] + 2e-3, (ra, rp)

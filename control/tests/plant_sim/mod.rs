@@ -76,7 +76,12 @@ pub fn run_as<R: Real>(cfg: &Config, pp: clutch_plant::Params, n_seq: usize) -> 
     for k in 0..n {
         let t = k as f64 * TS;
         let m = Measurement { position: R::of(plant.measured_position()), pressure: R::of(plant.measured_pressure()), age: 0 };
-        let o = ctl.step(m, R::of(reference(t)));
+        // With a reference preview (Config::ref_preview) the controller also gets x1* that far ahead.
+        let o = if cfg.ref_preview > 0.0 {
+            ctl.step_with_preview(m, R::of(reference(t)), R::of(reference(t + cfg.ref_preview)))
+        } else {
+            ctl.step(m, R::of(reference(t)))
+        };
         tr.x1.push(plant.x1());
         tr.sw.push(o.switch_count);
         tr.open.push(o.valve.supply_open() || o.valve.exhaust_open());
@@ -182,7 +187,7 @@ pub fn corners() -> Vec<[f64; 3]> {
 }
 
 /// Experiment overrides from the environment (ADAPT_PARAM, ADAPT_FORGET, STOP_TOL, RAMP_BAND,
-/// ADAPT_GAIN, REST_PREDICT, INTEGRAL_FORCE, PULSE), for the examples.
+/// ADAPT_GAIN, REST_PREDICT, INTEGRAL_FORCE, PULSE, PREVIEW [s], ...), for the examples.
 #[allow(dead_code)]
 pub fn env_overrides(mut cfg: Config) -> Config {
     let get = |k: &str| std::env::var(k).ok();
@@ -200,5 +205,6 @@ pub fn env_overrides(mut cfg: Config) -> Config {
     if let Some(v) = get("SP_MEMORY") { cfg.sp_memory = v == "1"; }
     if let Some(v) = get("LANDING") { cfg.landing_pulse = v == "1"; }
     if let Some(v) = get("X3TRACK") { cfg.x3_track = v == "1"; }
+    if let Some(v) = get("PREVIEW") { cfg.ref_preview = v.parse().expect("PREVIEW"); }
     cfg
 }
