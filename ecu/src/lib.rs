@@ -74,6 +74,9 @@ pub enum Preset {
     Adaptive = 1,
     /// `Config::pwm_pid()`: the PWM + PID baseline (FMU `law` = 3).
     PwmPid = 2,
+    /// `Config::adaptive()` with a 30 ms reference preview (`ref_preview = 0.03`; the task's
+    /// `x1_ref_ahead` is then x1* 30 ms ahead; the FMU with `cosim.ADAPTIVE_PREVIEW`).
+    AdaptivePreview = 3,
 }
 
 impl Preset {
@@ -83,6 +86,7 @@ impl Preset {
             0 => Some(Preset::Default),
             1 => Some(Preset::Adaptive),
             2 => Some(Preset::PwmPid),
+            3 => Some(Preset::AdaptivePreview),
             _ => None,
         }
     }
@@ -93,6 +97,7 @@ impl Preset {
             Preset::Default => Config::default(),
             Preset::Adaptive => Config::adaptive(),
             Preset::PwmPid => Config::pwm_pid(),
+            Preset::AdaptivePreview => Config { ref_preview: 0.03, ..Config::adaptive() },
         }
     }
 }
@@ -143,11 +148,11 @@ mod tests {
     /// Every preset has the parameters the build-time table was computed for.
     #[test]
     fn presets_share_the_build_time_eps_table() {
-        for p in [Preset::Default, Preset::Adaptive, Preset::PwmPid] {
+        for p in [Preset::Default, Preset::Adaptive, Preset::PwmPid, Preset::AdaptivePreview] {
             assert_eq!(p.config().params, Config::default().params, "{p:?}");
             assert_eq!(Preset::from_u32(p as u32), Some(p));
             assert!(controller(p).is_ok());
         }
-        assert_eq!(Preset::from_u32(3), None);
+        assert_eq!(Preset::from_u32(4), None);
     }
 }

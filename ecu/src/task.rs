@@ -152,12 +152,13 @@ impl ControlTask {
         &mut self,
         sensors: &mut S,
         x1_ref: Float,
+        x1_ref_ahead: Float,
         overrun: bool,
         out: &mut O,
         wd: &mut W,
     ) -> Report {
         let s = self.convert(sensors);
-        self.step_si(s, x1_ref, overrun, out, wd)
+        self.step_si(s, x1_ref, x1_ref_ahead, overrun, out, wd)
     }
 
     /// Everything after the conversion stage: fault collection, controller step, valve
@@ -166,6 +167,7 @@ impl ControlTask {
         &mut self,
         s: SiSample,
         x1_ref: Float,
+        x1_ref_ahead: Float,
         overrun: bool,
         out: &mut O,
         wd: &mut W,
@@ -184,7 +186,8 @@ impl ControlTask {
         } else {
             s.age
         };
-        let decision = self.ctrl.step(Measurement { position: s.position, pressure: s.pressure, age }, x1_ref);
+        // x1_ref_ahead: x1* at the preset's ref_preview ahead (ignored when that is 0).
+        let decision = self.ctrl.step_with_preview(Measurement { position: s.position, pressure: s.pressure, age }, x1_ref, x1_ref_ahead);
         if decision.fault.is_some() || decision.mode == Mode::Fault {
             f |= EcuFaults::CONTROLLER;
         }
@@ -267,7 +270,7 @@ mod tests {
         let mut t = task();
         let (mut c, mut w) = (Coils::default(), Wd::default());
         let mut adc = adc_at(0.010);
-        let r = t.run(&mut adc, 0.020, false, &mut c, &mut w);
+        let r = t.run(&mut adc, 0.020, 0.020, false, &mut c, &mut w);
         assert!(!r.fault && r.fed && w.0 == 1, "{r:?}");
         assert_eq!(r.decision.mode, Mode::Global);
         assert_eq!(r.coils, Valve::Supply);
@@ -279,9 +282,9 @@ mod tests {
         let mut t = task();
         let (mut c, mut w) = (Coils::default(), Wd::default());
         let mut adc = adc_at(0.010);
-        t.run(&mut adc, 0.020, false, &mut c, &mut w);
+        t.run(&mut adc, 0.020, 0.020, false, &mut c, &mut w);
         adc.pres.counts = 4095; // shorted to the rail
-        let r = t.run(&mut adc, 0.020, false, &mut c, &mut w);
+        let r = t.run(&mut adc, 0.020, 0.020, false, &mut c, &mut w);
         assert!(r.fault && !r.fed && w.0 == 1);
         assert!(r.faults.has(EcuFaults::SENSOR_RANGE) && r.faults.has(EcuFaults::CONTROLLER));
         assert_eq!(r.decision.fault, Some(FaultCode::PressureInvalid));
@@ -291,10 +294,10 @@ mod tests {
         adc = adc_at(0.010);
         let n = Config::default().recovery_samples;
         for i in 1..n {
-            let r = t.run(&mut adc, 0.020, false, &mut c, &mut w);
+            let r = t.run(&mut adc, 0.020, 0.020, false, &mut c, &mut w);
             assert!(r.fault && r.coils == Valve::Closed, "period {i}");
         }
-        let r = t.run(&mut adc, 0.020, false, &mut c, &mut w);
+        let r = t.run(&mut adc, 0.020, 0.020, false, &mut c, &mut w);
         assert!(!r.fault && r.fed && r.coils == Valve::Supply, "{r:?}");
         assert!(t.fault_history().has(EcuFaults::SENSOR_RANGE));
     }
@@ -305,13 +308,13 @@ mod tests {
         let (mut c, mut w) = (Coils::default(), Wd::default());
         let mut adc = adc_at(0.010);
         adc.pos.age = Config::default().max_age + 1;
-        let r = t.run(&mut adc, 0.020, false, &mut c, &mut w);
+        let r = t.run(&mut adc, 0.020, 0.020, false, &mut c, &mut w);
         assert!(r.faults.has(EcuFaults::SENSOR_STALE) && r.fault && w.0 == 0);
         assert_eq!(r.decision.fault, Some(FaultCode::Stale));
 
         let mut t = task();
         let mut adc = adc_at(0.010);
-        let r = t.run(&mut adc, 0.020, true, &mut c, &mut w);
+        let r = t.run(&mut adc, 0.020, 0.020, true, &mut c, &mut w);
         assert!(r.faults.has(EcuFaults::OVERRUN) && r.fault && r.coils == Valve::Closed && w.0 == 0);
         assert_eq!(r.decision.fault, Some(FaultCode::Stale));
     }
@@ -326,7 +329,7 @@ mod tests {
             let x = (0.010 + 1e-5 * i as f64) as Float;
             let p = (2.0e5 + 37.0 * i as f64) as Float;
             let s = SiSample { position: x, pressure: p, age: 0, range_fault: false };
-            let r = t.step_si(s, 0.012, false, &mut c, &mut w);
+            let r = t.step_si(s, 0.012, 0.012, false, &mut c, &mut w);
             let o = reference.step(Measurement { position: x, pressure: p, age: 0 }, 0.012);
             assert_eq!(r.decision.valve, o.valve);
             assert_eq!(r.decision.mode, o.mode);

@@ -1,8 +1,9 @@
 //! PIL trace format (little-endian), shared with `xtask/src/pil.rs`.
 //!
 //! Input file: `MAGIC` (8 bytes), `u32` record count, `u32` controller preset
-//! ([`crate::Preset`] code: 0 default, 1 adaptive, 2 PWM + PID), then per record four f64 as
-//! raw IEEE-754 bits: t [s], position_ref [m], position [m], pressure [Pa].
+//! ([`crate::Preset`] code: 0 default, 1 adaptive, 2 PWM + PID, 3 adaptive with the reference
+//! preview), then per record five f64 as raw IEEE-754 bits: t [s], position_ref [m], position
+//! [m], pressure [Pa], position_ref_preview [m] (x1* at the preset's ref_preview ahead).
 //! Output file: `OUT_MAGIC`, `u32` count, `u32` 0, then per record 20 bytes: coils valve code
 //! (0 Closed, 1 Supply, 2 Exhaust), mode code, controller fault code (0 none), [`EcuFaults`]
 //! bits, then the controller's velocity estimate and x3 widened to f64, as raw bits.
@@ -10,13 +11,13 @@
 //! [`EcuFaults`]: crate::task::EcuFaults
 
 /// Input magic.
-pub const MAGIC: &[u8; 8] = b"CLTRACE1";
+pub const MAGIC: &[u8; 8] = b"CLTRACE2";
 /// Output magic.
 pub const OUT_MAGIC: &[u8; 8] = b"CLDECID2";
 /// Header length (both files).
 pub const HEADER: usize = 16;
 /// Input record length.
-pub const RECORD: usize = 32;
+pub const RECORD: usize = 40;
 /// Output record length.
 pub const OUT_RECORD: usize = 20;
 
@@ -31,6 +32,8 @@ pub struct Sample {
     pub position: f64,
     /// Measured pressure [Pa].
     pub pressure: f64,
+    /// Reference preview: x1* at the preset's ref_preview ahead [m].
+    pub position_ref_preview: f64,
 }
 
 /// Record count and preset code from a header, if the magic matches.
@@ -53,7 +56,13 @@ fn f64_at(b: &[u8], i: usize) -> Option<f64> {
 
 /// Decode one record.
 pub fn parse_record(b: &[u8]) -> Option<Sample> {
-    Some(Sample { t: f64_at(b, 0)?, position_ref: f64_at(b, 8)?, position: f64_at(b, 16)?, pressure: f64_at(b, 24)? })
+    Some(Sample {
+        t: f64_at(b, 0)?,
+        position_ref: f64_at(b, 8)?,
+        position: f64_at(b, 16)?,
+        pressure: f64_at(b, 24)?,
+        position_ref_preview: f64_at(b, 32)?,
+    })
 }
 
 /// Output header for `n` records.

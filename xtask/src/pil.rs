@@ -11,8 +11,9 @@
 //!    nominal plant, the same with a load-model error (plant Kl, Ll, Ml × 1.25, controller
 //!    nominal), the adaptive controller over two sequences with a load error and sensor noise
 //!    (it learns), and the PWM + PID baseline. Each trace's header names the firmware preset
-//!    (`clutch_ecu::Preset`) that matches the FMU's parameters. Per sample: t, position_ref, position, pressure as raw f64
-//!    bits (`traceK.bin`), and the FMU's valve/mode/fault outputs (`expectedK.bin`).
+//!    (`clutch_ecu::Preset`) that matches the FMU's parameters; a fifth trace runs the adaptive
+//!    controller with its 30 ms reference preview. Per sample: t, position_ref, position, pressure,
+//!    position_ref_preview as raw f64 bits (`traceK.bin`), and the FMU's valve/mode/fault outputs (`expectedK.bin`).
 //! 3. Build the `pil` firmware image (`ecu/`, thumbv7em-none-eabihf, release) and run it under
 //!    `qemu-system-arm -machine mps2-an386 -icount shift=3` in the trace directory; it reads
 //!    the traces by semihosting and writes `decisionsK.bin`.
@@ -39,11 +40,12 @@ import struct, sys
 from pathlib import Path
 root = Path(sys.argv[1]); out = Path(sys.argv[2]); precision = int(sys.argv[3])
 sys.path.insert(0, str(root / "tests" / "python"))
-from cosim import cosimulate, clutch_sequence, clutch_sequences, ADAPTIVE, NOISY_SENSORS
+from cosim import cosimulate, clutch_sequence, clutch_sequences, ADAPTIVE, ADAPTIVE_PREVIEW, NOISY_SENSORS
 
 CASES = [
     # (name, firmware preset: 0 Config::default(), 1 Config::adaptive(), 2 Config::pwm_pid(),
-    #  controller FMU parameters, plant parameters, reference, duration [s])
+    #  3 Config::adaptive() with ref_preview = 0.03; controller FMU parameters, plant parameters,
+    #  reference, duration [s])
     ("clutch sequence, nominal plant", 0, {}, {}, clutch_sequence, 3.0),
     ("clutch sequence, load-model error (plant Kl, Ll, Ml x 1.25)", 0, {},
      {"Kl": 5000.0, "Ll": 625.0, "Ml": 25000.0}, clutch_sequence, 3.0),
@@ -51,6 +53,9 @@ CASES = [
      {"Kl": 2800.0, "Ll": 650.0, "Ml": 14000.0, **NOISY_SENSORS}, clutch_sequences, 6.0),
     ("PWM + PID baseline, clutch sequence, nominal plant, sensor noise", 2, {"law": 3}, dict(NOISY_SENSORS),
      clutch_sequence, 3.0),
+    ("adaptive controller with a 30 ms reference preview, two clutch sequences, plant Kl, Ll, Ml x 1.3, 1.3, 0.7, "
+     "sensor noise", 3, ADAPTIVE_PREVIEW, {"Kl": 5200.0, "Ll": 650.0, "Ml": 14000.0, **NOISY_SENSORS},
+     clutch_sequences, 6.0),
 ]
 for k, (name, preset, ctrl, plant, reference, t_end) in enumerate(CASES):
     res = cosimulate(reference=reference, t_end=t_end, h=1e-3, plant=plant,
@@ -62,10 +67,14 @@ for k, (name, preset, ctrl, plant, reference, t_end) in enumerate(CASES):
     pos, pres = res["position"], res["pressure"]
     sup, exh = res["valve_supply"], res["valve_exhaust"]
     mode, code, fault = res["mode"], res["fault_code"], res["fault"]
+    # The preview input as cosim fed it (x1* ref_preview ahead; x1* itself where the preset has none).
+    tp = ctrl.get("ref_preview", 0.0)
+    ahead = [reference(res.t[i] + tp) if tp > 0 else res.ref[i] for i in range(n)]
     with open(out / f"trace{k}.bin", "wb") as f:
-        f.write(b"CLTRACE1" + struct.pack("<II", n, preset))
+        f.write(b"CLTRACE2" + struct.pack("<II", n, preset))
         for i in range(n):
-            f.write(struct.pack("<4d", float(res.t[i]), float(res.ref[i]), float(pos[i]), float(pres[i])))
+            f.write(struct.pack("<5d", float(res.t[i]), float(res.ref[i]), float(pos[i]), float(pres[i]),
+                                float(ahead[i])))
     with open(out / f"expected{k}.bin", "wb") as f:
         f.write(b"CLEXPEC2" + struct.pack("<II", n, 0))
         for i in range(n):
@@ -110,14 +119,14 @@ fn header(bytes: &[u8], magic: &[u8; 8], path: &Path) -> Result<usize, String> {
 
 fn read_trace(path: &Path) -> Result<Vec<Sample>, String> {
     let b = read(path)?;
-    let n = header(&b, b"CLTRACE1", path)?;
-    if b.len() != 16 + 32 * n {
+    let n = header(&b, b"CLTRACE2", path)?;
+    if b.len() != 16 + 40 * n {
         return Err(format!("{}: {} bytes for {n} records", path.display(), b.len()));
     }
     let f = |o: usize| f64::from_le_bytes(b[o..o + 8].try_into().expect("8 bytes"));
     Ok((0..n)
         .map(|i| {
-            let o = 16 + 32 * i;
+            let o = 16 + 40 * i;
             Sample { t: f(o), position_ref: f(o + 8), position: f(o + 16), pressure: f(o + 24) }
         })
         .collect())

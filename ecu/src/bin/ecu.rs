@@ -29,12 +29,19 @@ struct StubAdc {
 }
 
 impl StubAdc {
-    /// Toy chamber: an open valve moves the pressure reading by 2 counts per period (a real
-    /// sensor changes while a valve is open; a frozen one would trip the stuck detector).
+    /// Toy chamber: an open valve moves the pressure reading by 2 counts and the position by 1
+    /// count per period (real sensors change while a valve is open; a frozen one would trip the
+    /// stuck detectors, for pressure and for position).
     fn after(&mut self, coils: Valve) {
         match coils {
-            Valve::Supply => self.pres = self.pres.saturating_add(2).min(3000),
-            Valve::Exhaust => self.pres = self.pres.saturating_sub(2).max(500),
+            Valve::Supply => {
+                self.pres = self.pres.saturating_add(2).min(3000);
+                self.pos = self.pos.saturating_add(1).min(4000);
+            }
+            Valve::Exhaust => {
+                self.pres = self.pres.saturating_sub(2).max(500);
+                self.pos = self.pos.saturating_sub(1).max(100);
+            }
             Valve::Closed => {}
         }
     }
@@ -149,7 +156,7 @@ fn SysTick() {
         let mut g = APP.borrow(cs).borrow_mut();
         let Some(a) = g.as_mut() else { return };
         let overrun = a.overrun_pending;
-        let r = a.task.run(&mut a.adc, 0.016, overrun, &mut a.valves, &mut a.wd);
+        let r = a.task.run(&mut a.adc, 0.016, 0.016, overrun, &mut a.valves, &mut a.wd);
         a.adc.after(r.coils);
         a.adc.period += 1;
         a.faulted += u32::from(r.fault);

@@ -250,7 +250,7 @@ fn SysTick() {
         // `as` rounds to nearest: the FMU's conversion (identity for f64).
         let sample = SiSample { position: s.position as Float, pressure: s.pressure as Float, age: 0, range_fault: false };
         let overrun = run.overrun_pending;
-        let r = run.task.step_si(sample, s.position_ref as Float, overrun, &mut run.valves, &mut run.wd);
+        let r = run.task.step_si(sample, s.position_ref as Float, s.position_ref_preview as Float, overrun, &mut run.valves, &mut run.wd);
         let t_end = board::systick_now();
         let ticks = t_start.wrapping_sub(t_end);
         if run.valves.bits() != (u32::from(r.coils.supply_open()) | (u32::from(r.coils.exhaust_open()) << 1)) {
