@@ -483,10 +483,13 @@ pub struct Config<R = f64> {
     /// Reference preview horizon [s] (rounded up to whole samples), for
     /// [`Controller::step_with_preview`], whose third argument is x1* this far ahead.
     /// Default 0 (off: the preview is ignored). While x1* moves by ramp steps (more than
-    /// [`SP_TOL`], at most [`SP_STEP`] per sample) the laws track the previewed x1*,
-    /// at most this many ramp steps ahead and in the ramp's direction, the lead built up
-    /// over the ramp's first samples; on a hold or at a step x1* itself (a step inside the
-    /// horizon is not anticipated). Why (issue 8): on/off valves track a ramp by pulses, and
+    /// [`SP_TOL`], at most half of [`SP_STEP`] per sample: 50 mm/s at 1 kHz) the laws
+    /// track the previewed x1*, at most this many ramp steps ahead and in the ramp's
+    /// direction, the lead built up over the ramp's first samples; on a hold or at a step
+    /// x1* itself. A step inside the horizon is not anticipated: the laws' reference then
+    /// stays at the last point the preview showed on the ramp until x1* reaches it. x1* must
+    /// arrive every sample (held over longer communication steps it is a staircase, not a
+    /// ramp, and the preview is not used). Why (issue 8): on/off valves track a ramp by pulses, and
     /// without a preview the ramp's last sample is one more ramp sample, so its pulse (or
     /// the correction of the piston's lag behind the ramp) falls into the hold that
     /// follows. With the preview the laws reach the ramp's end this much earlier and the
@@ -987,8 +990,8 @@ pub struct ControllerState {
     pub rest_forced: bool,
     /// Reference preview: x1* as given at the previous sample [m] (NaN before the first).
     pub prev_ref_in: f64,
-    /// Reference preview: consecutive ramp samples, at most the horizon in samples.
-    pub preview_k: u32,
+    /// Reference preview: the lead of the laws' reference over x1* [m] (signed).
+    pub preview_lead: f64,
 }
 
 /// The controller. `Copy` on purpose: the FMU previews a sample on a copy.
@@ -1039,10 +1042,10 @@ pub struct Controller<R = f64> {
     /// The current rest phase has had its force step (Config::adapt_integral_force).
     rest_forced: bool,
     /// Reference preview ([`Config::ref_preview`]): horizon [samples], x1* as given at
-    /// the previous sample, consecutive ramp samples (capped at the horizon).
+    /// the previous sample, the lead of the laws' reference over x1* (signed).
     preview_samples: u32,
     prev_ref_in: R,
-    preview_k: u32,
+    preview_lead: R,
     integral_samples: u32,
     /// Parameter products and quotients used every sample (from `cfg`).
     consts: Consts<R>,
@@ -1152,7 +1155,7 @@ impl<R: Real> Controller<R> {
             rest_forced: false,
             preview_samples: samples(cfg64.ref_preview, p64.Ts),
             prev_ref_in: R::NAN,
-            preview_k: 0,
+            preview_lead: R::ZERO,
             integral_samples: samples(cfg64.adapt_integral_period, p64.Ts).max(1),
             consts: Consts::new(p),
             setpoint: SetPoint::INVALID,
@@ -1275,7 +1278,7 @@ impl<R: Real> Controller<R> {
             pulse_dir: self.pulse_dir,
             rest_forced: self.rest_forced,
             prev_ref_in: self.prev_ref_in.to_f64(),
-            preview_k: self.preview_k,
+            preview_lead: self.preview_lead.to_f64(),
         }
     }
 
@@ -1333,7 +1336,7 @@ impl<R: Real> Controller<R> {
         self.pulse_dir = s.pulse_dir.signum();
         self.rest_forced = s.rest_forced;
         self.prev_ref_in = R::of(s.prev_ref_in);
-        self.preview_k = s.preview_k;
+        self.preview_lead = R::of(s.preview_lead);
         // Derived state: recomputed from cfg and x1* by the next step.
         self.setpoint = SetPoint::INVALID;
     }
@@ -1623,11 +1626,15 @@ impl<R: Real> Controller<R> {
         self.sample(m, xr)
     }
 
-    /// The reference the laws take ([`Config::ref_preview`]): x1* itself off ramps, on a
-    /// ramp the preview clamped to [0, k·|Δx1*|] ahead in the ramp's direction (k ramp
-    /// samples so far, at most the horizon), so the lead builds up at one extra ramp step
-    /// per sample and never exceeds what the ramp promises.
-    // `!(a > b)` on purpose: a NaN lead must take the "no lead" branch.
+    /// The reference the laws take ([`Config::ref_preview`]): x1* plus a lead, zero off
+    /// ramps. On a ramp sample the lead is what the preview shows ahead of x1* in the ramp's
+    /// direction, as long as that is within the ramp's own reach over the horizon (n ramp
+    /// steps, one step of slack for rounding); otherwise (a step or a faster move inside the
+    /// horizon, a reversal, NaN) the laws' reference stays where it was. The lead changes by
+    /// at most one ramp step per sample, so the laws' reference moves forward by 0 to 2
+    /// ramp steps per sample: it never moves back, and (ramps of at most half of
+    /// [`SP_STEP`] per sample) stays a ramp for the rest of the controller.
+    // `!(a <= b)` on purpose: a NaN lead must take the "not as the ramp promises" branch.
     #[allow(clippy::neg_cmp_op_on_partial_ord)]
     fn preview_ref(&mut self, x1_ref: R, ahead: R) -> R {
         let d = x1_ref - self.prev_ref_in;
@@ -1637,23 +1644,22 @@ impl<R: Real> Controller<R> {
             return x1_ref;
         }
         // NaN (first sample, non-finite x1*) compares false: not a ramp sample.
-        let ramp = d.abs() > R::of(SP_TOL) && d.abs() <= R::of(SP_STEP);
+        let a = d.abs();
+        let ramp = a > R::of(SP_TOL) && a <= R::of(0.5 * SP_STEP);
         if !ramp {
-            self.preview_k = 0;
+            self.preview_lead = R::ZERO;
             return x1_ref;
         }
-        self.preview_k = self.preview_k.saturating_add(1).min(n);
         let dir = if d > R::ZERO { R::ONE } else { -R::ONE };
-        let reach = d.abs() * R::of_u32(self.preview_k);
-        let lead = (ahead - x1_ref) * dir;
-        let lead = if !(lead > R::ZERO) {
-            R::ZERO
-        } else if lead > reach {
-            reach
-        } else {
-            lead
-        };
-        x1_ref + dir * lead
+        // The previous lead in this ramp's direction (none after a reversal; NaN: none).
+        let prev = self.preview_lead * dir;
+        let prev = if prev > R::ZERO { prev } else { R::ZERO };
+        let reach = a * R::of_u32(n);
+        let shown = (ahead - x1_ref) * dir;
+        let target = if shown >= R::ZERO && shown <= reach + a { shown } else { prev - a };
+        let lead = target.max(prev - a).min(prev + a).min(reach).max(R::ZERO);
+        self.preview_lead = dir * lead;
+        x1_ref + self.preview_lead
     }
 
     /// One sample with the reference the laws take.

@@ -400,9 +400,9 @@ fn issue8_target_over_twelve_plant_seeds() {
 
 /// The reference preview (Config::ref_preview) on a ramp: the laws' reference (Output::x1_ref)
 /// leads x1* by one more ramp step per ramp sample up to the horizon, reaches the ramp's end a
-/// horizon early and stays there, takes x1* itself on holds (a step inside the horizon is not
-/// anticipated), ignores a preview against the ramp's direction or beyond the horizon's reach and
-/// a NaN preview; with ref_preview = 0 step_with_preview is step, bit for bit.
+/// horizon early and stays there, takes x1* itself on holds, ignores a preview against the
+/// ramp's direction, beyond the horizon's reach, or NaN; with ref_preview = 0 the preview
+/// argument changes nothing. In f32 as in f64.
 #[test]
 fn reference_preview_leads_ramps_only() {
     let cfg = Config { ref_preview: 0.005, ..Config::adaptive() }; // 5 samples
@@ -436,7 +436,7 @@ fn reference_preview_leads_ramps_only() {
         assert!((o.x1_ref - want).abs() < 1e-12, "sample {k}: {} mm, want {} mm", o.x1_ref * 1e3, want * 1e3);
     }
     // A preview against the ramp's direction, beyond its reach, or NaN.
-    for (ahead, want_lead) in [(16e-3 + 1e-4, 0.0), (15e-3, d), (f64::NAN, 0.0)] {
+    for (ahead, want_lead) in [(16e-3 + 1e-4, 0.0), (15e-3, 0.0), (f64::NAN, 0.0)] {
         let mut c = Controller::<f64>::new(&cfg).unwrap();
         c.step_with_preview(m, 16e-3, 16e-3);
         let o = c.step_with_preview(m, 16e-3 + d, ahead);
@@ -450,9 +450,59 @@ fn reference_preview_leads_ramps_only() {
         assert_eq!(format!("{oa:?}"), format!("{ob:?}"), "sample {k}");
     }
     assert_eq!(a.state(), b.state());
+    // f32 (the firmware's arithmetic): the same references to f32 resolution.
+    let mut c32 = Controller::<f32>::new(&cfg).unwrap();
+    let mut c64 = Controller::<f64>::new(&cfg).unwrap();
+    let m32 = Measurement { position: 16e-3f32, pressure: 4.2e5f32, age: 0 };
+    for k in 0..70 {
+        let o32 = c32.step_with_preview(m32, x(k) as f32, x(k + n) as f32);
+        let o64 = c64.step_with_preview(m, x(k), x(k + n));
+        assert!((f64::from(o32.x1_ref) - o64.x1_ref).abs() < 5e-9, "f32 sample {k}");
+    }
 }
 
-/// A state restored mid-ramp continues the preview bit for bit (prev_ref_in, preview_k).
+/// A step inside the horizon is not anticipated, and a ramp faster than half a step per
+/// sample gets no preview: the laws' reference never passes the hold the ramp ends in, never
+/// moves back, and moves by at most two ramp steps per sample (so the controller never sees a
+/// step that x1* does not make).
+#[test]
+fn reference_preview_does_not_anticipate_steps() {
+    let cfg = Config { ref_preview: 0.03, ..Config::adaptive() }; // 30 samples
+    let d = -8e-6;
+    // Ramp 16 -> 15.6 mm (50 steps), a 10-sample hold, a step to 6 mm (the review's case).
+    let x = |k: usize| -> f64 {
+        if k < 5 {
+            16e-3
+        } else if k <= 55 {
+            16e-3 + d * (k - 5) as f64
+        } else if k < 66 {
+            16e-3 + d * 50.0
+        } else {
+            6e-3
+        }
+    };
+    let m = Measurement { position: 16e-3, pressure: 4.2e5, age: 0 };
+    let mut c = Controller::<f64>::new(&cfg).unwrap();
+    let mut prev = f64::NAN;
+    for k in 0..66 {
+        let o = c.step_with_preview(m, x(k), x(k + 30));
+        assert!(o.x1_ref >= 16e-3 + d * 50.0 - 1e-12, "sample {k}: {} mm, past the hold", o.x1_ref * 1e3);
+        if k > 0 {
+            let mv = o.x1_ref - prev;
+            assert!(mv <= 1e-12 && mv >= 2.0 * d - 1e-12, "sample {k}: moved {} um", mv * 1e6);
+        }
+        prev = o.x1_ref;
+    }
+    // 60 um per sample (above SP_STEP / 2): no preview.
+    let mut c = Controller::<f64>::new(&cfg).unwrap();
+    for k in 0..40 {
+        let r = |k: usize| 20e-3 - 60e-6 * k as f64;
+        let o = c.step_with_preview(m, r(k), r(k + 30));
+        assert_eq!(o.x1_ref, r(k), "sample {k}");
+    }
+}
+
+/// A state restored mid-ramp continues the preview bit for bit (prev_ref_in, preview_lead).
 #[test]
 fn reference_preview_state_restores_mid_ramp() {
     let cfg = Config { ref_preview: 0.01, ..Config::adaptive() };
@@ -467,10 +517,11 @@ fn reference_preview_state_restores_mid_ramp() {
         let o = c.step_with_preview(m, x(k), x(k + 10));
         if k >= 12 {
             let ot = twin.step_with_preview(m, x(k), x(k + 10));
-            assert_eq!(o.x1_ref.to_bits(), ot.x1_ref.to_bits(), "sample {k}");
+            assert_eq!(format!("{o:?}"), format!("{ot:?}"), "sample {k}");
         }
     }
-    assert_eq!(c.state().preview_k, 10);
+    assert_eq!(c.state(), twin.state());
+    assert!((c.state().preview_lead + 10.0 * 8e-6).abs() < 1e-12, "{}", c.state().preview_lead);
 }
 
 /// The issue-8 target with a 30 ms reference preview (Config::ref_preview = 0.03, the

@@ -311,6 +311,10 @@ class JacobiCoSimulation(CoSimulation):
 
     def __init__(self, *args, fmpy_ssp: bool = False, ns_time: bool = False, **kwargs):
         super().__init__(*args, **kwargs)
+        if self.ref_ahead is not None:
+            # Its step() and the SSP's connections feed x1* only; a preview left at its start
+            # value would run silently wrong.
+            raise ValueError("JacobiCoSimulation does not feed position_ref_preview; use CoSimulation")
         self.fmpy_ssp = fmpy_ssp
         self.ns_time = ns_time
         self._time = 0.0
