@@ -398,6 +398,23 @@ fn issue8_target_over_twelve_plant_seeds() {
     assert!(ok >= 653, "{ok}/660 holds on target (653 measured)");
 }
 
+/// Ramp step of the preview tests [m/sample] (8 mm/s at 1 kHz, the clutch sequence's).
+const RAMP_STEP: f64 = -8e-6;
+
+/// x1* at sample k: 16 mm until `start`, a ramp of `steps` RAMP_STEPs, held until `step_at`,
+/// then a step to 6 mm.
+fn ramp_then_step(k: usize, start: usize, steps: usize, step_at: usize) -> f64 {
+    if k < start {
+        16e-3
+    } else if k <= start + steps {
+        16e-3 + RAMP_STEP * (k - start) as f64
+    } else if k < step_at {
+        16e-3 + RAMP_STEP * steps as f64
+    } else {
+        6e-3
+    }
+}
+
 /// The reference preview (Config::ref_preview) on a ramp: the laws' reference (Output::x1_ref)
 /// leads x1* by one more ramp step per ramp sample up to the horizon, reaches the ramp's end a
 /// horizon early and stays there, takes x1* itself on holds, ignores a preview against the
@@ -407,19 +424,9 @@ fn issue8_target_over_twelve_plant_seeds() {
 fn reference_preview_leads_ramps_only() {
     let cfg = Config { ref_preview: 0.005, ..Config::adaptive() }; // 5 samples
     let n = 5usize;
-    let d = -8e-6; // ramp step [m/sample]
+    let d = RAMP_STEP;
     // Hold at 16 mm (10 samples), ramp 16 -> 15.84 mm (20 steps), hold, then a step to 6 mm.
-    let x = |k: usize| -> f64 {
-        if k < 10 {
-            16e-3
-        } else if k <= 30 {
-            16e-3 + d * (k - 10) as f64
-        } else if k < 60 {
-            16e-3 + d * 20.0
-        } else {
-            6e-3
-        }
-    };
+    let x = |k: usize| ramp_then_step(k, 10, 20, 60);
     let m = Measurement { position: 16e-3, pressure: 4.2e5, age: 0 };
     let mut c = Controller::<f64>::new(&cfg).unwrap();
     for k in 0..70 {
@@ -468,19 +475,9 @@ fn reference_preview_leads_ramps_only() {
 #[test]
 fn reference_preview_does_not_anticipate_steps() {
     let cfg = Config { ref_preview: 0.03, ..Config::adaptive() }; // 30 samples
-    let d = -8e-6;
+    let d = RAMP_STEP;
     // Ramp 16 -> 15.6 mm (50 steps), a 10-sample hold, a step to 6 mm (the review's case).
-    let x = |k: usize| -> f64 {
-        if k < 5 {
-            16e-3
-        } else if k <= 55 {
-            16e-3 + d * (k - 5) as f64
-        } else if k < 66 {
-            16e-3 + d * 50.0
-        } else {
-            6e-3
-        }
-    };
+    let x = |k: usize| ramp_then_step(k, 5, 50, 66);
     let m = Measurement { position: 16e-3, pressure: 4.2e5, age: 0 };
     let mut c = Controller::<f64>::new(&cfg).unwrap();
     let mut prev = f64::NAN;
