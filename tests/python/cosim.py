@@ -149,6 +149,8 @@ class Result:
     signals: dict = field(default_factory=dict)
     controller_params: dict = field(default_factory=dict)
     plant_params: dict = field(default_factory=dict)
+    # x1* ref_preview ahead as fed to position_ref_preview (None without a preview)
+    ref_ahead: np.ndarray | None = None
 
     def __getitem__(self, name):
         return self.signals[name]
@@ -252,7 +254,8 @@ class CoSimulation:
         for k in CONTROLLER_SIGNALS + CONTROLLER_INTS + CONTROLLER_BOOLS:
             self.cols[k][self.n] = self.cols[k][self.n - 1]
         return Result(self.t.copy(), self.ref.copy(), {k: v.copy() for k, v in self.cols.items()},
-                      dict(self.controller), dict(self.plant))
+                      dict(self.controller), dict(self.plant),
+                      None if self.ref_ahead is None else self.ref_ahead.copy())
 
     def save(self):
         """fmi2GetFMUstate of both FMUs (opaque handles)."""

@@ -308,19 +308,11 @@ fn test() -> Res {
     run(cargo().args(["build", "-p", "clutch-control", "--target", "thumbv7em-none-eabihf", "--release"]))?;
     run(Command::new("bash").current_dir(root()).arg("control/check-panic-free.sh"))?;
     // The firmware's hardware-independent part (task, presets, calibration, trace format) on the host.
-    run(cargo()
-        .current_dir(root().join("ecu"))
-        .env("CARGO_TARGET_DIR", root().join("ecu/target/host"))
-        .args(["test", "--lib", "--target", "x86_64-unknown-linux-gnu"]))?;
+    run(pil::ecu_cargo(&root(), &root().join("ecu/target/host")).args(["test", "--lib", "--target", "x86_64-unknown-linux-gnu"]))?;
     // The ECU demo image under QEMU (its runner): 200 periods with a stub ADC, a shorted pressure
     // channel in between; it exits non-zero unless the safe hold and the recovery took the
     // expected periods.
-    run(cargo()
-        .current_dir(root().join("ecu"))
-        .env("CARGO_TARGET_DIR", root().join("ecu/target"))
-        .env_remove("RUSTFLAGS")
-        .env_remove("CARGO_ENCODED_RUSTFLAGS")
-        .args(["run", "--release", "--bin", "ecu"]))?;
+    run(pil::ecu_cargo(&root(), &root().join("ecu/target")).args(["run", "--release", "--bin", "ecu"]))?;
     // The firmware on the same controller crate, under QEMU, against the packaged controller FMU.
     pil::pil(&root(), false)?;
     let py = python()?;

@@ -67,9 +67,8 @@ for k, (name, preset, ctrl, plant, reference, t_end) in enumerate(CASES):
     pos, pres = res["position"], res["pressure"]
     sup, exh = res["valve_supply"], res["valve_exhaust"]
     mode, code, fault = res["mode"], res["fault_code"], res["fault"]
-    # The preview input as cosim fed it (x1* ref_preview ahead; x1* itself where the preset has none).
-    tp = ctrl.get("ref_preview", 0.0)
-    ahead = [reference(res.t[i] + tp) if tp > 0 else res.ref[i] for i in range(n)]
+    # The preview input as cosim fed it (x1* itself where the preset has none).
+    ahead = res.ref if res.ref_ahead is None else res.ref_ahead
     with open(out / f"trace{k}.bin", "wb") as f:
         f.write(b"CLTRACE2" + struct.pack("<II", n, preset))
         for i in range(n):
@@ -305,6 +304,18 @@ fn image_size(elf: &Path) -> Option<(u64, u64)> {
     }
 }
 
+/// cargo in the firmware's own workspace (`ecu/`, with its own .cargo/config.toml: target,
+/// runner, flags) and target dir `target_dir`; the host's flag and target overrides removed.
+pub fn ecu_cargo(root: &Path, target_dir: &Path) -> Command {
+    let mut c = super::cargo();
+    c.current_dir(root.join("ecu"))
+        .env("CARGO_TARGET_DIR", target_dir)
+        .env_remove("RUSTFLAGS")
+        .env_remove("CARGO_ENCODED_RUSTFLAGS")
+        .env_remove("CARGO_BUILD_TARGET");
+    c
+}
+
 /// One firmware build: record the traces with the FMU at the build's precision, run the image
 /// under QEMU, compare. Differences go to `failures`; the figures are returned.
 fn pil_build(root: &Path, b: &Build, failures: &mut Vec<String>) -> Result<Figures, String> {
@@ -323,17 +334,9 @@ fn pil_build(root: &Path, b: &Build, failures: &mut Vec<String>) -> Result<Figur
     std::fs::write(&script, RECORDER).map_err(|e| format!("{}: {e}", script.display()))?;
     run(Command::new(&py).current_dir(root).arg(&script).arg(root).arg(&dir).arg(b.precision.to_string()))?;
 
-    // 3. Firmware: its own workspace and target dir, its own .cargo/config.toml (target, flags).
-    let ecu = root.join("ecu");
-    let ecu_target = ecu.join(b.target);
-    run(super::cargo()
-        .current_dir(&ecu)
-        .env("CARGO_TARGET_DIR", &ecu_target)
-        .env_remove("RUSTFLAGS")
-        .env_remove("CARGO_ENCODED_RUSTFLAGS")
-        .env_remove("CARGO_BUILD_TARGET")
-        .args(["build", "--release", "--bins"])
-        .args(b.features))?;
+    // 3. Firmware.
+    let ecu_target = root.join("ecu").join(b.target);
+    run(ecu_cargo(root, &ecu_target).args(["build", "--release", "--bins"]).args(b.features))?;
     let release = ecu_target.join("thumbv7em-none-eabihf/release");
     let size = image_size(&release.join("ecu"));
     let elf = release.join("pil");

@@ -76,12 +76,8 @@ pub fn run_as<R: Real>(cfg: &Config, pp: clutch_plant::Params, n_seq: usize) -> 
     for k in 0..n {
         let t = k as f64 * TS;
         let m = Measurement { position: R::of(plant.measured_position()), pressure: R::of(plant.measured_pressure()), age: 0 };
-        // With a reference preview (Config::ref_preview) the controller also gets x1* that far ahead.
-        let o = if cfg.ref_preview > 0.0 {
-            ctl.step_with_preview(m, R::of(reference(t)), R::of(reference(t + cfg.ref_preview)))
-        } else {
-            ctl.step(m, R::of(reference(t)))
-        };
+        // x1* and x1* ref_preview ahead (ignored by the controller when ref_preview is 0).
+        let o = ctl.step_with_preview(m, R::of(reference(t)), R::of(reference(t + cfg.ref_preview)));
         tr.x1.push(plant.x1());
         tr.sw.push(o.switch_count);
         tr.open.push(o.valve.supply_open() || o.valve.exhaust_open());
