@@ -242,7 +242,7 @@ pub struct Config<R = f64> {
     pub band_leave: R,
     /// Hysteresis rule on a moving set point: while x1* moves (it changed by more than
     /// [`SP_TOL`] since the previous sample, e.g. on a ramp), band_enter and band_leave are
-    /// scaled by this factor [-], in (0, 1]. Default 1 (off). Why (issue 8): tracking a ramp
+    /// scaled by this factor [-], in (0, 1]. Default 0.5 (`adaptive` only). Why (issue 8): tracking a ramp
     /// inside the full bands leaves the piston anywhere up to band_leave behind when the ramp
     /// stops, so the hold that follows often starts with a correction pulse; with half the
     /// bands on the ramp the hold starts well inside band_leave.
@@ -290,7 +290,8 @@ pub struct Config<R = f64> {
     /// Adaptive load model ([`adapt`], issue 8): learn the clutch load online at rest and
     /// use the estimate in the switched laws (Combined, Local, Global) wherever fl
     /// appears (x3*, z3, s, V2). Default false (the paper's laws with the nominal fl).
-    /// [`Config::adaptive`] gives the recommended adaptive settings.
+    /// The one switch of the adaptive controller: the fields below that it names start at
+    /// their tuned values and act only while it is on ([`Config::active`]).
     ///
     /// What the stability arguments still give, honestly: the laws are the paper's laws
     /// with a different fl. While the estimate is frozen (no rest sample, or learning
@@ -301,8 +302,8 @@ pub struct Config<R = f64> {
     /// within ±`adapt_bound`; no proof of convergence of the combined learning-and-control
     /// loop is claimed. The closed-loop tests (tests/adaptive.rs) are the evidence.
     pub adaptive: bool,
-    /// Load estimate gain per rest sample [-], in (0, 1]. Default 0.05 (time constant
-    /// 20 samples; leaves about 2 N of estimate noise from 1 kPa pressure noise).
+    /// Load estimate gain per rest sample [-], in (0, 1]. Default 0.1 (time constant
+    /// 10 samples).
     pub adapt_gain: R,
     /// Rest detection: valves closed for longer than `valve_dead_time` + `adapt_settle`,
     /// and the position within ±`adapt_pos_tol` for as many samples [s]. Default 0.02
@@ -316,12 +317,13 @@ pub struct Config<R = f64> {
     /// rest, but the move crosses the set point at a nearly constant velocity): while one
     /// valve state has been held `adapt_move_settle` and |velocity estimate| ≤
     /// `adapt_move_v_max`, fl(x1) = A·(p − P0) − D·x2 is used with half the gain.
-    /// Default false.
+    /// Default true (`adaptive` only).
     pub adapt_moving: bool,
     /// Steady-motion learning: valve state held at least this long [s]. Default 0.15
     /// (the −40 rad/s velocity filter has converged to a constant velocity).
     pub adapt_move_settle: R,
-    /// Steady-motion learning: |velocity estimate| bound [m/s]. Default 0.06.
+    /// Steady-motion learning: |velocity estimate| bound [m/s]. Default 0.1 (above the fastest
+    /// full-valve move, so the whole steady part of each move is learnt).
     pub adapt_move_v_max: R,
     /// Bound on each knot correction [N]. Default 2000 (50 % of the nominal Kl = 4000 N,
     /// the load's plateau). The parametric weights are bounded by 2·adapt_bound.
@@ -332,7 +334,7 @@ pub struct Config<R = f64> {
     /// Why: the knots see data at a few rest positions only; a single rest point fixes one
     /// combination of its two knots and leaves the other free, so a knot not yet learnt
     /// (still at the nominal, 1000 N off for a 30 % plant) mirrors its error into the
-    /// learnt one (up to ±650 N). Default false.
+    /// learnt one (up to ±650 N). Default true (`adaptive` only).
     pub adapt_param: bool,
     /// Forgetting factor of the parametric fit per learning sample [-], in (0, 1].
     /// Default 0.9995 (a memory of about 2000 samples: two clutch sequences).
@@ -341,8 +343,7 @@ pub struct Config<R = f64> {
     /// load there). Default 0.5e-3.
     pub adapt_margin: R,
     /// A rest (or a still piston) counts as at an end stop only within this distance of it
-    /// [m]; rests between this and `adapt_margin` learn as free rests. Default 0.5e-3 (the
-    /// margin: off). Why (issue 8): the stops are hard (the piston touches at exactly 0 or
+    /// [m]; rests between this and `adapt_margin` learn as free rests. Default 50e-6. Why (issue 8): the stops are hard (the piston touches at exactly 0 or
     /// stroke, read within the position noise), and the 24 mm hold's overshoot stops at
     /// 24.5-24.9 mm: with the margin as the test its accurate rest force was discarded, the
     /// set-point integral stepped by `adapt_stop_step` as if at the stop, and the upper-stop
@@ -350,22 +351,22 @@ pub struct Config<R = f64> {
     /// pass at up to 10 mm/s), lowering the load at 24 mm by 100-350 N.
     pub adapt_stop_tol: R,
     /// Boundary layer on the switching variable [J]: w = 0 while |z3| (local law) or |s|
-    /// (global law) ≤ boundary_layer, against limit cycles. Default 0 (off, the paper's
-    /// laws). One sample of full valve flow moves x3 by R·T0·Umax·Ts = 0.253 J, and the
+    /// (global law) ≤ boundary_layer, against limit cycles. Default 0.3 (`adaptive` only;
+    /// the paper's laws have none). One sample of full valve flow moves x3 by R·T0·Umax·Ts = 0.253 J, and the
     /// 1 ms valve dead time makes the shortest correction two samples (0.5 J), so 0.3 J
     /// (a band of 0.6 J, wider than that correction) stops the holds from chattering;
     /// it is 0.05-0.07 mm of rest position on the global law.
     pub boundary_layer: R,
     /// Boundary layer leave level [J] (hysteresis): once inside ±boundary_layer, the valves
     /// stay closed until |z3| or |s| > boundary_layer_leave (values below boundary_layer
-    /// act as boundary_layer). Default 0. With 1 kPa of pressure noise x3 = p·V is noisy
+    /// act as boundary_layer). Default 0.6 (`adaptive` only). With 1 kPa of pressure noise x3 = p·V is noisy
     /// by 0.15-0.45 J per sample, so a plain layer of 0.3 J chatters on noise; 0.6 J with
     /// `x3_average` does not, and is 0.09-0.13 mm of rest position.
     pub boundary_layer_leave: R,
     /// Closed-valve air averaging: while both valves have been closed for longer than
     /// `valve_dead_time`, the laws (and the load estimator) use the mean of x3 = p·V since
     /// then instead of the single sample (x3 is constant with closed valves, eq. 2).
-    /// Default false.
+    /// Default true (`adaptive` only).
     pub x3_average: bool,
     /// Closed-valve rest prediction (issue 8): while both valves have been closed for longer
     /// than `valve_dead_time` (so the chamber air mass, hence x3 = p·V, is constant, eq. 2;
@@ -379,7 +380,7 @@ pub struct Config<R = f64> {
     /// x_rest; judged by its position, a piston still coasting into the band (and the laws,
     /// judging it by the lagging −40 rad/s velocity estimate) gets a correction pulse it does
     /// not need (issue 8: the pulse after the 24 -> 16 mm move), and one coasting through the
-    /// band to a rest outside it is deactivated until it has left band_leave. Default false.
+    /// band to a rest outside it is deactivated until it has left band_leave. Default true (`adaptive` only).
     pub rest_predict: bool,
     /// Learning tolerance [N]: while at rest and the estimate still moves by more than
     /// this (|error| of an update), the valves are held closed so the law acts on a
@@ -402,7 +403,7 @@ pub struct Config<R = f64> {
     /// is needed: the curve is piecewise linear (2.08 mm knots) and learnt only where the
     /// piston rests, so at a set point it has not rested at, or between data points, its
     /// value is off by its slope error times the distance (tens of N, 0.1-0.4 mm of rest
-    /// position), and the law rests there inside its boundary layer. Default false.
+    /// position), and the law rests there inside its boundary layer. Default true (`adaptive` only).
     pub adapt_integral: bool,
     /// Rest samples between two integral steps [s] (the first comes 5 samples into a rest
     /// phase). Default 0.025.
@@ -418,7 +419,7 @@ pub struct Config<R = f64> {
     /// first step taken in a rest phase is the force step; the later ones of the same rest
     /// (the piston has not moved: the first did not make the law act) are −K·(x1 − x1*), so
     /// a rest held off x1* by the boundary layer alone is still corrected.
-    /// Default false.
+    /// Default true (`adaptive` only).
     pub adapt_integral_force: bool,
     /// Timed correction pulse (issue 8, `adaptive` and `rest_predict` only): when a law
     /// opens a valve from a closed-valve hold (averaged x3, at least 4 samples) with the
@@ -431,7 +432,7 @@ pub struct Config<R = f64> {
     /// enters the 0.3 J layer, i.e. on its edge (0.09 mm) or earlier, and the rest lands
     /// 0.1-0.2 mm off: a second correction, counted as chattering while holding. The
     /// averaged x3 before the opening is accurate (about 0.05 J), so a pulse of the
-    /// computed length lands near x1* at once. Default false.
+    /// computed length lands near x1* at once. Default true (`adaptive` only).
     pub correction_pulse: bool,
     /// Reversal through a closed sample (issue 8, `adaptive` only): when a law asks for
     /// the opposite valve of the one open, both close for this sample and the laws decide
@@ -445,7 +446,7 @@ pub struct Config<R = f64> {
     /// it has 4 samples was tried and lost, 652 -> 646 of 660 holds in the issue-8 spread).
     /// The law's sign is still applied from the next sample on, so the global law's V2
     /// decrease (eq. 13) holds with one sample of w = 0 per reversal, as in any
-    /// deactivated sample. Default false.
+    /// deactivated sample. Default true (`adaptive` only).
     pub reverse_via_closed: bool,
     /// Set-point memory (issue 8, `adaptive` with `adapt_integral` only): when a hold at
     /// which the piston rested within band_leave of x1* ends (x1* held at least
@@ -456,7 +457,7 @@ pub struct Config<R = f64> {
     /// aim with the load measured there rather than with the curve the moves in between
     /// have learnt. Not after ramps (a ramp's end continues the curve the ramp was tracked
     /// with; switching the set-point load there would kick the hold's first samples).
-    /// Default false.
+    /// Default true (`adaptive` only).
     pub sp_memory: bool,
     /// Landing pulse (issue 8, needs `adaptive`, `adapt_integral`, `x3_average`,
     /// `rest_predict` and `correction_pulse`; the recommended adaptive setting has them all):
@@ -469,7 +470,7 @@ pub struct Config<R = f64> {
     /// of x1* (the move has landed; later corrections are the hold's). Why: the layer leaves at 0.6 J, 0.2 mm of
     /// rest position at 16 mm; without this the piston lands up to that far off and the
     /// correction comes after it has entered the 0.2 mm band, i.e. while holding. With it
-    /// the correction is part of the move. Default false.
+    /// the correction is part of the move. Default true (`adaptive` only).
     pub landing_pulse: bool,
     /// Open-valve x3 tracking (issue 8, `adaptive` only): while one valve has been open
     /// for longer than the dead time, the laws take x3 from a line fitted to this
@@ -478,7 +479,7 @@ pub struct Config<R = f64> {
     /// function entering the 0.3 J boundary layer, and one x3 sample carries 0.35 J of
     /// pressure noise (1 kPa): the exhaust closed on a noise dip up to 0.15 mm early, a
     /// rest inside the band the hysteresis then held, and the integral step corrected it
-    /// with a pulse while holding (the 16 mm hold's misses). Default false.
+    /// with a pulse while holding (the 16 mm hold's misses). Default true (`adaptive` only).
     pub x3_track: bool,
     /// Reference preview horizon [s] (rounded up to whole samples), for
     /// [`Controller::step_with_preview`], whose third argument is x1* this far ahead.
@@ -522,7 +523,7 @@ impl Default for Config<f64> {
             band: 0.04e-3,
             band_enter: 0.1e-3,
             band_leave: 0.18e-3,
-            ramp_band_scale: 1.0,
+            ramp_band_scale: 0.5,
             min_dwell: 0.0,
             velocity_pole: 40.0,
             pos_margin: 1e-3,
@@ -536,31 +537,31 @@ impl Default for Config<f64> {
             valve_dead_time: 1e-3,
             recovery_samples: 10,
             adaptive: false,
-            adapt_gain: 0.05,
+            adapt_gain: 0.1,
             adapt_settle: 0.02,
             adapt_pos_tol: 50e-6,
-            adapt_moving: false,
+            adapt_moving: true,
             adapt_move_settle: 0.15,
-            adapt_move_v_max: 0.06,
+            adapt_move_v_max: 0.1,
             adapt_bound: 2000.0,
-            adapt_param: false,
+            adapt_param: true,
             adapt_forget: 0.9995,
             adapt_margin: 0.5e-3,
-            adapt_stop_tol: 0.5e-3,
-            boundary_layer: 0.0,
-            boundary_layer_leave: 0.0,
-            x3_average: false,
-            rest_predict: false,
+            adapt_stop_tol: 50e-6,
+            boundary_layer: 0.3,
+            boundary_layer_leave: 0.6,
+            x3_average: true,
+            rest_predict: true,
             adapt_tol: 10.0,
             adapt_stop_step: 300.0,
-            adapt_integral: false,
+            adapt_integral: true,
             adapt_integral_period: 0.025,
-            adapt_integral_force: false,
-            correction_pulse: false,
-            reverse_via_closed: false,
-            sp_memory: false,
-            landing_pulse: false,
-            x3_track: false,
+            adapt_integral_force: true,
+            correction_pulse: true,
+            reverse_via_closed: true,
+            sp_memory: true,
+            landing_pulse: true,
+            x3_track: true,
             ref_preview: 0.0,
             pwm_period: 0.01,
             pid_kp: 1000.0,
@@ -574,57 +575,12 @@ impl Default for Config<f64> {
 }
 
 impl Config<f64> {
-    /// The recommended adaptive configuration (issue 8): the defaults with
-    /// `adaptive = true`, a boundary layer of 0.3 J (one valve sample plus margin) left at
-    /// 0.6 J, closed-valve air averaging and a learning gain of 0.1.
+    /// The adaptive controller: the defaults with `adaptive = true`. Every mechanism of it
+    /// (load learning, set-point integral, boundary layer, air averaging and tracking, rest
+    /// prediction, pulses, reversal through closed, ramp bands) starts at its tuned value in
+    /// [`Config::default`] and acts only while `adaptive` is on ([`Config::active`]).
     pub fn adaptive() -> Config {
-        Config {
-            adaptive: true,
-            boundary_layer: 0.3,
-            boundary_layer_leave: 0.6,
-            x3_average: true,
-            adapt_moving: true,
-            adapt_gain: 0.1,
-            adapt_integral: true,
-            // Above the fastest full-valve move (about 70 mm/s, 6 -> 24 mm), so the whole
-            // steady part of each move is learnt (issue 8: the curve between the holds is
-            // otherwise an extrapolation; 6 seeds x 11 cases: 254/330 holds on target
-            // against 238/330 with 0.06).
-            adapt_move_v_max: 0.1,
-            // Issue 8, 6 plant seeds x 11 cases (330 holds; see adapt_stop_tol,
-            // adapt_param; scripts/issue8_spread.py): 254/330 without these three, worst
-            // 3.22 mm; with all three 284/330, worst 0.33 mm (seeds 17-22: 258 -> 276).
-            // Leaving one out: the stop tolerance 279 (0.28 mm), the fit 250 (0.99 mm: the
-            // ramp bands need a sound curve, alone they lose), the ramp bands 275 (0.34 mm;
-            // 0.3: 281, 0.4: 281).
-            adapt_stop_tol: 50e-6,
-            adapt_param: true,
-            ramp_band_scale: 0.5,
-            // Issue 8, holding metric (HoldMetric::sw_settled_per_s < 5/s and ss error
-            // < 0.2 mm), 6 plant seeds x 11 cases: seeds 11-16 288 -> 301/330 (worst 0.33 ->
-            // 0.26 mm), seeds 17-22 282 -> 302/330; the 16 mm hold 34 -> 24 misses.
-            rest_predict: true,
-            // Issue 8, holding metric, 6 plant seeds x 11 cases: seeds 11-16 301 -> 312/330
-            // (worst 0.26 -> 0.16 mm), seeds 17-22 302 -> 314/330 (0.25 -> 0.21 mm). Alone:
-            // the force step 301/307, the pulse 304/313.
-            adapt_integral_force: true,
-            correction_pulse: true,
-            // Issue 8, holding metric, 12 plant seeds x 11 cases (660 holds): 626 -> 627
-            // (the 8 mm hold: 9 -> 4 misses; 16 mm 24 -> 28, seed-to-seed scatter); fmpy
-            // suite 137 -> 143/148 (8 mm hold 31 -> 37/37).
-            reverse_via_closed: true,
-            // Issue 8, holding metric, 12 plant seeds x 11 cases (660 holds): 627 -> 642 with
-            // the memory alone, 630 with the landing pulse alone, 652 with both (the 16 mm
-            // hold: 28 -> 6 misses); fmpy suite 143 -> 145/148.
-            sp_memory: true,
-            landing_pulse: true,
-            // Issue 8, holding metric, 12 plant seeds x 11 cases (660 holds): 652 -> 651 alone,
-            // 653 with the integral's later stiffness steps (alone 651); the 16 mm hold 6 -> 0
-            // misses, worst steady error 0.201 -> 0.158 mm; fmpy suite 145 -> 147/148 (fixed
-            // 0.2 s window 133 -> 147).
-            x3_track: true,
-            ..Config::default()
-        }
+        Config { adaptive: true, ..Config::default() }
     }
 
     /// The PWM + PID baseline with its default tuning.
@@ -744,6 +700,33 @@ impl<R: Real> Config<R> {
     }
 
     /// Check every field; the error names the first bad one.
+    /// The configuration the controller runs. With `adaptive` off (or the PWM + PID law,
+    /// which learns nothing) none of the adaptive controller's mechanisms acts, whatever
+    /// their values: the paper's laws exactly. With `adaptive` on, the configuration itself.
+    pub fn active(&self) -> Config<R> {
+        if self.adaptive && self.law != Law::PwmPid {
+            return *self;
+        }
+        Config {
+            adaptive: false,
+            adapt_moving: false,
+            adapt_param: false,
+            adapt_integral: false,
+            adapt_integral_force: false,
+            boundary_layer: R::ZERO,
+            boundary_layer_leave: R::ZERO,
+            x3_average: false,
+            x3_track: false,
+            rest_predict: false,
+            ramp_band_scale: R::ONE,
+            correction_pulse: false,
+            reverse_via_closed: false,
+            sp_memory: false,
+            landing_pulse: false,
+            ..*self
+        }
+    }
+
     pub fn validate(&self) -> Result<(), ConfigError> {
         self.params.validate()?;
         non_negative("c1", self.c1)?;
@@ -1091,6 +1074,8 @@ impl<R: Real> Controller<R> {
     fn build(cfg64: &Config, eps: EpsTable<R>) -> Result<Controller<R>, ConfigError> {
         let cfg: Config<R> = cfg64.cast();
         cfg.validate()?;
+        // What runs: the advanced values are checked above even while they do not act.
+        let cfg: Config<R> = cfg64.active().cast();
         // The same check for `new` and `with_eps_table`: a level finite in f64 may overflow R.
         if !eps.values().iter().all(|v| v.is_finite()) {
             return Err(ConfigError::new("eps_table", "eps(x1*) overflows the controller's float type"));

@@ -269,12 +269,35 @@ fn parametric_correction_formulas_and_fit() {
 #[test]
 fn defaults_keep_the_paper_laws() {
     let d = Config::default();
-    assert!(!d.adaptive && !d.x3_average && !d.adapt_moving);
-    assert_eq!(d.boundary_layer, 0.0);
-    assert_eq!(d.boundary_layer_leave, 0.0);
+    assert!(!d.adaptive);
+    // With `adaptive` off, the adaptive controller's mechanisms (at their tuned values in
+    // the defaults) do not act: the same trace, sample for sample, as with every one of them
+    // switched off by hand.
+    let off = Config {
+        adapt_moving: false,
+        adapt_param: false,
+        adapt_integral: false,
+        adapt_integral_force: false,
+        boundary_layer: 0.0,
+        boundary_layer_leave: 0.0,
+        x3_average: false,
+        x3_track: false,
+        rest_predict: false,
+        ramp_band_scale: 1.0,
+        correction_pulse: false,
+        reverse_via_closed: false,
+        sp_memory: false,
+        landing_pulse: false,
+        ..d
+    };
+    let pp = plant_params([1.3, 0.7, 1.3], 1);
+    let (a, b) = (run(&d, pp.clone(), 1), run(&off, pp.clone(), 1));
+    assert_eq!(a.x1, b.x1);
+    assert_eq!(a.sw, b.sw);
     // A default controller never learns, whatever it sees.
-    let tr = run(&d, plant_params([1.3, 0.7, 1.3], 1), 1);
-    assert_eq!(tr.ctl.load_estimate(), &LoadEstimate::default());
+    assert_eq!(a.ctl.load_estimate(), &LoadEstimate::default());
+    // With `adaptive` on, they do.
+    assert_ne!(run(&Config::adaptive(), pp, 1).x1, a.x1);
 }
 
 #[test]

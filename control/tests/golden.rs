@@ -164,10 +164,9 @@ fn configs() -> Vec<(&'static str, Config)> {
     // As recorded before the set-point integral action existed (bit-identical).
     c.adapt_integral = false;
     v.push(("adaptive_global_lyapunov", c));
-    let mut c = Config::default();
-    c.min_dwell = 3e-3;
-    c.boundary_layer = 0.3;
-    v.push(("dwell_layer", c));
+    // The minimum dwell under the adaptive controller (its boundary layer acts only with
+    // `adaptive`; re-recorded when the boundary layer became part of it).
+    v.push(("dwell_adaptive", Config { min_dwell: 3e-3, ..Config::adaptive() }));
     // Config::adaptive() with the set-point integral action (hash recorded when it was added).
     v.push(("adaptive_integral", Config::adaptive()));
     v
@@ -180,12 +179,14 @@ fn configs() -> Vec<(&'static str, Config)> {
 /// adaptive_global_lyapunov does not use it); the three again when the closed-valve x3 average
 /// became a running mean (a long f32 sum drifted; the non-averaging runs are unchanged); the
 /// three again with adapt_integral_force and correction_pulse (the pulse acts under any law);
-/// the three again with x3_track and the set-point integral's later stiffness steps (issue 8).
+/// the three again with x3_track and the set-point integral's later stiffness steps (issue 8);
+/// dwell_layer became dwell_adaptive when the boundary layer became part of the adaptive
+/// controller (it no longer acts with `adaptive` off).
 const EXPECTED: &[u64] = &[
     0xaedcd061c8e23fb9, 0x5290ec94785243f2, 0xa6401043220fa227, 0x974b0c8cf90cd238, 0x270ac671871d197e,
     0xda21129233556c40, 0xd4315195a510a8c3, 0xc7c95f24becbbc42, 0x1b8b15b9175661e0, 0x9abf357531c09b45,
     0x991de162b9573bf8, 0x76cf63fea0f2310e, 0x78b3dba56556fd5a, 0xe3138515ec930f40, 0xaedcd061c8e23fb9,
-    0xb3877e0806aa8522, 0x1acf9509a184a5d7, 0xdf17e9988e437e35,
+    0xb3877e0806aa8522, 0x1db4535b0858fc83, 0xdf17e9988e437e35,
 ];
 
 /// The f32 controller (issue 6: the firmware's arithmetic), recorded when the controller became
@@ -195,7 +196,7 @@ const EXPECTED_F32: &[u64] = &[
     0x8b9a2817d750672d, 0x3c8975ed31341ce5, 0xa53addbf81c3e823, 0xbbe7c30069143482, 0xf00e0a126b03480d,
     0xffd245c979ca05a5, 0xa55ab96d026ff8cf, 0x4aa763061b8e1d22, 0x1a79d2ad6868f10c, 0xf36296650f6422b4,
     0x471583f5b9cda099, 0xab8f8215cd577cb9, 0x3541f748d8e2fc20, 0x7f2df5b82c9f4b0e, 0x8b9a2817d750672d,
-    0x43f7e37aead19a04, 0x1e901b0247ebbf3e, 0xafee425737aef7c6,
+    0x43f7e37aead19a04, 0xb7eed53d2d3b8554, 0xafee425737aef7c6,
 ];
 
 #[test]

@@ -69,8 +69,7 @@ pub enum Preset {
     /// `Config::default()`: the paper's combined law, position deactivation with hysteresis
     /// (the FMU's start values).
     Default = 0,
-    /// `Config::adaptive()`: online load estimate, set-point integral action, boundary layer
-    /// (issue 8; the FMU with the README's adaptive parameters).
+    /// `Config::adaptive()`: the adaptive controller (the FMU with `adaptive = true`).
     Adaptive = 1,
     /// `Config::pwm_pid()`: the PWM + PID baseline (FMU `law` = 3).
     PwmPid = 2,

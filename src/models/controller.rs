@@ -381,22 +381,13 @@ mod tests {
         assert_eq!(Controller::new().config().unwrap(), cc::Config::default());
     }
 
-    /// The adaptive parameter set the README gives for the FMU is the control crate's
-    /// `Config::adaptive()` (the configuration the issue-8 figures were measured with).
+    /// One switch: `adaptive = true` alone gives the tuned adaptive controller, the one the
+    /// firmware's adaptive preset runs.
     #[test]
-    fn readme_adaptive_parameters_are_config_adaptive() {
+    fn adaptive_alone_is_the_tuned_controller() {
         let mut m = Controller::new();
-        for (v, x) in [(BooleanIn::adaptive, true), (BooleanIn::adapt_moving, true), (BooleanIn::adapt_integral, true), (BooleanIn::x3_average, true), (BooleanIn::adapt_param, true), (BooleanIn::rest_predict, true), (BooleanIn::adapt_integral_force, true), (BooleanIn::correction_pulse, true), (BooleanIn::reverse_via_closed, true), (BooleanIn::sp_memory, true), (BooleanIn::landing_pulse, true), (BooleanIn::x3_track, true)] {
-            m.set_boolean(v, x);
-        }
-        for (v, x) in [(RealIn::adapt_move_v_max, 0.1), (RealIn::adapt_gain, 0.1), (RealIn::boundary_layer, 0.3), (RealIn::boundary_layer_leave, 0.6), (RealIn::adapt_stop_tol, 50e-6), (RealIn::ramp_band_scale, 0.5)] {
-            m.set_real(v, x);
-        }
+        m.set_boolean(BooleanIn::adaptive, true);
         assert_eq!(m.config().unwrap(), cc::Config::adaptive());
-        let readme = include_str!("../../README.md");
-        for name in ["adaptive = true", "adapt_moving = true", "adapt_move_v_max = 0.1", "adapt_integral = true", "adapt_gain = 0.1", "boundary_layer = 0.3", "boundary_layer_leave = 0.6", "x3_average = true", "adapt_param = true", "adapt_stop_tol = 5e-5", "ramp_band_scale = 0.5", "rest_predict = true", "adapt_integral_force = true", "correction_pulse = true", "reverse_via_closed = true", "sp_memory = true", "landing_pulse = true", "x3_track = true"] {
-            assert!(readme.contains(&format!("`{name}`")), "README lacks `{name}`");
-        }
     }
 
     /// With the inputs held, 0.5 ms, 1 ms, 1.3 ms and 10 ms communication steps give the same

@@ -71,13 +71,8 @@ def clutch_sequences(t: float) -> float:
     return clutch_sequence(t % 3.0)
 
 
-# The adaptive controller's FMU parameters (the README's recipe; equal to the control crate's
-# Config::adaptive(), checked by a Rust unit test of the binding).
-ADAPTIVE = {"adaptive": True, "adapt_moving": True, "adapt_move_v_max": 0.1, "adapt_integral": True,
-            "adapt_gain": 0.1, "boundary_layer": 0.3, "boundary_layer_leave": 0.6, "x3_average": True,
-            "adapt_param": True, "adapt_stop_tol": 50e-6, "ramp_band_scale": 0.5,
-            "rest_predict": True, "adapt_integral_force": True, "correction_pulse": True, "reverse_via_closed": True,
-            "sp_memory": True, "landing_pulse": True, "x3_track": True}
+# The adaptive controller: one switch (its mechanisms start at their tuned values).
+ADAPTIVE = {"adaptive": True}
 # The adaptive controller with a 30 ms reference preview (the master feeds x1* 30 ms ahead).
 ADAPTIVE_PREVIEW = {**ADAPTIVE, "ref_preview": 0.03}
 

@@ -28,6 +28,8 @@ def parse_args(argv=None):
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--law", choices=cosim.LAWS, default="combined")
     p.add_argument("--deactivation", choices=cosim.DEACTIVATIONS, default="hysteresis")
+    p.add_argument("--adaptive", action="store_true",
+                   help="the adaptive controller (FMU parameter adaptive = true): learns the load, for --load-error")
     p.add_argument("--flow-model", choices=cosim.FLOW_MODELS, default="orifice")
     p.add_argument("--load-error", type=float, default=0.0, metavar="FRACTION",
                    help="plant's Kl, Ll, Ml scaled by 1+FRACTION (the controller keeps the nominal load)")
@@ -82,6 +84,8 @@ def plot(res: cosim.Result, title: str, path: Path):
 def main(argv=None):
     args = parse_args(argv)
     controller = {"law": cosim.LAWS[args.law], "deactivation": cosim.DEACTIVATIONS[args.deactivation]}
+    if args.adaptive:
+        controller.update(cosim.ADAPTIVE)
     plant = {"flow_model": cosim.FLOW_MODELS[args.flow_model], **cosim.scaled_load(args.load_error)}
     res = cosim.cosimulate(h=args.step, controller=controller, plant=plant)
 
@@ -89,7 +93,7 @@ def main(argv=None):
     csv = args.out / "clutch_sequence.csv"
     png = args.out / "clutch_sequence.png"
     cosim.write_csv(res, csv)
-    title = (f"Clutch sequence: {args.law} law, {args.deactivation} deactivation, {args.flow_model} flow, "
+    title = (f"Clutch sequence: {'adaptive, ' if args.adaptive else ''}{args.law} law, {args.deactivation} deactivation, {args.flow_model} flow, "
              f"load error {args.load_error:+.0%}, step {args.step * 1e3:g} ms")
     plot(res, title, png)
 

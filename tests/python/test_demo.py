@@ -25,3 +25,26 @@ def test_demo_options(tmp_path):
     assert demo.main(["--law", "global", "--flow-model", "ideal", "--load-error", "0.25", "--step", "0.005",
                       "--out", str(tmp_path)]) == 0
     assert (tmp_path / "clutch_sequence.csv").exists()
+
+
+def _hold_errors(out_dir, load_error):
+    data = np.genfromtxt(out_dir / "clutch_sequence.csv", delimiter=",", names=True)
+    res = cosim.Result(t=data["time"], ref=data["position_ref"], signals={n: data[n] for n in cosim.ALL_SIGNALS},
+                       plant_params=cosim.scaled_load(load_error))
+    return [r["steady_error"] for r in cosim.segment_figures(res) if r["to"] is not None]
+
+
+def test_demo_adaptive_learns_a_load_error(tmp_path, capsys, figures):
+    """`--adaptive` is the one switch. Under a 30 % load error the paper's law stops millimetres off;
+    the adaptive controller learns the load during the first hold (the estimate starts at the
+    nominal curve) and holds every later one within 0.2 mm."""
+    assert demo.main(["--load-error", "0.3", "--out", str(tmp_path / "paper")]) == 0
+    assert demo.main(["--adaptive", "--load-error", "0.3", "--out", str(tmp_path / "adaptive")]) == 0
+    out = capsys.readouterr().out
+    assert "Clutch sequence: adaptive, combined law" in out
+    paper, adaptive = _hold_errors(tmp_path / "paper", 0.3), _hold_errors(tmp_path / "adaptive", 0.3)
+    figures("demo --load-error 0.3, hold errors [mm]: paper " + " ".join(f"{e * 1e3:.3f}" for e in paper)
+            + "; --adaptive " + " ".join(f"{e * 1e3:.3f}" for e in adaptive))
+    assert len(adaptive) == len(paper) == 4
+    assert max(paper) > 1e-3
+    assert max(adaptive) < 0.5e-3 and max(adaptive[1:]) < cosim.TOL

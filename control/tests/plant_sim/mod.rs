@@ -201,6 +201,10 @@ pub fn env_overrides(mut cfg: Config) -> Config {
     if let Some(v) = get("SP_MEMORY") { cfg.sp_memory = v == "1"; }
     if let Some(v) = get("LANDING") { cfg.landing_pulse = v == "1"; }
     if let Some(v) = get("X3TRACK") { cfg.x3_track = v == "1"; }
+    if let Some(v) = get("X3AVG") { cfg.x3_average = v == "1"; }
+    if let Some(v) = get("LAYER") { cfg.boundary_layer = v.parse().expect("LAYER"); }
+    if let Some(v) = get("LAYER_LEAVE") { cfg.boundary_layer_leave = v.parse().expect("LAYER_LEAVE"); }
+    if let Some(v) = get("INTEGRAL") { cfg.adapt_integral = v == "1"; }
     if let Some(v) = get("PREVIEW") { cfg.ref_preview = v.parse().expect("PREVIEW"); }
     cfg
 }
