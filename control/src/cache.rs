@@ -42,9 +42,6 @@ pub(crate) struct Consts<R = f64> {
     pub half_b2: R,
     /// 0.5·λ2 (eq. 12).
     pub half_l2: R,
-    /// 1.05·P0 and 0.95·PS (stuck-pressure window).
-    pub stuck_lo: R,
-    pub stuck_hi: R,
 }
 
 impl<R: Real> Consts<R> {
@@ -58,8 +55,6 @@ impl<R: Real> Consts<R> {
             half_ml: R::of(0.5) * p.Ml,
             half_b2: R::of(0.5) * p.beta2,
             half_l2: R::of(0.5) * p.lambda2,
-            stuck_lo: R::of(1.05) * p.P0,
-            stuck_hi: R::of(0.95) * p.PS,
         }
     }
 }

@@ -29,6 +29,7 @@ mod cache;
 pub mod deactivation;
 pub mod eps;
 mod error;
+pub mod faults;
 pub mod filter;
 pub mod global;
 pub mod local;
@@ -40,6 +41,7 @@ pub mod valve;
 
 pub use deactivation::DeactivationMode;
 pub use error::ConfigError;
+pub use faults::FaultCode;
 pub use params::Params;
 pub use adapt::{LoadEstimate, SetPointMemory};
 pub use valve::Valve;
@@ -47,6 +49,7 @@ pub use real::{Precision, Real};
 
 use deactivation::Thresholds;
 use eps::EpsTable;
+use faults::{FaultMonitor, Limits};
 use error::{non_negative, positive};
 use adapt::RestDetector;
 use cache::{Consts, SetPoint};
@@ -138,75 +141,6 @@ pub enum Mode {
     Fault = 3,
     /// w from the PWM + PID baseline ([`Law::PwmPid`]).
     Pwm = 4,
-}
-
-/// Why the controller is in its safe hold (valves closed).
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-#[repr(i32)]
-pub enum FaultCode {
-    /// Position is NaN or ±Inf.
-    PositionInvalid = 1,
-    /// Pressure is NaN or ±Inf.
-    PressureInvalid = 2,
-    /// Position outside [−pos_margin, stroke + pos_margin].
-    PositionOutOfRange = 3,
-    /// Pressure outside [p_min, p_max].
-    PressureOutOfRange = 4,
-    /// Measurement age above `max_age` samples.
-    Stale = 5,
-    /// Pressure bit-identical for `stuck_samples` samples while a valve was open.
-    PressureStuck = 6,
-    /// Reference x1* is NaN or ±Inf.
-    ReferenceInvalid = 7,
-    /// A restored [`ControllerState`] carried an unknown fault code.
-    InvalidState = 8,
-    /// Position moved more than `max_position_jump` in one sample (a spike).
-    PositionJump = 9,
-    /// Pressure moved more than `max_pressure_jump` in one sample (a spike).
-    PressureJump = 10,
-    /// Position bit-identical for `stuck_samples` samples while a valve was open, away
-    /// from the end stops.
-    PositionStuck = 11,
-}
-
-impl FaultCode {
-    /// Integer code (never 0; 0 means "no fault" in [`ControllerState::fault`]).
-    pub fn code(self) -> i32 {
-        self as i32
-    }
-    /// Inverse of [`FaultCode::code`].
-    pub fn from_i32(v: i32) -> Option<FaultCode> {
-        match v {
-            1 => Some(FaultCode::PositionInvalid),
-            2 => Some(FaultCode::PressureInvalid),
-            3 => Some(FaultCode::PositionOutOfRange),
-            4 => Some(FaultCode::PressureOutOfRange),
-            5 => Some(FaultCode::Stale),
-            6 => Some(FaultCode::PressureStuck),
-            7 => Some(FaultCode::ReferenceInvalid),
-            8 => Some(FaultCode::InvalidState),
-            9 => Some(FaultCode::PositionJump),
-            10 => Some(FaultCode::PressureJump),
-            11 => Some(FaultCode::PositionStuck),
-            _ => None,
-        }
-    }
-    /// Short description.
-    pub fn description(self) -> &'static str {
-        match self {
-            FaultCode::PositionInvalid => "position is NaN/Inf",
-            FaultCode::PressureInvalid => "pressure is NaN/Inf",
-            FaultCode::PositionOutOfRange => "position outside physical range",
-            FaultCode::PressureOutOfRange => "pressure outside physical range",
-            FaultCode::Stale => "measurement stale (age > max_age)",
-            FaultCode::PressureStuck => "pressure stuck while a valve is open",
-            FaultCode::ReferenceInvalid => "reference is NaN/Inf",
-            FaultCode::InvalidState => "restored state had an unknown fault code",
-            FaultCode::PositionJump => "position jumped more than max_position_jump in one sample",
-            FaultCode::PressureJump => "pressure jumped more than max_pressure_jump in one sample",
-            FaultCode::PositionStuck => "position stuck while a valve is open, away from the end stops",
-        }
-    }
 }
 
 /// Full controller configuration.
@@ -991,13 +925,10 @@ pub struct Controller<R = f64> {
     filter: VelocityFilter<R>,
     driver: ValveDriver,
     deact_latched: bool,
-    fault: Option<FaultCode>,
-    good_count: u32,
-    prev_pressure: R,
-    stuck_count: u32,
-    prev_position: R,
+    /// Faults stage: the limits (from `cfg`) and the monitor's state.
+    limits: Limits<R>,
+    faults: FaultMonitor<R>,
     prev_ref: R,
-    stuck_position_count: u32,
     settle_samples: u32,
     move_samples: u32,
     x3_mean: R,
@@ -1101,13 +1032,9 @@ impl<R: Real> Controller<R> {
             // Closed "since forever": the first command is not delayed by the dwell.
             driver: ValveDriver { held: u32::MAX, ..ValveDriver::default() },
             deact_latched: false,
-            fault: None,
-            good_count: 0,
-            prev_pressure: R::NAN,
-            stuck_count: 0,
-            prev_position: R::NAN,
+            limits: Limits::new(cfg),
+            faults: FaultMonitor::new(),
             prev_ref: R::NAN,
-            stuck_position_count: 0,
             settle_samples: samples(cfg64.adapt_settle, p64.Ts),
             move_samples: samples(cfg64.adapt_move_settle, p64.Ts),
             x3_mean: R::ZERO,
@@ -1225,13 +1152,13 @@ impl<R: Real> Controller<R> {
             valve_held: self.driver.held,
             switch_count: self.driver.switch_count,
             deact_latched: self.deact_latched,
-            fault: self.fault.map_or(0, FaultCode::code),
-            good_count: self.good_count,
-            prev_pressure: self.prev_pressure.to_f64(),
-            stuck_count: self.stuck_count,
-            prev_position: self.prev_position.to_f64(),
+            fault: self.faults.fault.map_or(0, FaultCode::code),
+            good_count: self.faults.good_count,
+            prev_pressure: self.faults.prev_pressure.to_f64(),
+            stuck_count: self.faults.stuck_count,
+            prev_position: self.faults.prev_position.to_f64(),
             prev_ref: self.prev_ref.to_f64(),
-            stuck_position_count: self.stuck_position_count,
+            stuck_position_count: self.faults.stuck_position_count,
             load_c: self.load.c.map(R::to_f64),
             load_theta: self.load.theta.map(R::to_f64),
             load_info: self.load.info.map(R::to_f64),
@@ -1277,17 +1204,17 @@ impl<R: Real> Controller<R> {
         self.driver.held = s.valve_held;
         self.driver.switch_count = s.switch_count;
         self.deact_latched = s.deact_latched;
-        self.fault = if s.fault == 0 {
+        self.faults.fault = if s.fault == 0 {
             None
         } else {
             Some(FaultCode::from_i32(s.fault).unwrap_or(FaultCode::InvalidState))
         };
-        self.good_count = s.good_count;
-        self.prev_pressure = R::of(s.prev_pressure);
-        self.stuck_count = s.stuck_count;
-        self.prev_position = R::of(s.prev_position);
+        self.faults.good_count = s.good_count;
+        self.faults.prev_pressure = R::of(s.prev_pressure);
+        self.faults.stuck_count = s.stuck_count;
+        self.faults.prev_position = R::of(s.prev_position);
         self.prev_ref = R::of(s.prev_ref);
-        self.stuck_position_count = s.stuck_position_count;
+        self.faults.stuck_position_count = s.stuck_position_count;
         // Exact copy: restore(state()) is the identity (also for non-finite knots, which
         // a later update or the law tolerates; use set_load_estimate to sanitise).
         self.load.c = s.load_c.map(R::of);
@@ -1532,67 +1459,6 @@ impl<R: Real> Controller<R> {
         moving
     }
 
-    /// Sensor and reference checks for this sample; updates the stuck detector.
-    fn check(&mut self, m: &Measurement<R>, x1_ref: R) -> Option<FaultCode> {
-        let p = &self.cfg.params;
-        // Stuck detector: same bits as last sample, with the same valve open for longer
-        // than the dead time, inside the pressure window where an open valve must move it.
-        let valve_open_long =
-            self.driver.valve != Valve::Closed && self.driver.held > self.dead_samples;
-        let in_window = m.pressure > self.consts.stuck_lo && m.pressure < self.consts.stuck_hi;
-        if valve_open_long && in_window && m.pressure.bits() == self.prev_pressure.bits() {
-            self.stuck_count = self.stuck_count.saturating_add(1);
-        } else {
-            self.stuck_count = 0;
-        }
-        // The same for the position, away from the end stops where the piston rests
-        // against the stop whatever the pressure does.
-        let off_stops = m.position > self.cfg.stop_margin && m.position < p.stroke - self.cfg.stop_margin;
-        if valve_open_long && off_stops && m.position.bits() == self.prev_position.bits() {
-            self.stuck_position_count = self.stuck_position_count.saturating_add(1);
-        } else {
-            self.stuck_position_count = 0;
-        }
-        // Spikes: a change between two samples that the physics cannot produce. NaN
-        // differences (first sample, after a NaN) compare false and are not spikes.
-        let jump = |limit: R, now: R, before: R| limit > R::ZERO && (now - before).abs() > limit;
-        let position_jump = jump(self.cfg.max_position_jump, m.position, self.prev_position);
-        let pressure_jump = jump(self.cfg.max_pressure_jump, m.pressure, self.prev_pressure);
-        self.prev_pressure = m.pressure;
-        self.prev_position = m.position;
-
-        let fault = if !x1_ref.is_finite() {
-            Some(FaultCode::ReferenceInvalid)
-        } else if !m.position.is_finite() {
-            Some(FaultCode::PositionInvalid)
-        } else if !m.pressure.is_finite() {
-            Some(FaultCode::PressureInvalid)
-        } else if m.age > self.cfg.max_age {
-            Some(FaultCode::Stale)
-        } else if m.position < -self.cfg.pos_margin || m.position > p.stroke + self.cfg.pos_margin {
-            Some(FaultCode::PositionOutOfRange)
-        } else if m.pressure < self.cfg.p_min || m.pressure > self.cfg.p_max {
-            Some(FaultCode::PressureOutOfRange)
-        } else if self.cfg.stuck_samples > 0 && self.stuck_count >= self.cfg.stuck_samples {
-            Some(FaultCode::PressureStuck)
-        } else if position_jump {
-            Some(FaultCode::PositionJump)
-        } else if pressure_jump {
-            Some(FaultCode::PressureJump)
-        } else if self.cfg.stuck_samples > 0 && self.stuck_position_count >= self.cfg.stuck_samples {
-            Some(FaultCode::PositionStuck)
-        } else {
-            None
-        };
-        if fault.is_some() {
-            // A bad sample is no reference for the next one: the return from a spike or an
-            // out-of-range value is not itself a spike.
-            self.prev_position = R::NAN;
-            self.prev_pressure = R::NAN;
-        }
-        fault
-    }
-
     /// One sample: measurement and reference x1* [m] in, valve command out.
     ///
     /// x1* outside [0, stroke] is clamped (a reference beyond the end stops is read as
@@ -1652,7 +1518,9 @@ impl<R: Real> Controller<R> {
     // `!(a <= b)` on purpose where it stands: a NaN must take the "not within" branch.
     #[allow(clippy::manual_clamp, clippy::neg_cmp_op_on_partial_ord)]
     fn sample(&mut self, m: Measurement<R>, x1_ref: R) -> Output<R> {
-        let fault = self.check(&m, x1_ref);
+        // Stuck sensors are judged with the same valve open for longer than the dead time.
+        let valve_open_long = self.driver.valve != Valve::Closed && self.driver.held > self.dead_samples;
+        let fault = self.faults.check(&self.limits, &m, x1_ref, valve_open_long);
         let p = self.cfg.params;
         let xr = if x1_ref.is_finite() { x1_ref.max(R::ZERO).min(p.stroke) } else { R::ZERO };
         // A moving set point (NaN before the first sample compares false: not moving).
@@ -1666,19 +1534,12 @@ impl<R: Real> Controller<R> {
         let x3_meas = m.pressure * v_x1;
         let x3_est = if x3_meas.is_finite() { x3_meas } else { R::ZERO };
 
-        if let Some(code) = fault {
-            self.fault = Some(code);
-            self.good_count = 0;
-        } else if self.fault.is_some() {
-            self.good_count = self.good_count.saturating_add(1);
-            if self.good_count >= self.cfg.recovery_samples {
-                self.fault = None;
-                self.good_count = 0;
-                self.filter.reset();
-                self.deact_latched = false;
-            }
+        if self.faults.update(&self.limits, fault) {
+            // Recovered: the filter restarts at rest, no deactivation is latched.
+            self.filter.reset();
+            self.deact_latched = false;
         }
-        if self.fault.is_some() {
+        if self.faults.fault.is_some() {
             self.filter.reset();
             self.deact_latched = false;
             self.rest = RestDetector::default();
@@ -1702,7 +1563,7 @@ impl<R: Real> Controller<R> {
                 velocity_est: R::ZERO,
                 x3_est,
                 switch_count: self.driver.switch_count,
-                fault: self.fault,
+                fault: self.faults.fault,
                 x1_ref: xr,
                 eps,
                 fl_ref: R::ZERO,
