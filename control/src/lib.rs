@@ -25,6 +25,7 @@
 #![deny(clippy::unwrap_used, clippy::expect_used, clippy::indexing_slicing, clippy::panic)]
 
 pub mod adapt;
+pub mod air;
 mod cache;
 pub mod deactivation;
 pub mod eps;
@@ -53,6 +54,7 @@ use faults::{FaultMonitor, Limits};
 use error::{non_negative, positive};
 use adapt::RestDetector;
 use cache::{Consts, SetPoint};
+use air::{AirConfig, AirObserver};
 use filter::{VelocityFilter, X3Track};
 use pwm::{PwmGains, PwmPid};
 use valve::ValveDriver;
@@ -540,9 +542,6 @@ pub const LANDING_SAMPLES: u32 = 12;
 /// Averaged air samples before a boundary-layer hold may end (noise of the mean).
 const MIN_LAYER_SAMPLES: u32 = 4;
 
-/// Samples after which the closed-valve air mean becomes an exponential average (4 s).
-const X3_AVG_CAP: u32 = 4096;
-
 /// Timed correction pulse ([`Config::correction_pulse`]): largest distance of the predicted
 /// rest from x1* [m] for which an opening is timed (further off, the laws move the piston).
 pub const PULSE_RANGE: f64 = 1e-3;
@@ -931,9 +930,9 @@ pub struct Controller<R = f64> {
     prev_ref: R,
     settle_samples: u32,
     move_samples: u32,
-    x3_mean: R,
-    x3_n: u32,
-    x3_track: X3Track<R>,
+    /// Observer stage, air: what it does (from `cfg`) and its state.
+    air_cfg: AirConfig,
+    air: AirObserver<R>,
     layer_off: bool,
     load: LoadEstimate<R>,
     rest: RestDetector<R>,
@@ -1037,9 +1036,12 @@ impl<R: Real> Controller<R> {
             prev_ref: R::NAN,
             settle_samples: samples(cfg64.adapt_settle, p64.Ts),
             move_samples: samples(cfg64.adapt_move_settle, p64.Ts),
-            x3_mean: R::ZERO,
-            x3_n: 0,
-            x3_track: X3Track::default(),
+            air_cfg: AirConfig {
+                average: cfg.x3_average,
+                track: cfg.x3_track,
+                dead_samples: samples(cfg64.valve_dead_time, p64.Ts),
+            },
+            air: AirObserver::default(),
             layer_off: false,
             load: LoadEstimate::default(),
             rest: RestDetector::default(),
@@ -1166,11 +1168,11 @@ impl<R: Real> Controller<R> {
             rest_still: self.rest.still,
             rest_n: self.rest.n,
             rest_anchor: self.rest.anchor.to_f64(),
-            x3_mean: self.x3_mean.to_f64(),
-            x3_n: self.x3_n,
-            x3_track_s: self.x3_track.s.map(|v| v.to_f64()),
-            x3_track_y0: self.x3_track.y0.to_f64(),
-            x3_track_n: self.x3_track.n,
+            x3_mean: self.air.mean.to_f64(),
+            x3_n: self.air.n,
+            x3_track_s: self.air.track.s.map(|v| v.to_f64()),
+            x3_track_y0: self.air.track.y0.to_f64(),
+            x3_track_n: self.air.track.n,
             layer_off: self.layer_off,
             pwm_phase: self.pwm.phase,
             pwm_on: self.pwm.on,
@@ -1224,9 +1226,11 @@ impl<R: Real> Controller<R> {
         self.rest.still = s.rest_still;
         self.rest.n = s.rest_n;
         self.rest.anchor = R::of(s.rest_anchor);
-        self.x3_mean = R::of(s.x3_mean);
-        self.x3_n = s.x3_n;
-        self.x3_track = X3Track { s: s.x3_track_s.map(R::of), y0: R::of(s.x3_track_y0), n: s.x3_track_n };
+        self.air = AirObserver {
+            mean: R::of(s.x3_mean),
+            n: s.x3_n,
+            track: X3Track { s: s.x3_track_s.map(R::of), y0: R::of(s.x3_track_y0), n: s.x3_track_n },
+        };
         self.layer_off = s.layer_off;
         self.pwm.phase = s.pwm_phase;
         self.pwm.on = s.pwm_on;
@@ -1546,9 +1550,7 @@ impl<R: Real> Controller<R> {
             // A hold interrupted by a fault is not remembered, and no landing is pending.
             self.hold_rested = false;
             self.after_step = false;
-            self.x3_mean = R::ZERO;
-            self.x3_n = 0;
-            self.x3_track.reset();
+            self.air.reset();
             self.layer_off = false;
             self.pwm = PwmPid { integral: R::ZERO, ..PwmPid::default() };
             self.pulse_left = 0;
@@ -1574,31 +1576,8 @@ impl<R: Real> Controller<R> {
         let x1 = m.position;
         let x2 = self.filter.update(x1);
         let adaptive = self.cfg.adaptive && self.cfg.law != Law::PwmPid;
-        // Closed-valve air averaging: with both valves closed (for longer than the dead
-        // time) the chamber air mass is constant, so x3 = m·R·T0 is constant (eq. 2,
-        // isothermal) and the mean of the measured x3 since then is its best estimate.
         let closed = if self.driver.valve == Valve::Closed { self.driver.held } else { 0 };
-        // A running mean, not a sum divided at the end: a sum of an hour-long hold (3.6e6
-        // samples of about 100 J) loses its last digits in f32 and drifts by joules. After
-        // X3_AVG_CAP samples it becomes an exponential average of that length.
-        if self.cfg.x3_average && closed > self.dead_samples && x3_meas.is_finite() {
-            if self.x3_n < X3_AVG_CAP {
-                self.x3_n += 1;
-            }
-            self.x3_mean += (x3_meas - self.x3_mean) / R::of_u32(self.x3_n);
-        } else {
-            self.x3_mean = R::ZERO;
-            self.x3_n = 0;
-        }
-        // Open-valve tracking (Config::x3_track): the line fit over this opening.
-        let open = if self.driver.valve != Valve::Closed { self.driver.held } else { 0 };
-        let x3_open = if adaptive && self.cfg.x3_track && open > self.dead_samples && x3_meas.is_finite() {
-            self.x3_track.update(x3_meas)
-        } else {
-            self.x3_track.reset();
-            x3_est
-        };
-        let x3_law = if self.x3_n > 0 { self.x3_mean } else { x3_open };
+        let x3_law = self.air.update(&self.air_cfg, x3_meas, x3_est, self.driver.valve, self.driver.held);
         // Rest detection and learning (before the law, so it uses this sample).
         let need = self.dead_samples.saturating_add(self.settle_samples);
         let rest = self.rest.informative(
@@ -1714,7 +1693,7 @@ impl<R: Real> Controller<R> {
         // The law's set-point load and x3*(x1*): computed at most once per sample (after the
         // learning and the integral step above, which are all that change them).
         let mut sp_load: Option<(R, R)> = None;
-        let pred = if self.cfg.rest_predict && law != Law::PwmPid && self.x3_n >= MIN_LAYER_SAMPLES {
+        let pred = if self.cfg.rest_predict && law != Law::PwmPid && self.air.n >= MIN_LAYER_SAMPLES {
             let (fl_ref, x3s) = *sp_load.get_or_insert_with(|| self.setpoint_load(xr, adaptive, integral));
             let sp = self.setpoint;
             // dx3*/dx1 at x1* (V/A times the rest stiffness, at least the air's).
@@ -1809,7 +1788,7 @@ impl<R: Real> Controller<R> {
         let sw = if use_local { z.z3 } else { sv };
         let layer_off = if layer_in > R::ZERO {
             let off = if self.layer_off {
-                sw.abs() <= layer_out || self.x3_n < MIN_LAYER_SAMPLES
+                sw.abs() <= layer_out || self.air.n < MIN_LAYER_SAMPLES
             } else {
                 sw.abs() <= layer_in
             };
@@ -1866,7 +1845,7 @@ impl<R: Real> Controller<R> {
             && !ramping
             && !off
             && self.rest.still < need
-            && self.x3_n >= LANDING_SAMPLES
+            && self.air.n >= LANDING_SAMPLES
             && matches!(pred, Some((xp, _)) if (xp - xr).abs() > self.thresholds.band_enter);
         let (w, mode) = self.pulse(w, mode, pred, x3_law, m.pressure, xr, adaptive, land);
         // Config::reverse_via_closed: no direct Supply <-> Exhaust.
