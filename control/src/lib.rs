@@ -38,6 +38,7 @@ pub mod model;
 pub mod params;
 pub mod pwm;
 pub mod real;
+pub mod reference;
 pub mod valve;
 
 pub use deactivation::DeactivationMode;
@@ -57,6 +58,7 @@ use cache::{Consts, SetPoint};
 use air::{AirConfig, AirObserver};
 use filter::{VelocityFilter, X3Track};
 use pwm::{PwmGains, PwmPid};
+use reference::Preview;
 use valve::ValveDriver;
 
 /// −Umax·sgn(v) with sgn(0) = 0 (reading I5); NaN gives 0.
@@ -957,8 +959,7 @@ pub struct Controller<R = f64> {
     /// Reference preview ([`Config::ref_preview`]): horizon [samples], x1* as given at
     /// the previous sample, the lead of the laws' reference over x1* (signed).
     preview_samples: u32,
-    prev_ref_in: R,
-    preview_lead: R,
+    preview: Preview<R>,
     integral_samples: u32,
     /// Parameter products and quotients used every sample (from `cfg`).
     consts: Consts<R>,
@@ -1068,8 +1069,7 @@ impl<R: Real> Controller<R> {
             pulse_dir: 0,
             rest_forced: false,
             preview_samples: samples(cfg64.ref_preview, p64.Ts),
-            prev_ref_in: R::NAN,
-            preview_lead: R::ZERO,
+            preview: Preview::default(),
             integral_samples: samples(cfg64.adapt_integral_period, p64.Ts).max(1),
             consts: Consts::new(p),
             setpoint: SetPoint::INVALID,
@@ -1191,8 +1191,8 @@ impl<R: Real> Controller<R> {
             pulse_left: self.pulse_left,
             pulse_dir: self.pulse_dir,
             rest_forced: self.rest_forced,
-            prev_ref_in: self.prev_ref_in.to_f64(),
-            preview_lead: self.preview_lead.to_f64(),
+            prev_ref_in: self.preview.prev_ref_in.to_f64(),
+            preview_lead: self.preview.lead.to_f64(),
         }
     }
 
@@ -1251,8 +1251,7 @@ impl<R: Real> Controller<R> {
         self.pulse_left = s.pulse_left;
         self.pulse_dir = s.pulse_dir.signum();
         self.rest_forced = s.rest_forced;
-        self.prev_ref_in = R::of(s.prev_ref_in);
-        self.preview_lead = R::of(s.preview_lead);
+        self.preview = Preview { prev_ref_in: R::of(s.prev_ref_in), lead: R::of(s.preview_lead) };
         // Derived state: recomputed from cfg and x1* by the next step.
         self.setpoint = SetPoint::INVALID;
     }
@@ -1477,44 +1476,8 @@ impl<R: Real> Controller<R> {
     /// the reference [`Config::ref_preview`] describes; [`Output::x1_ref`] is that
     /// reference. A non-finite `x1_ref_ahead` is not used (x1* itself is).
     pub fn step_with_preview(&mut self, m: Measurement<R>, x1_ref: R, x1_ref_ahead: R) -> Output<R> {
-        let xr = self.preview_ref(x1_ref, x1_ref_ahead);
+        let xr = self.preview.reference(self.preview_samples, x1_ref, x1_ref_ahead);
         self.sample(m, xr)
-    }
-
-    /// The reference the laws take ([`Config::ref_preview`]): x1* plus a lead, zero off
-    /// ramps. On a ramp sample the lead is what the preview shows ahead of x1* in the ramp's
-    /// direction, as long as that is within the ramp's own reach over the horizon (n ramp
-    /// steps, one step of slack for rounding); otherwise (a step or a faster move inside the
-    /// horizon, a reversal, NaN) the laws' reference stays where it was. The lead changes by
-    /// at most one ramp step per sample, so the laws' reference moves forward by 0 to 2
-    /// ramp steps per sample: it never moves back, and (ramps of at most half of
-    /// [`SP_STEP`] per sample) stays a ramp for the rest of the controller.
-    // `!(a <= b)` on purpose: a NaN lead must take the "not as the ramp promises" branch.
-    #[allow(clippy::neg_cmp_op_on_partial_ord)]
-    fn preview_ref(&mut self, x1_ref: R, ahead: R) -> R {
-        let d = x1_ref - self.prev_ref_in;
-        self.prev_ref_in = x1_ref;
-        let n = self.preview_samples;
-        if n == 0 {
-            return x1_ref;
-        }
-        // NaN (first sample, non-finite x1*) compares false: not a ramp sample.
-        let a = d.abs();
-        let ramp = a > R::of(SP_TOL) && a <= R::of(0.5 * SP_STEP);
-        if !ramp {
-            self.preview_lead = R::ZERO;
-            return x1_ref;
-        }
-        let dir = if d > R::ZERO { R::ONE } else { -R::ONE };
-        // The previous lead in this ramp's direction (none after a reversal; NaN: none).
-        let prev = self.preview_lead * dir;
-        let prev = if prev > R::ZERO { prev } else { R::ZERO };
-        let reach = a * R::of_u32(n);
-        let shown = (ahead - x1_ref) * dir;
-        let target = if shown >= R::ZERO && shown <= reach + a { shown } else { prev - a };
-        let lead = target.max(prev - a).min(prev + a).min(reach).max(R::ZERO);
-        self.preview_lead = dir * lead;
-        x1_ref + self.preview_lead
     }
 
     /// One sample with the reference the laws take.
