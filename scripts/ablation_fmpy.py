@@ -22,9 +22,7 @@ ABLATIONS = {
     "full": {},
     "ramp_band_scale (1)": {"ramp_band_scale": 1.0},
     "adapt_integral_force": {"adapt_integral_force": False},
-    "correction_pulse (and landing_pulse)": {"correction_pulse": False, "landing_pulse": False},
-    "reverse_via_closed": {"reverse_via_closed": False},
-    "landing_pulse": {"landing_pulse": False},
+    "correction_pulse": {"correction_pulse": False},
     "x3_track": {"x3_track": False},
     "boundary_layer leave (= enter)": {"boundary_layer_leave": 0.0},
 }

@@ -372,20 +372,6 @@ pub struct Config<R = f64> {
     /// averaged x3 before the opening is accurate (about 0.05 J), so a pulse of the
     /// computed length lands near x1* at once. Default true (`adaptive` only).
     pub correction_pulse: bool,
-    /// Reversal through a closed sample (issue 8, `adaptive` only): when a law asks for
-    /// the opposite valve of the one open, both close for this sample and the laws decide
-    /// again on the next one. Why: with the 1 ms valve dead time the command that reverses
-    /// is decided on a state the open valve is still changing; the one-sample reversals
-    /// seen at the end of moves (exhaust → supply for a sample, then closed: three
-    /// transitions) are the switching function jumping across the 0.3 J layer on the
-    /// 0.35 J noise of one x3 sample, and the brake they apply is 0.25 J, inside that
-    /// noise. Passing through closed gives the laws one more sample, on the next x3 (not
-    /// yet the closed-valve average: that needs the dead time to pass; holding closed until
-    /// it has 4 samples was tried and lost, 652 -> 646 of 660 holds in the issue-8 spread).
-    /// The law's sign is still applied from the next sample on, so the global law's V2
-    /// decrease (eq. 13) holds with one sample of w = 0 per reversal, as in any
-    /// deactivated sample. Default true (`adaptive` only).
-    pub reverse_via_closed: bool,
     /// Set-point memory (issue 8, `adaptive` with `adapt_integral` only): when a hold at
     /// which the piston rested within band_leave of x1* ends (x1* held at least
     /// [`SP_MEMORY_HOLD`]), the load estimate at that x1* is remembered
@@ -397,19 +383,6 @@ pub struct Config<R = f64> {
     /// with; switching the set-point load there would kick the hold's first samples).
     /// Default true (`adaptive` only).
     pub sp_memory: bool,
-    /// Landing pulse (issue 8, needs `adaptive`, `adapt_integral`, `x3_average`,
-    /// `rest_predict` and `correction_pulse`; the recommended adaptive setting has them all):
-    /// after a step
-    /// of x1* (by more than [`SP_STEP`]), while the valves are closed and the piston still
-    /// moves, once the closed-valve x3 average has [`LANDING_SAMPLES`] samples and the
-    /// predicted rest is outside band_enter (and the position rule has not deactivated),
-    /// the timed correction pulse toward x3*(x1*) is started even though the switching
-    /// function is inside the boundary layer. Disarmed at the first rest within band_leave
-    /// of x1* (the move has landed; later corrections are the hold's). Why: the layer leaves at 0.6 J, 0.2 mm of
-    /// rest position at 16 mm; without this the piston lands up to that far off and the
-    /// correction comes after it has entered the 0.2 mm band, i.e. while holding. With it
-    /// the correction is part of the move. Default true (`adaptive` only).
-    pub landing_pulse: bool,
     /// Open-valve x3 tracking (issue 8, `adaptive` only): while one valve has been open
     /// for longer than the dead time, the laws take x3 from a line fitted to this
     /// opening's measured x3 ([`filter::X3Track`], about 16 samples of memory) instead of
@@ -496,9 +469,7 @@ impl Default for Config<f64> {
             adapt_integral_period: 0.025,
             adapt_integral_force: true,
             correction_pulse: true,
-            reverse_via_closed: true,
             sp_memory: true,
-            landing_pulse: true,
             x3_track: true,
             ref_preview: 0.0,
             pwm_period: 0.01,
@@ -528,7 +499,7 @@ impl Config<f64> {
 }
 
 /// A change of x1* by more than this is a step (a new move), not a ramp [m]
-/// ([`Config::sp_memory`], [`Config::landing_pulse`]).
+/// ([`Config::sp_memory`]).
 pub const SP_STEP: f64 = 0.1e-3;
 
 /// Set-point memory: a set point within this of a remembered one is the same [m].
@@ -536,10 +507,6 @@ pub const SP_MEMORY_TOL: f64 = 20e-6;
 
 /// Set-point memory: a hold is remembered only if x1* was held this long [s].
 pub const SP_MEMORY_HOLD: f64 = 0.05;
-
-/// Landing pulse: closed-valve x3 samples averaged before the predicted rest is judged
-/// (the mean of 12 samples: 0.03 mm of rest position at 16 mm, against 0.1 mm for one).
-pub const LANDING_SAMPLES: u32 = 12;
 
 /// Averaged air samples before a boundary-layer hold may end (noise of the mean).
 const MIN_LAYER_SAMPLES: u32 = 4;
@@ -619,9 +586,7 @@ impl<R: Real> Config<R> {
             adapt_integral_period: S::of(self.adapt_integral_period.to_f64()),
             adapt_integral_force: self.adapt_integral_force,
             correction_pulse: self.correction_pulse,
-            reverse_via_closed: self.reverse_via_closed,
             sp_memory: self.sp_memory,
-            landing_pulse: self.landing_pulse,
             x3_track: self.x3_track,
             ref_preview: S::of(self.ref_preview.to_f64()),
             pwm_period: S::of(self.pwm_period.to_f64()),
@@ -655,9 +620,7 @@ impl<R: Real> Config<R> {
             rest_predict: false,
             ramp_band_scale: R::ONE,
             correction_pulse: false,
-            reverse_via_closed: false,
             sp_memory: false,
-            landing_pulse: false,
             ..*self
         }
     }
@@ -898,8 +861,6 @@ pub struct ControllerState {
     pub hold_rested: bool,
     /// Samples x1* has been held.
     pub sp_held: u32,
-    /// The current x1* came by a step.
-    pub after_step: bool,
     /// Timed correction pulse: samples left (`correction_pulse`).
     pub pulse_left: u32,
     /// Timed correction pulse: direction (1 supply, −1 exhaust, 0 none).
@@ -949,8 +910,6 @@ pub struct Controller<R = f64> {
     hold_rested: bool,
     /// Samples x1* has been held (saturating).
     sp_held: u32,
-    /// The current x1* came by a step (not a ramp).
-    after_step: bool,
     memory_hold_samples: u32,
     pulse_left: u32,
     pulse_dir: i32,
@@ -1063,7 +1022,6 @@ impl<R: Real> Controller<R> {
             memory: SetPointMemory::default(),
             hold_rested: false,
             sp_held: 0,
-            after_step: false,
             memory_hold_samples: samples(SP_MEMORY_HOLD, p64.Ts),
             pulse_left: 0,
             pulse_dir: 0,
@@ -1187,7 +1145,6 @@ impl<R: Real> Controller<R> {
             mem_clock: self.memory.clock,
             hold_rested: self.hold_rested,
             sp_held: self.sp_held,
-            after_step: self.after_step,
             pulse_left: self.pulse_left,
             pulse_dir: self.pulse_dir,
             rest_forced: self.rest_forced,
@@ -1247,7 +1204,6 @@ impl<R: Real> Controller<R> {
         self.memory.clock = s.mem_age.iter().fold(s.mem_clock, |c, a| c.max(*a));
         self.hold_rested = s.hold_rested;
         self.sp_held = s.sp_held;
-        self.after_step = s.after_step;
         self.pulse_left = s.pulse_left;
         self.pulse_dir = s.pulse_dir.signum();
         self.rest_forced = s.rest_forced;
@@ -1343,7 +1299,7 @@ impl<R: Real> Controller<R> {
     /// closed with the boundary-layer hold on.
     // `!(a <= b)` on purpose: a NaN distance must take the "not within" branch.
     #[allow(clippy::manual_clamp, clippy::too_many_arguments, clippy::neg_cmp_op_on_partial_ord)]
-    fn pulse(&mut self, w: R, mode: Mode, pred: Option<(R, R)>, x3: R, pressure: R, xr: R, adaptive: bool, land: bool) -> (R, Mode) {
+    fn pulse(&mut self, w: R, mode: Mode, pred: Option<(R, R)>, x3: R, pressure: R, xr: R, adaptive: bool) -> (R, Mode) {
         let p = self.cfg.params;
         let range = R::of(PULSE_RANGE);
         if !self.cfg.correction_pulse || !adaptive {
@@ -1362,8 +1318,6 @@ impl<R: Real> Controller<R> {
         let Some((xp, x3s)) = pred else { return (w, mode) };
         let dx = x3s - x3;
         let supply = dx > R::ZERO;
-        // A landing pulse (Config::landing_pulse) opens where the laws' layer holds.
-        let w = if land && w == R::ZERO { if supply { p.Umax } else { -p.Umax } } else { w };
         if w == R::ZERO || self.driver.valve != Valve::Closed || !((xp - xr).abs() <= range) {
             return (w, mode);
         }
@@ -1510,9 +1464,8 @@ impl<R: Real> Controller<R> {
             self.filter.reset();
             self.deact_latched = false;
             self.rest = RestDetector::default();
-            // A hold interrupted by a fault is not remembered, and no landing is pending.
+            // A hold interrupted by a fault is not remembered.
             self.hold_rested = false;
-            self.after_step = false;
             self.air.reset();
             self.layer_off = false;
             self.pwm = PwmPid { integral: R::ZERO, ..PwmPid::default() };
@@ -1569,7 +1522,6 @@ impl<R: Real> Controller<R> {
             self.sp_engaged = false;
             self.hold_rested = false;
             self.sp_held = 0;
-            self.after_step = step_in;
             if self.cfg.sp_memory && step_in {
                 if let Some((xm, fm)) = self.memory.recall(xr, tol) {
                     let f = fm + model::fl_prime(&p, xr) * (xr - xm);
@@ -1582,10 +1534,6 @@ impl<R: Real> Controller<R> {
         self.sp_held = self.sp_held.saturating_add(1);
         if integral && rest {
             self.hold_rested = (x1 - xr).abs() <= self.cfg.band_leave;
-            if self.hold_rested {
-                // Landed: the landing pulse (Config::landing_pulse) is for the move only.
-                self.after_step = false;
-            }
             // The set-point load that brought the piston to this rest is what the integral
             // steps correct: from now on in this hold, data updates do not move it.
             self.sp_engaged = true;
@@ -1800,21 +1748,7 @@ impl<R: Real> Controller<R> {
             }
         };
         let (w, mode) = if off { (R::ZERO, Mode::Deactivated) } else { (w_law, mode) };
-        // Config::landing_pulse: the predicted rest of a step's move, judged on the
-        // averaged air while the piston still moves, outside band_enter.
-        let land = self.cfg.landing_pulse
-            && integral
-            && self.after_step
-            && !ramping
-            && !off
-            && self.rest.still < need
-            && self.air.n >= LANDING_SAMPLES
-            && matches!(pred, Some((xp, _)) if (xp - xr).abs() > self.thresholds.band_enter);
-        let (w, mode) = self.pulse(w, mode, pred, x3_law, m.pressure, xr, adaptive, land);
-        // Config::reverse_via_closed: no direct Supply <-> Exhaust.
-        let want = Valve::from_w(w);
-        let reversal = want != Valve::Closed && self.driver.valve != Valve::Closed && want != self.driver.valve;
-        let w = if adaptive && self.cfg.reverse_via_closed && reversal { R::ZERO } else { w };
+        let (w, mode) = self.pulse(w, mode, pred, x3_law, m.pressure, xr, adaptive);
         let valve = self.driver.apply(Valve::from_w(w), self.dwell_samples, false);
         Output {
             valve,

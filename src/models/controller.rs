@@ -20,7 +20,7 @@ persist_struct!(cc::ControllerState {
     filter_x, filter_v, filter_ready, valve, valve_held, switch_count, deact_latched, fault, good_count,
     prev_pressure, stuck_count, prev_position, prev_ref, stuck_position_count, load_c, load_theta, load_info, load_rhs, rest_still, rest_n, rest_anchor, x3_mean, x3_n, x3_track_s, x3_track_y0, x3_track_n, layer_off, pwm_phase,
     pwm_on, pwm_dir, pid_integral, sp_bias, sp_ref, sp_engaged, mem_x, mem_f, mem_age, mem_clock, hold_rested,
-    sp_held, after_step, pulse_left, pulse_dir, rest_forced, prev_ref_in, preview_lead,
+    sp_held, pulse_left, pulse_dir, rest_forced, prev_ref_in, preview_lead,
 });
 persist_struct!(cc::Output {
     valve, w, mode, V1, V2, velocity_est, x3_est, switch_count, fault, x1_ref, eps, fl_ref, learning,
@@ -252,8 +252,8 @@ impl Model for Controller {
         adaptive => cfg.adaptive, adapt_moving => cfg.adapt_moving, adapt_integral => cfg.adapt_integral,
         x3_average => cfg.x3_average, nan_is_sensor_fault => nan_is_sensor_fault, adapt_param => cfg.adapt_param,
         rest_predict => cfg.rest_predict, adapt_integral_force => cfg.adapt_integral_force,
-        correction_pulse => cfg.correction_pulse, reverse_via_closed => cfg.reverse_via_closed,
-        sp_memory => cfg.sp_memory, landing_pulse => cfg.landing_pulse, x3_track => cfg.x3_track,
+        correction_pulse => cfg.correction_pulse,
+        sp_memory => cfg.sp_memory, x3_track => cfg.x3_track,
     });
 
     /// Before the first sample the valves are closed and nothing has been computed (zeros).

@@ -197,9 +197,7 @@ pub fn env_overrides(mut cfg: Config) -> Config {
     if let Some(v) = get("INTEGRAL_FORCE") { cfg.adapt_integral_force = v == "1"; }
     if let Some(v) = get("ADAPT_MOVING") { cfg.adapt_moving = v == "1"; }
     if let Some(v) = get("MOVE_VMAX") { cfg.adapt_move_v_max = v.parse().expect("MOVE_VMAX"); }
-    if let Some(v) = get("REVERSE") { cfg.reverse_via_closed = v == "1"; }
     if let Some(v) = get("SP_MEMORY") { cfg.sp_memory = v == "1"; }
-    if let Some(v) = get("LANDING") { cfg.landing_pulse = v == "1"; }
     if let Some(v) = get("X3TRACK") { cfg.x3_track = v == "1"; }
     if let Some(v) = get("X3AVG") { cfg.x3_average = v == "1"; }
     if let Some(v) = get("LAYER") { cfg.boundary_layer = v.parse().expect("LAYER"); }
