@@ -20,9 +20,6 @@ pub struct AirConfig {
     pub average: bool,
     /// One valve open: the line fitted to the opening.
     pub track: bool,
-    /// The valves' dead time [samples]: before it has passed, a change of valve state has
-    /// not yet reached the chamber.
-    pub dead_samples: u32,
 }
 
 /// The observer's state.
@@ -45,13 +42,15 @@ impl<R: Real> AirObserver<R> {
     }
 
     /// One sample: the measured x3 (`x3_meas`, maybe NaN), the same made finite (`x3_est`),
-    /// and the valve state applied for `held` samples. Returns the x3 the laws use.
-    pub fn update(&mut self, cfg: &AirConfig, x3_meas: R, x3_est: R, valve: Valve, held: u32) -> R {
+    /// and the valve state applied for `held` samples; before the valves' dead time
+    /// (`dead_samples`) has passed, a change of valve state has not yet reached the chamber.
+    /// Returns the x3 the laws use.
+    pub fn update(&mut self, cfg: &AirConfig, dead_samples: u32, x3_meas: R, x3_est: R, valve: Valve, held: u32) -> R {
         let closed = if valve == Valve::Closed { held } else { 0 };
         // A running mean, not a sum divided at the end: a sum of an hour-long hold (3.6e6
         // samples of about 100 J) loses its last digits in f32 and drifts by joules. After
         // AVERAGE_CAP samples it becomes an exponential average of that length.
-        if cfg.average && closed > cfg.dead_samples && x3_meas.is_finite() {
+        if cfg.average && closed > dead_samples && x3_meas.is_finite() {
             if self.n < AVERAGE_CAP {
                 self.n += 1;
             }
@@ -61,7 +60,7 @@ impl<R: Real> AirObserver<R> {
             self.n = 0;
         }
         let open = if valve != Valve::Closed { held } else { 0 };
-        let x3_open = if cfg.track && open > cfg.dead_samples && x3_meas.is_finite() {
+        let x3_open = if cfg.track && open > dead_samples && x3_meas.is_finite() {
             self.track.update(x3_meas)
         } else {
             self.track.reset();

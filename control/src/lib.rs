@@ -297,9 +297,11 @@ pub struct Config<R = f64> {
     pub boundary_layer: R,
     /// Boundary layer leave level [J] (hysteresis): once inside ±boundary_layer, the valves
     /// stay closed until |z3| or |s| > boundary_layer_leave (values below boundary_layer
-    /// act as boundary_layer). Default 0.6 (`adaptive` only). With 1 kPa of pressure noise x3 = p·V is noisy
-    /// by 0.15-0.45 J per sample, so a plain layer of 0.3 J chatters on noise; 0.6 J with
-    /// `x3_average` does not, and is 0.09-0.13 mm of rest position.
+    /// act as boundary_layer). Default 0.6 (`adaptive` only). Why: with 1 kPa of pressure
+    /// noise x3 = p·V is noisy by 0.15-0.45 J per sample, and a plain layer of 0.3 J chattered
+    /// on it before the air was averaged and tracked; measured since, alone it makes no
+    /// difference, but removing it with the pruned mechanisms pushed a hold past 0.2 mm
+    /// (docs/experiments/adaptive-mechanisms.md).
     pub boundary_layer_leave: R,
     /// Closed-valve air averaging: while both valves have been closed for longer than
     /// `valve_dead_time`, the laws (and the load estimator) use the mean of x3 = p·V since
@@ -485,8 +487,8 @@ impl Default for Config<f64> {
 
 impl Config<f64> {
     /// The adaptive controller: the defaults with `adaptive = true`. Every mechanism of it
-    /// (load learning, set-point integral, boundary layer, air averaging and tracking, rest
-    /// prediction, pulses, reversal through closed, ramp bands) starts at its tuned value in
+    /// (load learning, set-point integral and memory, boundary layer, air averaging and
+    /// tracking, rest prediction, correction pulse, ramp bands) starts at its tuned value in
     /// [`Config::default`] and acts only while `adaptive` is on ([`Config::active`]).
     pub fn adaptive() -> Config {
         Config { adaptive: true, ..Config::default() }
@@ -996,11 +998,7 @@ impl<R: Real> Controller<R> {
             prev_ref: R::NAN,
             settle_samples: samples(cfg64.adapt_settle, p64.Ts),
             move_samples: samples(cfg64.adapt_move_settle, p64.Ts),
-            air_cfg: AirConfig {
-                average: cfg.x3_average,
-                track: cfg.x3_track,
-                dead_samples: samples(cfg64.valve_dead_time, p64.Ts),
-            },
+            air_cfg: AirConfig { average: cfg.x3_average, track: cfg.x3_track },
             air: AirObserver::default(),
             layer_off: false,
             load: LoadEstimate::default(),
@@ -1491,9 +1489,10 @@ impl<R: Real> Controller<R> {
 
         let x1 = m.position;
         let x2 = self.filter.update(x1);
-        let adaptive = self.cfg.adaptive && self.cfg.law != Law::PwmPid;
+        // `cfg` is the active configuration: adaptive only where it may act (not under PWM + PID).
+        let adaptive = self.cfg.adaptive;
         let closed = if self.driver.valve == Valve::Closed { self.driver.held } else { 0 };
-        let x3_law = self.air.update(&self.air_cfg, x3_meas, x3_est, self.driver.valve, self.driver.held);
+        let x3_law = self.air.update(&self.air_cfg, self.dead_samples, x3_meas, x3_est, self.driver.valve, self.driver.held);
         // Rest detection and learning (before the law, so it uses this sample).
         let need = self.dead_samples.saturating_add(self.settle_samples);
         let rest = self.rest.informative(
@@ -1604,7 +1603,7 @@ impl<R: Real> Controller<R> {
         // The law's set-point load and x3*(x1*): computed at most once per sample (after the
         // learning and the integral step above, which are all that change them).
         let mut sp_load: Option<(R, R)> = None;
-        let pred = if self.cfg.rest_predict && law != Law::PwmPid && self.air.n >= MIN_LAYER_SAMPLES {
+        let pred = if self.cfg.rest_predict && self.air.n >= MIN_LAYER_SAMPLES {
             let (fl_ref, x3s) = *sp_load.get_or_insert_with(|| self.setpoint_load(xr, adaptive, integral));
             let sp = self.setpoint;
             // dx3*/dx1 at x1* (V/A times the rest stiffness, at least the air's).
