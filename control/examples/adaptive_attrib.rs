@@ -6,7 +6,7 @@
 //! source are printed. Env ATTRIB_EVENTS=N prints events with |sample error| > N newtons.
 #[path = "../tests/plant_sim/mod.rs"]
 mod plant_sim;
-use clutch_control::adapt::KNOTS;
+use clutch_control::load::estimator::KNOTS;
 use clutch_control::{Config, Controller, LoadEstimate, Measurement};
 use clutch_plant::{Init, Plant};
 use plant_sim::*;

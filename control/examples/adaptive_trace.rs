@@ -35,7 +35,7 @@ fn main() {
         // Load estimate against the true load at the knots, at the end of each sequence.
         if (k + 1) % ((SEQ / TS) as usize) == 0 {
             let cp = cfg.params;
-            let cells: Vec<String> = (0..clutch_control::adapt::KNOTS).map(|i| {
+            let cells: Vec<String> = (0..clutch_control::load::estimator::KNOTS).map(|i| {
                 let x = i as f64 * clutch_control::LoadEstimate::spacing(&cp);
                 format!("{:.1}:{:+.0}", x * 1e3, ctl.load_estimate().fl(&cp, x) - clutch_plant::fl(&pp, x))
             }).collect();

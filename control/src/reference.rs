@@ -1,9 +1,52 @@
 //! Reference: the x1* the laws take. Without a preview, x1* as given. With one
 //! ([`crate::Config::ref_preview`]), on ramps x1* plus a lead from what the preview shows ahead,
-//! so the ramp's end is reached early and the hold after it starts settled.
+//! so the ramp's end is reached early and the hold after it starts settled. Then clamped to
+//! the stroke, judged held or moving, and the values that depend on x1* alone ([`SetPoint`]),
+//! computed only when x1* changes.
 
+use crate::eps::EpsTable;
+use crate::model::{self, Consts};
+use crate::params::Params;
 use crate::real::Real;
 use crate::{SP_STEP, SP_TOL};
+
+/// The reference stage's state.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Reference<R = f64> {
+    /// The preview's state.
+    pub preview: Preview<R>,
+    /// The clamped x1* of the previous sample [m] (NaN before the first): a moving set point.
+    pub prev: R,
+}
+
+impl<R: Real> Default for Reference<R> {
+    fn default() -> Self {
+        Reference { preview: Preview::default(), prev: R::NAN }
+    }
+}
+
+/// This sample's set point.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SetPointSample<R> {
+    /// x1* clamped to [0, stroke] [m] (0 if it was not finite).
+    pub x: R,
+    /// x1* moved by more than [`SP_TOL`] since the previous sample (a ramp or a step).
+    pub moving: bool,
+}
+
+impl<R: Real> Reference<R> {
+    /// Clamp x1* to the stroke (a reference beyond the end stops reads "go to the end stop")
+    /// and say whether it moves; `cache` then holds the values at this x1*.
+    #[allow(clippy::manual_clamp)]
+    pub fn sample(&mut self, p: &Params<R>, eps: &EpsTable<R>, cache: &mut SetPoint<R>, x1_ref: R) -> SetPointSample<R> {
+        let x = if x1_ref.is_finite() { x1_ref.max(R::ZERO).min(p.stroke) } else { R::ZERO };
+        // NaN before the first sample compares false: not moving.
+        let moving = (x - self.prev).abs() > R::of(SP_TOL);
+        self.prev = x;
+        cache.update(p, eps, x);
+        SetPointSample { x, moving }
+    }
+}
 
 /// The preview's state.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -55,5 +98,84 @@ impl<R: Real> Preview<R> {
         self.lead = dir * lead;
         x1_ref + self.lead
     }
+}
 
+/// Everything that depends only on the clamped set point x1* (and the configuration).
+/// Two parts: eps and V(x1*) (cheap, always), and the load terms fl, e^(−Ll·x1*), x3* at x1*
+/// (one exp), computed on first use after x1* changed ([`SetPoint::load`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SetPoint<R = f64> {
+    /// x1* the values belong to (meaningful only if `valid`; compared by its bits).
+    xr: R,
+    valid: bool,
+    load_valid: bool,
+    /// eps(x1*) from the table.
+    pub eps: R,
+    /// V(x1*).
+    pub vr: R,
+    /// V(x1*)/A.
+    pub vr_a: R,
+    /// Nominal fl(x1*) (valid after [`SetPoint::load`]).
+    pub fl: R,
+    /// e^(−Ll·x1*) (valid after [`SetPoint::load`]); F(x1*) =
+    /// [`model::fl_integral_e`]`(x1*, e)` is computed from it only where V2 needs it.
+    pub e: R,
+    /// Nominal x3*(x1*) (valid after [`SetPoint::load`]).
+    pub x3s: R,
+}
+
+impl<R: Real> SetPoint<R> {
+    /// An empty cache (the next [`SetPoint::update`] computes).
+    pub const INVALID: SetPoint<R> = SetPoint {
+        xr: R::ZERO,
+        valid: false,
+        load_valid: false,
+        eps: R::ZERO,
+        vr: R::ZERO,
+        vr_a: R::ZERO,
+        fl: R::ZERO,
+        e: R::ZERO,
+        x3s: R::ZERO,
+    };
+
+    /// Make the cache hold eps and V for `xr` (recomputed only if its bits changed; the
+    /// load part is then invalid until [`SetPoint::load`]).
+    pub fn update(&mut self, p: &Params<R>, table: &EpsTable<R>, xr: R) {
+        if self.valid && self.xr.bits() == xr.bits() {
+            return;
+        }
+        let vr = model::volume(p, xr);
+        *self = SetPoint {
+            xr,
+            valid: true,
+            load_valid: false,
+            eps: table.eval(xr),
+            vr,
+            vr_a: vr / p.A,
+            fl: R::ZERO,
+            e: R::ZERO,
+            x3s: R::ZERO,
+        };
+    }
+
+    /// Make fl, e^(−Ll·x1*) and x3* at the cached x1* valid (one exp if not yet computed).
+    pub fn load(&mut self, p: &Params<R>, c: &Consts<R>) {
+        if self.load_valid {
+            return;
+        }
+        let xr = self.xr;
+        let e = model::exp_load(p, xr);
+        let fl = model::fl_e(p, xr, e);
+        self.fl = fl;
+        self.e = e;
+        self.x3s = self.vr_a * (fl + c.ap0);
+        self.load_valid = true;
+    }
+
+    /// Nominal F(x1*) ([`model::fl_integral_e`] with the cached e^(−Ll·x1*)); only after
+    /// [`SetPoint::load`].
+    #[allow(non_snake_case)]
+    pub fn F(&self, p: &Params<R>, c: &Consts<R>) -> R {
+        model::fl_integral_e(p, c, self.xr, self.e)
+    }
 }

@@ -4,7 +4,8 @@
 //! Two clutch sequences per case: the first learns, the holds of the second are measured.
 
 mod plant_sim;
-use clutch_control::{adapt, Config, Controller, LoadEstimate, Measurement};
+use clutch_control::load::estimator as adapt;
+use clutch_control::{Config, Controller, LoadEstimate, Measurement};
 use plant_sim::*;
 
 fn cases() -> Vec<[f64; 3]> {
@@ -133,7 +134,7 @@ fn set_point_memory_recalled_on_a_step_not_on_a_ramp() {
 /// sample, the raw sample before that; on a noisy line its error is well below one sample's.
 #[test]
 fn x3_track_fits_the_opening() {
-    use clutch_control::filter::{X3Track, X3_TRACK_MIN};
+    use clutch_control::observe::air::{X3Track, X3_TRACK_MIN};
     let line = |k: u32| 105.0 - 0.08 * f64::from(k);
     let mut t = X3Track::<f64>::default();
     for k in 0..200u32 {

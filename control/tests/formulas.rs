@@ -302,7 +302,7 @@ fn default_lyapunov_thresholds_follow_their_derivation() {
 
 #[test]
 fn velocity_filter() {
-    use clutch_control::filter::VelocityFilter;
+    use clutch_control::observe::velocity::VelocityFilter;
     let ts = 1e-3;
     let mut f = VelocityFilter::new(40.0, ts);
     // First sample: rest at the measured position, no transient.

@@ -81,6 +81,63 @@ pub fn deactivate<R: Real>(
     }
 }
 
+/// The deactivation stage: the rule and its thresholds (from the active configuration),
+/// and the hysteresis latch.
+#[derive(Clone, Copy, Debug)]
+pub struct Deactivation<R = f64> {
+    mode: DeactivationMode,
+    thresholds: Thresholds<R>,
+    /// Hysteresis bands factor while x1* moves ([`crate::Config::ramp_band_scale`]).
+    ramp_band_scale: R,
+    /// The paper's laws are in charge (the PWM baseline has its own dead band).
+    paper_law: bool,
+    /// Hysteresis deactivation latched.
+    pub latched: bool,
+}
+
+impl<R: Real> Deactivation<R> {
+    /// The stage for `mode` with `thresholds`.
+    pub fn new(mode: DeactivationMode, thresholds: Thresholds<R>, ramp_band_scale: R, paper_law: bool) -> Deactivation<R> {
+        Deactivation { mode, thresholds, ramp_band_scale, paper_law, latched: false }
+    }
+
+    /// The rule reads V1 and V2.
+    pub fn is_lyapunov(&self) -> bool {
+        self.mode == DeactivationMode::Lyapunov
+    }
+
+    fn thresholds(&self, moving: bool) -> Thresholds<R> {
+        if moving && self.ramp_band_scale < R::ONE {
+            let k = self.ramp_band_scale;
+            Thresholds { band_enter: self.thresholds.band_enter * k, band_leave: self.thresholds.band_leave * k, ..self.thresholds }
+        } else {
+            self.thresholds
+        }
+    }
+
+    /// The rules that do not read V1/V2, decided before the laws (at `x1`: the position, or
+    /// the predicted rest); None for the Lyapunov rule (and the PWM baseline).
+    pub fn by_position(&mut self, x1: R, x1_ref: R, moving: bool) -> Option<bool> {
+        if !self.paper_law || self.is_lyapunov() {
+            return None;
+        }
+        let th = self.thresholds(moving);
+        Some(deactivate(self.mode, &th, x1, x1_ref, R::NAN, R::NAN, &mut self.latched))
+    }
+
+    /// The decision: the one [`Deactivation::by_position`] took, else the Lyapunov rule's.
+    #[allow(clippy::too_many_arguments)]
+    pub fn decide(&mut self, by_position: Option<bool>, x1: R, x1_ref: R, V1: R, V2: R, moving: bool) -> bool {
+        match by_position {
+            Some(off) => off,
+            None => {
+                let th = self.thresholds(moving);
+                self.paper_law && deactivate(self.mode, &th, x1, x1_ref, V1, V2, &mut self.latched)
+            }
+        }
+    }
+}
+
 /// The (V1, V2) of the rest state offset by ±`d` from x1*, minimised over `n` evenly
 /// spaced x1* on [0, stroke] and both signs. A rest state is x = (x1* + d, 0, x3*(x1* + d)).
 /// This is how the default Lyapunov thresholds c1, c2 are derived: "deactivate when the

@@ -1,75 +1,80 @@
-//! Measurement processing (section IV.A): velocity from the sampled position through
-//! v = s·ω0²/(s + ω0)² · x (a double pole at −ω0, ω0 = 40 rad/s in the paper), and
-//! x3 = p·V(x1) (eq. 15).
-//!
-//! Discretisation: exact zero-order hold (matrix exponential of the 2×2 state space,
-//! closed form for the double pole). States q1 (filtered position) and q2 = q1'
-//! (velocity estimate): q1' = q2, q2' = ω0²·(x − q1) − 2ω0·q2. With e = q1 − x and x
-//! held over the sample, e(t+Ts) = Φ11·e + Φ12·q2, q2(t+Ts) = Φ21·e + Φ22·q2 where
-//! Φ = e^(−ω0·Ts)·[[1 + ω0·Ts, Ts], [−ω0²·Ts, 1 − ω0·Ts]].
-//! Each step propagates the filter over one period with the newest sample as the held
-//! input and returns the new q2, so the estimate uses x_k without an extra sample delay.
+//! Observer, air: the x3 the laws use. x3 = p·V(x1) of the sample (eq. 15) is noisy by the
+//! pressure sensor's noise times V (0.15-0.45 J at 1 kPa); two facts of the plant give better
+//! estimates while a valve state is held:
+//! - both valves closed for longer than the dead time: the chamber's air mass is constant, so
+//!   x3 = m·R·T0 is too (eq. 2, isothermal), and the mean since then is its best estimate;
+//! - one valve open for longer than the dead time: the choked flow fills or vents at a nearly
+//!   constant rate, and a line fitted to this opening's samples ([`X3Track`]) follows it.
 
-use crate::model::volume;
-use crate::params::Params;
 use crate::real::Real;
+use crate::valve::Valve;
 
-/// Discrete ZOH velocity filter.
+/// Samples of the closed-valve mean before it is trusted (the noise of a mean of fewer):
+/// by the boundary layer to end a hold, by the rest prediction.
+pub const MIN_MEAN_SAMPLES: u32 = 4;
+
+/// Samples after which the closed-valve mean becomes an exponential average (4 s).
+const AVERAGE_CAP: u32 = 4096;
+
+/// Which estimates the observer may use (the adaptive controller's `x3_average`, `x3_track`).
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct VelocityFilter<R = f64> {
-    phi: [R; 4],
-    /// Filtered position q1 [m].
-    pub x: R,
-    /// Velocity estimate q2 [m/s].
-    pub v: R,
-    /// False until the first sample (which initialises the filter at rest).
-    pub ready: bool,
+pub struct AirConfig {
+    /// Closed valves: the mean since they closed.
+    pub average: bool,
+    /// One valve open: the line fitted to the opening.
+    pub track: bool,
 }
 
-impl<R: Real> VelocityFilter<R> {
-    /// Filter with double pole at −`w0` [rad/s], sample period `ts` [s].
-    /// Φ is computed in f64 and rounded to `R` (the constructor is not the hot path).
-    pub fn new(w0: f64, ts: f64) -> VelocityFilter<R> {
-        let e = libm::exp(-w0 * ts);
-        let phi = [e * (1.0 + w0 * ts), e * ts, -e * w0 * w0 * ts, e * (1.0 - w0 * ts)];
-        VelocityFilter {
-            phi: phi.map(R::of),
-            x: R::ZERO,
-            v: R::ZERO,
-            ready: false,
-        }
-    }
+/// The observer's state.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct AirObserver<R = f64> {
+    /// Closed-valve mean of x3 [J] (0 while not averaging).
+    pub mean: R,
+    /// Samples in the mean (0 while not averaging).
+    pub n: u32,
+    /// The open-valve line fit.
+    pub track: X3Track<R>,
+}
 
-    /// Reinitialise: the next sample starts the filter at rest at that position.
+impl<R: Real> AirObserver<R> {
+    /// Forget both estimates (after a fault).
     pub fn reset(&mut self) {
-        self.ready = false;
-        self.x = R::ZERO;
-        self.v = R::ZERO;
+        self.mean = R::ZERO;
+        self.n = 0;
+        self.track.reset();
     }
 
-    /// Feed one position sample [m]; returns the velocity estimate [m/s]. The first sample
-    /// after `new`/`reset` sets the filter at rest at the measured position (no start-up
-    /// transient) and returns 0.
-    pub fn update(&mut self, x: R) -> R {
-        if !self.ready {
-            self.x = x;
-            self.v = R::ZERO;
-            self.ready = true;
-            return R::ZERO;
+    /// One sample: the measured x3 (`x3_meas`, maybe NaN), the same made finite (`x3_est`),
+    /// and the valve state applied for `held` samples; before the valves' dead time
+    /// (`dead_samples`) has passed, a change of valve state has not yet reached the chamber.
+    /// Returns the x3 the laws use.
+    pub fn update(&mut self, cfg: &AirConfig, dead_samples: u32, x3_meas: R, x3_est: R, valve: Valve, held: u32) -> R {
+        let closed = if valve == Valve::Closed { held } else { 0 };
+        // A running mean, not a sum divided at the end: a sum of an hour-long hold (3.6e6
+        // samples of about 100 J) loses its last digits in f32 and drifts by joules. After
+        // AVERAGE_CAP samples it becomes an exponential average of that length.
+        if cfg.average && closed > dead_samples && x3_meas.is_finite() {
+            if self.n < AVERAGE_CAP {
+                self.n += 1;
+            }
+            self.mean += (x3_meas - self.mean) / R::of_u32(self.n);
+        } else {
+            self.mean = R::ZERO;
+            self.n = 0;
         }
-        let [p11, p12, p21, p22] = self.phi;
-        let e = self.x - x;
-        let e_next = p11 * e + p12 * self.v;
-        let v_next = p21 * e + p22 * self.v;
-        self.x = x + e_next;
-        self.v = v_next;
-        self.v
+        let open = if valve != Valve::Closed { held } else { 0 };
+        let x3_open = if cfg.track && open > dead_samples && x3_meas.is_finite() {
+            self.track.update(x3_meas)
+        } else {
+            self.track.reset();
+            x3_est
+        };
+        if self.n > 0 {
+            self.mean
+        } else {
+            x3_open
+        }
     }
-}
-
-/// Accumulated air x3 = p·V(x1) [J] from measured pressure [Pa] and position [m] (eq. 15).
-pub fn x3_from_measurement<R: Real>(p: &Params<R>, position: R, pressure: R) -> R {
-    pressure * volume(p, position)
 }
 
 /// Forgetting of [`X3Track`]: each older sample weighs 15/16 of the next (a memory of

@@ -11,7 +11,7 @@
 //! simulation (see the closed-loop tests); nothing more is claimed here.
 #![allow(non_snake_case)]
 
-use crate::model::{fl, fl_prime, volume};
+use crate::model::{fl, fl_prime, volume, Consts};
 use crate::params::Params;
 use crate::real::Real;
 
@@ -27,12 +27,8 @@ pub struct Z<R = f64> {
 }
 
 /// The bracket g = fl(x1) − D·k·z1 + A·P0 − M·k·z2 [N] of eqs. 5 and 9.
-fn bracket<R: Real>(p: &Params<R>, x1: R, z1: R, z2: R) -> R {
-    bracket_fl(p, fl(p, x1), z1, z2)
-}
-
-fn bracket_fl<R: Real>(p: &Params<R>, fl_x1: R, z1: R, z2: R) -> R {
-    fl_x1 - p.D * p.k * z1 + p.A * p.P0 - p.M * p.k * z2
+fn bracket<R: Real>(c: &Consts<R>, fl_x1: R, z1: R, z2: R) -> R {
+    fl_x1 - c.dk * z1 + c.ap0 - c.mk * z2
 }
 
 /// z(x) of eq. 5 for the absolute state (x1, x2, x3) and reference x1*.
@@ -43,9 +39,16 @@ pub fn z<R: Real>(p: &Params<R>, x1: R, x2: R, x3: R, x1_ref: R) -> Z<R> {
 /// z(x) of eq. 5 with a given load value fl(x1) [N] (the adaptive law passes the
 /// estimated load; [`z`] passes the nominal one, same arithmetic).
 pub fn z_fl<R: Real>(p: &Params<R>, x1: R, x2: R, x3: R, x1_ref: R, fl_x1: R) -> Z<R> {
+    z_with(p, &Consts::new(p), x1, x2, x3, x1_ref, volume(p, x1), fl_x1)
+}
+
+/// Eq. 5 itself, with the parameter products `c`, V(x1) = `v` and fl(x1) = `fl_x1` given
+/// (the controller's step computes each once per sample).
+#[allow(clippy::too_many_arguments)]
+pub fn z_with<R: Real>(p: &Params<R>, c: &Consts<R>, x1: R, x2: R, x3: R, x1_ref: R, v: R, fl_x1: R) -> Z<R> {
     let z1 = x1 - x1_ref;
     let z2 = x2 + p.k * z1;
-    let z3 = x3 - volume(p, x1) / p.A * bracket_fl(p, fl_x1, z1, z2);
+    let z3 = x3 - v / p.A * bracket(c, fl_x1, z1, z2);
     Z { z1, z2, z3 }
 }
 
@@ -68,7 +71,7 @@ pub fn a<R: Real>(p: &Params<R>, x1_ref: R, z: &Z<R>) -> R {
         return R::INFINITY;
     }
     let x2 = z2 - p.k * z1;
-    let g = bracket(p, x1, z1, z2);
+    let g = bracket(&Consts::new(p), fl(p, x1), z1, z2);
     // z2' = A·z3/(M·V) − k²·z1 − (D/M)·z2 (reading I8).
     let z2dot = p.A * z3 / (p.M * v) - p.k * p.k * z1 - p.D / p.M * z2;
     -p.b * z3 - p.beta1 * p.A * z2 / (p.lambda1 * p.M * v)
