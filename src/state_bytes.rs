@@ -183,6 +183,17 @@ macro_rules! persist_via {
 }
 persist_via!(f64 => f64, f64; u64 => u64, u64; u32 => u32, u32; i32 => i32, i32; u8 => u8, u8; bool => bool, bool);
 
+/// f32 travels widened to f64 (exact, and narrowed back to the same bits), so a model's
+/// state has one format in both of the controller's precisions.
+impl Persist for f32 {
+    fn put(&self, w: &mut Writer) {
+        w.f64(f64::from(*self))
+    }
+    fn get(r: &mut Reader) -> Result<Self, StateError> {
+        Ok(r.f64()? as f32)
+    }
+}
+
 impl<T: Persist + Copy + Default, const N: usize> Persist for [T; N] {
     fn put(&self, w: &mut Writer) {
         self.iter().for_each(|x| x.put(w));
@@ -232,6 +243,17 @@ impl<T: Persist> Persist for Option<T> {
 /// listed, so a serialised state can never silently miss part of the model's state.
 #[macro_export]
 macro_rules! persist_struct {
+    (<$g:ident> $($seg:ident)::+ { $($field:ident),* $(,)? }) => {
+        impl<$g: $crate::state_bytes::Persist + Copy + Default> $crate::state_bytes::Persist for $($seg)::+<$g> {
+            fn put(&self, w: &mut $crate::state_bytes::Writer) {
+                let Self { $($field),* } = self;
+                $( $crate::state_bytes::Persist::put($field, w); )*
+            }
+            fn get(r: &mut $crate::state_bytes::Reader) -> Result<Self, $crate::state_bytes::StateError> {
+                Ok(Self { $($field: $crate::state_bytes::Persist::get(r)?),* })
+            }
+        }
+    };
     ($ty:path { $($field:ident),* $(,)? }) => {
         impl $crate::state_bytes::Persist for $ty {
             fn put(&self, w: &mut $crate::state_bytes::Writer) {

@@ -38,10 +38,10 @@ fn main() {
         let st = ctl.state();
         let after = ctl.load_estimate().c;
         if before != after {
-            let src = if st.rest_n > 0 { 0 } else if m.position > cp.stroke - cfg.adapt_margin { 2 } else { 1 };
+            let src = if st.load.rest.n > 0 { 0 } else if m.position > cp.stroke - cfg.adapt_margin { 2 } else { 1 };
             let force = match src {
                 0 => {
-                    let x3 = if st.x3_n > 0 { st.x3_mean } else { m.pressure * (cp.A * m.position + cp.V0) };
+                    let x3 = if st.air.n > 0 { st.air.mean } else { m.pressure * (cp.A * m.position + cp.V0) };
                     cp.A * (x3 / (cp.A * m.position + cp.V0) - cp.P0)
                 }
                 _ => cp.A * (m.pressure - cp.P0) - cp.D * o.velocity_est,
@@ -55,7 +55,7 @@ fn main() {
             }
             if err.abs() > ev_thr {
                 println!("{t:.3} {:6} x {:6.3} (true {:6.3}) v_true {:7.2} v_est {:7.2} mm/s err {:+7.0} N rest_n {} still {} held {} valve {:?}",
-                    names[src], m.position * 1e3, plant.x1() * 1e3, plant.x2() * 1e3, o.velocity_est * 1e3, err, st.rest_n, st.rest_still, st.valve_held, o.valve);
+                    names[src], m.position * 1e3, plant.x1() * 1e3, plant.x2() * 1e3, o.velocity_est * 1e3, err, st.load.rest.n, st.load.rest.still, st.driver.held, o.valve);
             }
         }
         if std::env::var("ATTRIB_KNOTS").is_ok() && k % 50 == 0 {

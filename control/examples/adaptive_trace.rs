@@ -21,13 +21,13 @@ fn main() {
         if t >= t0 && k % every == 0 {
             let st = ctl.state();
             let cp = cfg.params;
-            let x3a = if st.x3_n > 0 { st.x3_mean } else { o.x3_est };
+            let x3a = if st.air.n > 0 { st.air.mean } else { o.x3_est };
             let x3s = clutch_control::model::x3_star_fl(&cp, r, o.fl_ref);
             let k = (o.fl_ref + cp.A * cp.P0) + clutch_control::model::volume(&cp, r) / cp.A * clutch_control::model::fl_prime(&cp, r);
             let xp = r + (x3a - x3s) / k;
             print!("xp {:6.3} ", xp * 1e3);
             println!("{t:.3} ref {:5.2} x {:6.3} v {:7.2}mm/s {:?} {:?} learn {} lay {} n {} fl_est {:7.1} fl_true {:7.1} sw {}",
-                r * 1e3, plant.x1() * 1e3, o.velocity_est * 1e3, o.mode, o.valve, o.learning as u8, st.layer_off as u8, st.x3_n,
+                r * 1e3, plant.x1() * 1e3, o.velocity_est * 1e3, o.mode, o.valve, o.learning as u8, st.shaping.layer_off as u8, st.air.n,
                 o.fl_ref, clutch_plant::fl(&pp, r), o.switch_count);
         }
         plant.set_valves(o.valve.supply_open(), o.valve.exhaust_open());

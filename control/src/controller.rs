@@ -5,19 +5,19 @@
 use crate::config::samples;
 use crate::deactivation::{Deactivation, Thresholds};
 use crate::eps::{self, EpsTable};
-use crate::faults::{FaultMonitor, Limits};
+use crate::faults::Limits;
 use crate::law::{LawInput, Laws, Needs};
 use crate::load::estimator::{self, LoadEstimate};
 use crate::load::{LoadInput, LoadModel};
 use crate::model::{self, Consts};
-use crate::observe::air::{AirConfig, AirObserver, X3Track};
+use crate::observe::air::AirConfig;
 use crate::observe::velocity::VelocityFilter;
 use crate::pwm::{PwmGains, PwmPid};
 use crate::real::Real;
-use crate::reference::{Reference, SetPoint};
+use crate::reference::SetPoint;
 use crate::shaping::Shaping;
-use crate::valve::{Valve, ValveDriver};
-use crate::{Config, ConfigError, ControllerState, FaultCode, Measurement, Mode, Output};
+use crate::valve::Valve;
+use crate::{Config, ConfigError, ControllerState, Measurement, Mode, Output};
 
 /// The controller. `Copy` on purpose: the FMU previews a sample on a copy.
 #[derive(Clone, Copy, Debug)]
@@ -33,19 +33,17 @@ pub struct Controller<R = f64> {
     dead_samples: u32,
     preview_samples: u32,
     limits: Limits<R>,
-    faults: FaultMonitor<R>,
-    reference: Reference<R>,
-    /// Values that depend only on x1* (derived state: not in [`ControllerState`];
-    /// `restore` invalidates it).
-    setpoint: SetPoint<R>,
     filter: VelocityFilter<R>,
-    air_cfg: AirConfig,
-    air: AirObserver<R>,
-    load: LoadModel<R>,
+    air: AirConfig,
+    load: LoadModel,
     laws: Laws<R>,
     deact: Deactivation<R>,
     shaping: Shaping<R>,
-    driver: ValveDriver,
+    /// The stages' states.
+    st: ControllerState<R>,
+    /// Values that depend only on x1* (derived state: not in [`ControllerState`];
+    /// `restore` invalidates it).
+    setpoint: SetPoint<R>,
     /// Compute V1, V2 and fl_ref every sample (default) or only when the decision needs
     /// them ([`Controller::set_full_outputs`]).
     full_outputs: bool,
@@ -110,18 +108,14 @@ impl<R: Real> Controller<R> {
             dead_samples,
             preview_samples: samples(cfg64.ref_preview, ts),
             limits: Limits::new(&cfg),
-            faults: FaultMonitor::new(),
-            reference: Reference::default(),
-            setpoint: SetPoint::INVALID,
             filter: VelocityFilter::new(cfg64.velocity_pole, ts),
-            air_cfg: AirConfig { average: cfg.x3_average, track: cfg.x3_track },
-            air: AirObserver::default(),
+            air: AirConfig { average: cfg.x3_average, track: cfg.x3_track },
             load: LoadModel::new(&cfg, cfg64, dead_samples),
             laws: Laws::new(cfg.law, pwm_gains),
             deact: Deactivation::new(cfg.deactivation, thresholds, cfg.ramp_band_scale, cfg.law != crate::Law::PwmPid),
             shaping: Shaping::new(&cfg),
-            // Closed "since forever": the first command is not delayed by the dwell.
-            driver: ValveDriver { held: u32::MAX, ..ValveDriver::default() },
+            st: ControllerState::default(),
+            setpoint: SetPoint::INVALID,
             full_outputs: true,
         })
     }
@@ -147,12 +141,12 @@ impl<R: Real> Controller<R> {
 
     /// The current load estimate (all zero corrections = the nominal curve).
     pub fn load_estimate(&self) -> &LoadEstimate<R> {
-        &self.load.est
+        &self.st.load.est
     }
 
     /// Back to the nominal load curve (forget what was learnt, the set-point memory too).
     pub fn reset_load_estimate(&mut self) {
-        self.load.reset();
+        self.st.load.reset();
     }
 
     /// Set the load estimate (e.g. one learnt earlier), each knot clamped to ±adapt_bound;
@@ -160,17 +154,17 @@ impl<R: Real> Controller<R> {
     #[allow(clippy::manual_clamp)]
     pub fn set_load_estimate(&mut self, est: &LoadEstimate<R>) {
         let b = self.cfg.adapt_bound;
-        for (d, s) in self.load.est.c.iter_mut().zip(est.c.iter()) {
+        for (d, s) in self.st.load.est.c.iter_mut().zip(est.c.iter()) {
             *d = if s.is_finite() { s.max(-b).min(b) } else { R::ZERO };
         }
         let b2 = R::of(2.0) * b;
-        for (d, s) in self.load.est.theta.iter_mut().zip(est.theta.iter()) {
+        for (d, s) in self.st.load.est.theta.iter_mut().zip(est.theta.iter()) {
             *d = if s.is_finite() { s.max(-b2).min(b2) } else { R::ZERO };
         }
         // The fit's sums travel as they are (non-finite ones restart the fit).
         let finite = est.info.iter().chain(est.rhs.iter()).all(|v| v.is_finite());
-        self.load.est.info = if finite { est.info } else { [R::ZERO; 6] };
-        self.load.est.rhs = if finite { est.rhs } else { [R::ZERO; estimator::BASIS] };
+        self.st.load.est.info = if finite { est.info } else { [R::ZERO; 6] };
+        self.st.load.est.rhs = if finite { est.rhs } else { [R::ZERO; estimator::BASIS] };
     }
 
     /// The configuration this controller was built from.
@@ -189,117 +183,21 @@ impl<R: Real> Controller<R> {
         self.eps.values()
     }
 
-    /// Snapshot of every dynamic field.
-    pub fn state(&self) -> ControllerState {
-        let (load, air) = (&self.load, &self.air);
-        ControllerState {
-            filter_x: self.filter.x.to_f64(),
-            filter_v: self.filter.v.to_f64(),
-            filter_ready: self.filter.ready,
-            valve: self.driver.valve.code(),
-            valve_held: self.driver.held,
-            switch_count: self.driver.switch_count,
-            deact_latched: self.deact.latched,
-            fault: self.faults.fault.map_or(0, FaultCode::code),
-            good_count: self.faults.good_count,
-            prev_pressure: self.faults.prev_pressure.to_f64(),
-            stuck_count: self.faults.stuck_count,
-            prev_position: self.faults.prev_position.to_f64(),
-            prev_ref: self.reference.prev.to_f64(),
-            stuck_position_count: self.faults.stuck_position_count,
-            load_c: load.est.c.map(R::to_f64),
-            load_theta: load.est.theta.map(R::to_f64),
-            load_info: load.est.info.map(R::to_f64),
-            load_rhs: load.est.rhs.map(R::to_f64),
-            rest_still: load.rest.still,
-            rest_n: load.rest.n,
-            rest_anchor: load.rest.anchor.to_f64(),
-            x3_mean: air.mean.to_f64(),
-            x3_n: air.n,
-            x3_track_s: air.track.s.map(|v| v.to_f64()),
-            x3_track_y0: air.track.y0.to_f64(),
-            x3_track_n: air.track.n,
-            layer_off: self.shaping.layer_off,
-            pwm_phase: self.laws.pwm.phase,
-            pwm_on: self.laws.pwm.on,
-            pwm_dir: self.laws.pwm.dir,
-            pid_integral: self.laws.pwm.integral.to_f64(),
-            sp_bias: load.sp_bias.to_f64(),
-            sp_ref: load.sp_ref.to_f64(),
-            sp_engaged: load.sp_engaged,
-            mem_x: load.memory.x.map(R::to_f64),
-            mem_f: load.memory.f.map(R::to_f64),
-            mem_age: load.memory.age,
-            mem_clock: load.memory.clock,
-            hold_rested: load.hold_rested,
-            sp_held: load.sp_held,
-            pulse_left: self.shaping.pulse_left,
-            pulse_dir: self.shaping.pulse_dir,
-            rest_forced: load.rest_forced,
-            prev_ref_in: self.reference.preview.prev_ref_in.to_f64(),
-            preview_lead: self.reference.preview.lead.to_f64(),
-        }
+    /// The stages' states (a copy).
+    pub fn state(&self) -> ControllerState<R> {
+        self.st
     }
 
-    /// Exact inverse of [`Controller::state`]. An unknown valve code restores as Closed,
-    /// an unknown non-zero fault code as [`FaultCode::InvalidState`] (safe hold).
-    pub fn restore(&mut self, s: &ControllerState) {
-        self.filter.x = R::of(s.filter_x);
-        self.filter.v = R::of(s.filter_v);
-        self.filter.ready = s.filter_ready;
-        self.driver.valve = Valve::from_i32(s.valve).unwrap_or(Valve::Closed);
-        self.driver.held = s.valve_held;
-        self.driver.switch_count = s.switch_count;
-        self.deact.latched = s.deact_latched;
-        self.faults.fault = if s.fault == 0 {
-            None
-        } else {
-            Some(FaultCode::from_i32(s.fault).unwrap_or(FaultCode::InvalidState))
-        };
-        self.faults.good_count = s.good_count;
-        self.faults.prev_pressure = R::of(s.prev_pressure);
-        self.faults.stuck_count = s.stuck_count;
-        self.faults.prev_position = R::of(s.prev_position);
-        self.reference.prev = R::of(s.prev_ref);
-        self.faults.stuck_position_count = s.stuck_position_count;
-        let load = &mut self.load;
-        // Exact copy: restore(state()) is the identity (also for non-finite knots, which
-        // a later update or the law tolerates; use set_load_estimate to sanitise).
-        load.est = LoadEstimate {
-            c: s.load_c.map(R::of),
-            theta: s.load_theta.map(R::of),
-            info: s.load_info.map(R::of),
-            rhs: s.load_rhs.map(R::of),
-        };
-        load.rest.still = s.rest_still;
-        load.rest.n = s.rest_n;
-        load.rest.anchor = R::of(s.rest_anchor);
-        self.air = AirObserver {
-            mean: R::of(s.x3_mean),
-            n: s.x3_n,
-            track: X3Track { s: s.x3_track_s.map(R::of), y0: R::of(s.x3_track_y0), n: s.x3_track_n },
-        };
-        self.shaping.layer_off = s.layer_off;
-        self.laws.pwm.phase = s.pwm_phase;
-        self.laws.pwm.on = s.pwm_on;
-        self.laws.pwm.dir = s.pwm_dir;
-        self.laws.pwm.integral = R::of(s.pid_integral);
-        load.sp_bias = R::of(s.sp_bias);
-        load.sp_ref = R::of(s.sp_ref);
-        load.sp_engaged = s.sp_engaged;
-        load.memory.x = s.mem_x.map(R::of);
-        load.memory.f = s.mem_f.map(R::of);
-        load.memory.age = s.mem_age;
-        // A clock behind its entries' stamps (a forged or corrupted state) would make the
-        // next store look older than they are.
-        load.memory.clock = s.mem_age.iter().fold(s.mem_clock, |c, a| c.max(*a));
-        load.hold_rested = s.hold_rested;
-        load.sp_held = s.sp_held;
-        self.shaping.pulse_left = s.pulse_left;
-        self.shaping.pulse_dir = s.pulse_dir.signum();
-        load.rest_forced = s.rest_forced;
-        self.reference.preview.prev_ref_in = R::of(s.prev_ref_in);
-        self.reference.preview.lead = R::of(s.preview_lead);
+    /// Back to a saved state: the exact inverse of [`Controller::state`] for a state it gave.
+    /// A forged one is made consistent where a stage relies on it (the pulse direction is a
+    /// sign; the memory's clock is not behind its entries' stamps, or the next store would
+    /// look older than they are).
+    pub fn restore(&mut self, s: &ControllerState<R>) {
+        self.st = *s;
+        let shaping = &mut self.st.shaping;
+        shaping.pulse_dir = shaping.pulse_dir.signum();
+        let memory = &mut self.st.load.memory;
+        memory.clock = memory.age.iter().fold(memory.clock, |c, a| c.max(*a));
         // Derived state: recomputed from cfg and x1* by the next step.
         self.setpoint = SetPoint::INVALID;
     }
@@ -318,7 +216,7 @@ impl<R: Real> Controller<R> {
     /// the reference [`Config::ref_preview`] describes; [`Output::x1_ref`] is that
     /// reference. A non-finite `x1_ref_ahead` is not used (x1* itself is).
     pub fn step_with_preview(&mut self, m: Measurement<R>, x1_ref: R, x1_ref_ahead: R) -> Output<R> {
-        let xr = self.reference.preview.reference(self.preview_samples, x1_ref, x1_ref_ahead);
+        let xr = self.st.reference.preview.reference(self.preview_samples, x1_ref, x1_ref_ahead);
         self.sample(m, xr)
     }
 
@@ -326,60 +224,61 @@ impl<R: Real> Controller<R> {
     fn sample(&mut self, m: Measurement<R>, x1_ref: R) -> Output<R> {
         let (p, c) = (self.cfg.params, self.consts);
         // Faults: stuck sensors are judged with the same valve open for longer than the dead time.
-        let open_long = self.driver.valve != Valve::Closed && self.driver.held > self.dead_samples;
-        let fault = self.faults.check(&self.limits, &m, x1_ref, open_long);
+        let st = &mut self.st;
+        let open_long = st.driver.valve != Valve::Closed && st.driver.held > self.dead_samples;
+        let fault = st.faults.check(&self.limits, &m, x1_ref, open_long);
         // Reference: x1* clamped, held or moving, and the values at x1* alone.
-        let r = self.reference.sample(&p, &self.eps, &mut self.setpoint, x1_ref);
+        let r = st.reference.sample(&p, &self.eps, &mut self.setpoint, x1_ref);
         let (xr, eps) = (r.x, self.setpoint.eps);
         // V(x1), shared by x3 = p·V (eq. 15), z3 and ln(V/V*).
         let v_x1 = model::volume(&p, m.position);
         let x3_meas = m.pressure * v_x1;
         let x3_est = if x3_meas.is_finite() { x3_meas } else { R::ZERO };
-        if self.faults.update(&self.limits, fault) {
+        if st.faults.update(&self.limits, fault) {
             // Recovered: the filter restarts at rest, no deactivation is latched.
-            self.filter.reset();
-            self.deact.latched = false;
+            st.velocity.reset();
+            st.latched = false;
         }
-        if self.faults.fault.is_some() {
+        if st.faults.fault.is_some() {
             return self.safe_hold(xr, eps, x3_est);
         }
         // Observer: velocity and the air.
         let x1 = m.position;
-        let x2 = self.filter.update(x1);
-        let (valve, held) = (self.driver.valve, self.driver.held);
-        let x3 = self.air.update(&self.air_cfg, self.dead_samples, x3_meas, x3_est, valve, held);
+        let x2 = self.filter.update(&mut st.velocity, x1);
+        let (valve, held) = (st.driver.valve, st.driver.held);
+        let x3 = st.air.update(&self.air, self.dead_samples, x3_meas, x3_est, valve, held);
         // Load model: learns from this sample before the laws use it.
-        let (at_eq, latched) = (self.shaping.holding(), self.deact.latched);
+        let (at_eq, latched) = (st.shaping.holding(), st.latched);
         let input = LoadInput { x1, x2, x3, xr, pressure: m.pressure, valve, held, at_eq, latched };
-        let learnt = self.load.sample(&self.cfg, &input);
+        let learnt = self.load.sample(&mut st.load, &self.cfg, &input);
         if learnt.stepped {
-            self.shaping.release();
+            st.shaping.release();
         }
         // The laws' set-point load, computed at most once per sample, after the learning.
         let mut target = None;
-        let pred = self.load.predicted_rest(&p, &c, &mut self.setpoint, &mut target, xr, x3, self.air.n);
+        let pred = self.load.predicted_rest(&st.load, &p, &c, &mut self.setpoint, &mut target, xr, x3, st.air.n);
         if r.moving {
-            self.shaping.cancel_pulse();
+            st.shaping.cancel_pulse();
         }
         // Deactivation by position first: it judges the predicted rest while the piston moves.
         let x1_rule = match pred {
-            Some((xp, _)) if !self.load.settled() => xp,
+            Some((xp, _)) if !self.load.settled(&st.load) => xp,
             _ => x1,
         };
-        let by_position = self.deact.by_position(x1_rule, xr, r.moving);
+        let by_position = self.deact.by_position(&mut st.latched, x1_rule, xr, r.moving);
         // Law: only what the decision needs.
         let layer = self.shaping.has_layer();
         let sw = layer || (self.laws.is_paper() && by_position != Some(true));
         let needs = Needs { sw, lyapunov: self.full_outputs || self.deact.is_lyapunov(), s_value: layer };
         let input = LawInput { x1, x2, x3, xr, v_x1 };
-        let e = self.laws.evaluate(&p, &c, &input, needs, eps, &self.load, &mut self.setpoint, &mut target);
-        let hold = self.shaping.layer(e.switching(), self.air.n, learnt.hold);
-        let (w, mode) = self.laws.w(&p, &e, hold, x1, x2, xr);
+        let e = self.laws.evaluate(&p, &c, &input, needs, eps, &self.load, &st.load, &mut self.setpoint, &mut target);
+        let hold = self.shaping.layer(&mut st.shaping, e.switching(), st.air.n, learnt.hold);
+        let (w, mode) = self.laws.w(&mut st.pwm, &p, &e, hold, x1, x2, xr);
         // Deactivation, then the timed pulse, then the valve driver.
-        let off = self.deact.decide(by_position, x1, xr, e.V1, e.V2, r.moving);
+        let off = self.deact.decide(&mut st.latched, by_position, x1, xr, e.V1, e.V2, r.moving);
         let (w, mode) = if off { (R::ZERO, Mode::Deactivated) } else { (w, mode) };
-        let (w, mode) = self.shaping.pulse(&p, w, mode, pred, x3, m.pressure, xr, valve);
-        let valve = self.driver.apply(Valve::from_w(w), self.dwell_samples, false);
+        let (w, mode) = self.shaping.pulse(&mut st.shaping, &p, w, mode, pred, x3, m.pressure, xr, valve);
+        let valve = st.driver.apply(Valve::from_w(w), self.dwell_samples, false);
         Output {
             valve,
             w,
@@ -388,7 +287,7 @@ impl<R: Real> Controller<R> {
             V2: e.V2,
             velocity_est: x2,
             x3_est,
-            switch_count: self.driver.switch_count,
+            switch_count: st.driver.switch_count,
             fault: None,
             x1_ref: xr,
             eps,
@@ -400,13 +299,14 @@ impl<R: Real> Controller<R> {
     /// A fault (or a recovery not yet complete): the valves are held closed and every stage
     /// restarts.
     fn safe_hold(&mut self, xr: R, eps: R, x3_est: R) -> Output<R> {
-        self.filter.reset();
-        self.deact.latched = false;
-        self.load.on_fault();
-        self.air.reset();
-        self.shaping.on_fault();
-        self.laws.pwm = PwmPid { integral: R::ZERO, ..PwmPid::default() };
-        let valve = self.driver.apply(Valve::Closed, 0, true);
+        let st = &mut self.st;
+        st.velocity.reset();
+        st.latched = false;
+        st.load.on_fault();
+        st.air.reset();
+        st.shaping.on_fault();
+        st.pwm = PwmPid { integral: R::ZERO, ..PwmPid::default() };
+        let valve = st.driver.apply(Valve::Closed, 0, true);
         Output {
             valve,
             w: R::ZERO,
@@ -415,8 +315,8 @@ impl<R: Real> Controller<R> {
             V2: R::ZERO,
             velocity_est: R::ZERO,
             x3_est,
-            switch_count: self.driver.switch_count,
-            fault: self.faults.fault,
+            switch_count: st.driver.switch_count,
+            fault: st.faults.fault,
             x1_ref: xr,
             eps,
             fl_ref: R::ZERO,

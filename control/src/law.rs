@@ -8,7 +8,7 @@
 //! the equations written once.
 #![allow(non_snake_case)]
 
-use crate::load::LoadModel;
+use crate::load::{LoadModel, LoadState};
 use crate::model::{self, Consts};
 use crate::params::Params;
 use crate::pwm::{PwmGains, PwmPid};
@@ -99,20 +99,19 @@ impl<R: Real> Evaluation<R> {
     }
 }
 
-/// The law stage: which law, the PWM baseline's gains, and its state.
+/// The law stage: which law, and the PWM baseline's gains (its state is the baseline's,
+/// [`PwmPid`]).
 #[derive(Clone, Copy, Debug)]
 pub struct Laws<R = f64> {
     /// The law.
     pub law: Law,
     pwm_gains: PwmGains<R>,
-    /// PWM + PID baseline's state.
-    pub pwm: PwmPid<R>,
 }
 
 impl<R: Real> Laws<R> {
     /// The stage for `law` (and the PWM baseline's gains).
     pub fn new(law: Law, pwm_gains: PwmGains<R>) -> Laws<R> {
-        Laws { law, pwm_gains, pwm: PwmPid::default() }
+        Laws { law, pwm_gains }
     }
 
     /// One of the paper's laws is in charge (not the PWM baseline).
@@ -131,7 +130,8 @@ impl<R: Real> Laws<R> {
         i: &LawInput<R>,
         needs: Needs,
         eps: R,
-        load: &LoadModel<R>,
+        load: &LoadModel,
+        st: &LoadState<R>,
         sp: &mut SetPoint<R>,
         target: &mut Option<(R, R)>,
     ) -> Evaluation<R> {
@@ -142,7 +142,7 @@ impl<R: Real> Laws<R> {
         let need_v2 = needs.lyapunov;
         let e1 = if need_z || need_v2 { model::exp_load(p, x1) } else { R::NAN };
         let z3 = if need_z {
-            let fl_x1 = load.fl_at(p, x1, model::fl_e(p, x1, e1));
+            let fl_x1 = load.fl_at(st, p, x1, model::fl_e(p, x1, e1));
             local::z_with(p, c, x1, x2, x3, xr, v_x1, fl_x1)
         } else {
             local::Z { z1: R::NAN, z2: R::NAN, z3: R::NAN }
@@ -158,14 +158,14 @@ impl<R: Real> Laws<R> {
         if !(need_v2 || (needs.sw && !use_local)) {
             return e;
         }
-        let (fl_ref, x3s) = *target.get_or_insert_with(|| load.setpoint_load(p, c, sp, xr));
+        let (fl_ref, x3s) = *target.get_or_insert_with(|| load.setpoint_load(st, p, c, sp, xr));
         // Without V2 and without the boundary layer only the sign of s is needed
         // (w2 = −Umax·sgn(s)): s_sign decides it without the log when it can.
         let sign_only = !need_v2 && !needs.s_value;
         let ln = if sign_only { R::NAN } else { model::ln_ratio(v_x1, sp.vr) };
         e.s = if sign_only { global::s_sign(p, c, x3, x3s, v_x1, sp.vr) } else { global::s_with(p, c, x3, x3s, ln) };
         if need_v2 {
-            let fl_int = load.fl_integral(p, x1, xr, model::fl_integral_e(p, c, x1, e1), sp.F(p, c));
+            let fl_int = load.fl_integral(st, p, x1, xr, model::fl_integral_e(p, c, x1, e1), sp.F(p, c));
             e.V2 = global::V2_with(c, x1, x2, x3, xr, x3s, fl_int, ln);
         }
         e.fl_ref = fl_ref;
@@ -174,12 +174,12 @@ impl<R: Real> Laws<R> {
 
     /// w and the mode: the paper's law in charge (w = 0 while `hold`), or the PWM baseline
     /// on the position error.
-    pub fn w(&mut self, p: &Params<R>, e: &Evaluation<R>, hold: bool, x1: R, x2: R, xr: R) -> (R, Mode) {
+    pub fn w(&self, pwm: &mut PwmPid<R>, p: &Params<R>, e: &Evaluation<R>, hold: bool, x1: R, x2: R, xr: R) -> (R, Mode) {
         let w1 = |z3: R| if hold { R::ZERO } else { local::w1(p, z3) };
         let w2 = |s: R| if hold { R::ZERO } else { global::w2(p, s) };
         match self.law {
             Law::PwmPid => {
-                let d = self.pwm.step(&self.pwm_gains, xr - x1, x2);
+                let d = pwm.step(&self.pwm_gains, xr - x1, x2);
                 (R::of(f64::from(d)) * p.Umax, Mode::Pwm)
             }
             _ if e.local => (w1(e.z3), Mode::Local),

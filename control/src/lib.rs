@@ -181,101 +181,45 @@ impl<R: Real> Output<R> {
     }
 }
 
-/// Every dynamic field of a [`Controller`], as plain scalars (for FMU-state save and
-/// serialisation). `restore(state())` is the identity. Always f64: an f32 controller's values
-/// widen exactly and narrow back to the same bits.
+/// Every dynamic field of a [`Controller`]: the stages' states, in the order of the sample.
+/// Saving is a copy, and `restore(state())` is the identity. Configuration and the values
+/// derived from it are not in it (they come from the [`Config`] the controller is built from).
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct ControllerState {
-    /// Velocity filter: filtered position [m].
-    pub filter_x: f64,
-    /// Velocity filter: velocity estimate [m/s].
-    pub filter_v: f64,
-    /// Velocity filter initialised.
-    pub filter_ready: bool,
-    /// Applied valve ([`Valve::code`]).
-    pub valve: i32,
-    /// Samples the applied valve has been held.
-    pub valve_held: u32,
-    /// Individual valve transitions so far.
-    pub switch_count: u32,
-    /// Hysteresis deactivation latched.
-    pub deact_latched: bool,
-    /// Active fault code (0 = none).
-    pub fault: i32,
-    /// Consecutive good samples during recovery.
-    pub good_count: u32,
-    /// Last pressure sample [Pa] (NaN before the first).
-    pub prev_pressure: f64,
-    /// Consecutive samples of bit-identical pressure with a valve open.
-    pub stuck_count: u32,
-    /// Last position sample [m] (NaN before the first).
-    pub prev_position: f64,
-    /// The clamped x1* of the previous sample [m] (NaN before the first): a moving set point.
-    pub prev_ref: f64,
-    /// Consecutive samples of bit-identical position with a valve open, off the stops.
-    pub stuck_position_count: u32,
-    /// Load estimate: corrections at the knots [N] ([`load::estimator::LoadEstimate::c`]).
-    pub load_c: [f64; load::estimator::KNOTS],
-    /// Load estimate: parametric weights [N] ([`load::estimator::LoadEstimate::theta`]).
-    pub load_theta: [f64; load::estimator::BASIS],
-    /// Load estimate: information matrix of the parametric fit ([`load::estimator::LoadEstimate::info`]).
-    pub load_info: [f64; 6],
-    /// Load estimate: right-hand side of the parametric fit [N] ([`load::estimator::LoadEstimate::rhs`]).
-    pub load_rhs: [f64; load::estimator::BASIS],
-    /// Rest detector: consecutive samples within the position tolerance.
-    pub rest_still: u32,
-    /// Rest detector: consecutive informative samples.
-    pub rest_n: u32,
-    /// Rest detector: position at the start of the still window [m].
-    pub rest_anchor: f64,
-    /// Closed-valve air averaging: mean of x3 [J].
-    pub x3_mean: f64,
-    /// Closed-valve air averaging: number of samples.
-    pub x3_n: u32,
-    /// Open-valve x3 tracking ([`observe::air::X3Track`]): the weighted sums S0, S1, S2, Sy, Sty.
-    pub x3_track_s: [f64; 5],
-    /// Open-valve x3 tracking: the opening's first sample [J].
-    pub x3_track_y0: f64,
-    /// Open-valve x3 tracking: samples in the fit.
-    pub x3_track_n: u32,
-    /// Boundary-layer hold active.
-    pub layer_off: bool,
-    /// PWM baseline: sample index in the period.
-    pub pwm_phase: u32,
-    /// PWM baseline: open samples of the current period.
-    pub pwm_on: u32,
-    /// PWM baseline: direction of the current period (1, −1, 0).
-    pub pwm_dir: i32,
-    /// PWM baseline: integrator [-].
-    pub pid_integral: f64,
-    /// Set-point integral action: load offset at x1* [N] (`adapt_integral`).
-    pub sp_bias: f64,
-    /// Set-point integral action: the x1* the offset belongs to [m] (−1: none).
-    pub sp_ref: f64,
-    /// Set-point integral action: the piston has rested in this hold (the set-point load
-    /// is frozen against data updates from then on).
-    pub sp_engaged: bool,
-    /// Set-point memory: remembered set points [m] ([`SetPointMemory::x`]).
-    pub mem_x: [f64; load::memory::SP_MEMORY],
-    /// Set-point memory: remembered loads [N] ([`SetPointMemory::f`]).
-    pub mem_f: [f64; load::memory::SP_MEMORY],
-    /// Set-point memory: entry time stamps (0 empty).
-    pub mem_age: [u32; load::memory::SP_MEMORY],
-    /// Set-point memory: stores so far.
-    pub mem_clock: u32,
-    /// Set-point memory: the piston's last rest in this hold was within band_leave.
-    pub hold_rested: bool,
-    /// Samples x1* has been held.
-    pub sp_held: u32,
-    /// Timed correction pulse: samples left (`correction_pulse`).
-    pub pulse_left: u32,
-    /// Timed correction pulse: direction (1 supply, −1 exhaust, 0 none).
-    pub pulse_dir: i32,
-    /// Set-point integral: the current rest phase has had its force step.
-    pub rest_forced: bool,
-    /// Reference preview: x1* as given at the previous sample [m] (NaN before the first).
-    pub prev_ref_in: f64,
-    /// Reference preview: the lead of the laws' reference over x1* [m] (signed).
-    pub preview_lead: f64,
+pub struct ControllerState<R = f64> {
+    /// Faults: the active fault, the recovery count, the previous sample.
+    pub faults: faults::FaultMonitor<R>,
+    /// Reference: the preview, and x1* of the previous sample.
+    pub reference: reference::Reference<R>,
+    /// Observer: the velocity filter.
+    pub velocity: observe::velocity::VelocityState<R>,
+    /// Observer: the air (closed-valve mean, open-valve line).
+    pub air: observe::air::AirObserver<R>,
+    /// Load model: estimate, rest detector, set-point integral and memory.
+    pub load: load::LoadState<R>,
+    /// Law: the PWM + PID baseline.
+    pub pwm: pwm::PwmPid<R>,
+    /// Deactivation: the hysteresis latch.
+    pub latched: bool,
+    /// Shaping: boundary-layer hold, timed pulse.
+    pub shaping: shaping::ShapingState,
+    /// Valve driver: the applied valve, how long, switch count.
+    pub driver: valve::ValveDriver,
 }
 
+impl<R: Real> Default for ControllerState<R> {
+    /// A controller that has not sampled yet.
+    fn default() -> Self {
+        ControllerState {
+            faults: faults::FaultMonitor::new(),
+            reference: reference::Reference::default(),
+            velocity: observe::velocity::VelocityState::default(),
+            air: observe::air::AirObserver::default(),
+            load: load::LoadState::default(),
+            pwm: pwm::PwmPid::default(),
+            latched: false,
+            shaping: shaping::ShapingState::default(),
+            // Closed "since forever": the first command is not delayed by the dwell.
+            driver: valve::ValveDriver { held: u32::MAX, ..valve::ValveDriver::default() },
+        }
+    }
+}

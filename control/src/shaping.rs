@@ -10,12 +10,17 @@ use crate::real::Real;
 use crate::valve::Valve;
 use crate::{Config, Mode, PULSE_MAX, PULSE_RANGE};
 
-/// The shaping stage: its configuration (the active one) and its state.
+/// The shaping stage: what it does (from the active configuration).
 #[derive(Clone, Copy, Debug)]
 pub struct Shaping<R = f64> {
     layer_in: R,
     layer_out: R,
     timed_pulse: bool,
+}
+
+/// The shaping stage's state.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub struct ShapingState {
     /// Boundary-layer hold active.
     pub layer_off: bool,
     /// Timed correction pulse: samples left.
@@ -24,25 +29,7 @@ pub struct Shaping<R = f64> {
     pub pulse_dir: i32,
 }
 
-impl<R: Real> Shaping<R> {
-    /// The stage for the active configuration.
-    pub fn new(cfg: &Config<R>) -> Shaping<R> {
-        Shaping {
-            layer_in: cfg.boundary_layer,
-            // Leave levels below the enter level act as the enter level.
-            layer_out: cfg.boundary_layer_leave.max(cfg.boundary_layer),
-            timed_pulse: cfg.correction_pulse && cfg.adaptive,
-            layer_off: false,
-            pulse_left: 0,
-            pulse_dir: 0,
-        }
-    }
-
-    /// A boundary layer is configured (it reads the switching variable every sample).
-    pub fn has_layer(&self) -> bool {
-        self.layer_in > R::ZERO
-    }
-
+impl ShapingState {
     /// The laws are holding inside the boundary layer (their own equilibrium).
     pub fn holding(&self) -> bool {
         self.layer_off
@@ -64,25 +51,42 @@ impl<R: Real> Shaping<R> {
         self.layer_off = false;
         self.cancel_pulse();
     }
+}
+
+impl<R: Real> Shaping<R> {
+    /// The stage for the active configuration.
+    pub fn new(cfg: &Config<R>) -> Shaping<R> {
+        Shaping {
+            layer_in: cfg.boundary_layer,
+            // Leave levels below the enter level act as the enter level.
+            layer_out: cfg.boundary_layer_leave.max(cfg.boundary_layer),
+            timed_pulse: cfg.correction_pulse && cfg.adaptive,
+        }
+    }
+
+    /// A boundary layer is configured (it reads the switching variable every sample).
+    pub fn has_layer(&self) -> bool {
+        self.layer_in > R::ZERO
+    }
 
     /// The boundary layer on the switching variable `sw` (z3 or s) [J], with `air_n` samples
     /// in the closed-valve air mean; `learn_hold` (the load model's) holds too. True: w = 0.
-    pub fn layer(&mut self, sw: R, air_n: u32, learn_hold: bool) -> bool {
+    pub fn layer(&self, st: &mut ShapingState, sw: R, air_n: u32, learn_hold: bool) -> bool {
         let off = if self.layer_in > R::ZERO {
-            let off = if self.layer_off {
+            let off = if st.layer_off {
                 sw.abs() <= self.layer_out || air_n < MIN_MEAN_SAMPLES
             } else {
                 sw.abs() <= self.layer_in
             };
-            self.layer_off = off;
+            st.layer_off = off;
             off
         } else {
-            self.layer_off = false;
+            st.layer_off = false;
             false
         };
         if learn_hold {
             // Stay at the equilibrium hold until the estimate has settled.
-            self.layer_off = true;
+            st.layer_off = true;
         }
         off || learn_hold
     }
@@ -94,21 +98,21 @@ impl<R: Real> Shaping<R> {
     /// boundary-layer hold on.
     // `!(a <= b)` on purpose: a NaN distance must take the "not within" branch.
     #[allow(clippy::manual_clamp, clippy::too_many_arguments, clippy::neg_cmp_op_on_partial_ord)]
-    pub fn pulse(&mut self, p: &Params<R>, w: R, mode: Mode, pred: Option<(R, R)>, x3: R, pressure: R, xr: R, valve: Valve) -> (R, Mode) {
+    pub fn pulse(&self, st: &mut ShapingState, p: &Params<R>, w: R, mode: Mode, pred: Option<(R, R)>, x3: R, pressure: R, xr: R, valve: Valve) -> (R, Mode) {
         let range = R::of(PULSE_RANGE);
         if !self.timed_pulse {
             return (w, mode);
         }
-        if self.pulse_left > 0 && self.pulse_dir != 0 {
-            self.pulse_left -= 1;
-            if self.pulse_left == 0 {
-                self.layer_off = true;
+        if st.pulse_left > 0 && st.pulse_dir != 0 {
+            st.pulse_left -= 1;
+            if st.pulse_left == 0 {
+                st.layer_off = true;
             }
             let mode = if mode == Mode::Deactivated { Mode::Global } else { mode };
-            let w = if self.pulse_dir > 0 { p.Umax } else { -p.Umax };
+            let w = if st.pulse_dir > 0 { p.Umax } else { -p.Umax };
             return (w, mode);
         }
-        self.pulse_dir = 0;
+        st.pulse_dir = 0;
         let Some((xp, x3s)) = pred else { return (w, mode) };
         let dx = x3s - x3;
         let supply = dx > R::ZERO;
@@ -123,13 +127,13 @@ impl<R: Real> Shaping<R> {
         let n = (dx.abs() / q).to_f64() + 0.5;
         let n = if n.is_finite() { n.max(0.0).min(f64::from(PULSE_MAX)) as u32 } else { 0 };
         if n == 0 {
-            self.layer_off = true;
+            st.layer_off = true;
             return (R::ZERO, mode);
         }
-        self.pulse_dir = if supply { 1 } else { -1 };
-        self.pulse_left = n - 1;
-        if self.pulse_left == 0 {
-            self.layer_off = true;
+        st.pulse_dir = if supply { 1 } else { -1 };
+        st.pulse_left = n - 1;
+        if st.pulse_left == 0 {
+            st.layer_off = true;
         }
         (w, mode)
     }

@@ -72,15 +72,15 @@ fn set_point_memory_stores_recalls_and_replaces_the_oldest() {
     // The controller forgets it with the load estimate.
     let mut c = Controller::<f64>::new(&Config::adaptive()).unwrap();
     let mut st = c.state();
-    st.mem_x = [0.016, 0.0, 0.0, 0.0];
-    st.mem_f = [2400.0, 0.0, 0.0, 0.0];
-    st.mem_age = [1, 0, 0, 0];
-    st.mem_clock = 0; // behind its entry: restored as at least the newest stamp
+    st.load.memory.x = [0.016, 0.0, 0.0, 0.0];
+    st.load.memory.f = [2400.0, 0.0, 0.0, 0.0];
+    st.load.memory.age = [1, 0, 0, 0];
+    st.load.memory.clock = 0; // behind its entry: restored as at least the newest stamp
     c.restore(&st);
-    assert_eq!(c.state().mem_age, [1, 0, 0, 0], "restored");
-    assert_eq!(c.state().mem_clock, 1);
+    assert_eq!(c.state().load.memory.age, [1, 0, 0, 0], "restored");
+    assert_eq!(c.state().load.memory.clock, 1);
     c.reset_load_estimate();
-    assert_eq!(c.state().mem_age, [0; 4], "reset with the estimate");
+    assert_eq!(c.state().load.memory.age, [0; 4], "reset with the estimate");
 }
 
 /// A remembered set point is used when a later step lands on it: the hold starts with the
@@ -103,12 +103,12 @@ fn set_point_memory_recalled_on_a_step_not_on_a_ramp() {
         let st = ctl.state();
         if stored.is_none() && (t - 1.302).abs() < 0.5 * TS {
             // The 16 mm hold of the first sequence has just ended: remembered.
-            let i = st.mem_x.iter().position(|x| (x - 0.016).abs() < 1e-9).expect("16 mm remembered");
-            stored = Some(st.mem_f[i]);
+            let i = st.load.memory.x.iter().position(|x| (x - 0.016).abs() < 1e-9).expect("16 mm remembered");
+            stored = Some(st.load.memory.f[i]);
         }
         if (t - 3.801).abs() < 0.5 * TS {
             fl_16_second = Some(o.fl_ref);
-            recalled_bias = st.sp_bias;
+            recalled_bias = st.load.sp_bias;
         }
         // On the ramp (a new x1* every sample) nothing is recalled. Its first samples
         // (15.992, 15.984 mm) are the ones within reach of the remembered 16 mm. The bias is
@@ -118,7 +118,7 @@ fn set_point_memory_recalled_on_a_step_not_on_a_ramp() {
         if t > 1.3 + 0.5 * TS && t < 2.29 {
             // Exactly minus what this sample's learning moved at x1* (0 when not at rest).
             let moved = ctl.load_estimate().fl(&cfg.params, x1r) - f_before;
-            ramp_bias = ramp_bias.max((st.sp_bias + moved).abs());
+            ramp_bias = ramp_bias.max((st.load.sp_bias + moved).abs());
         }
         plant.set_valves(o.valve.supply_open(), o.valve.exhaust_open());
         plant.advance(TS).unwrap();
@@ -193,7 +193,7 @@ fn x3_track_state_restores_mid_opening() {
     for k in 0..3000usize {
         let t = k as f64 * TS;
         let m = Measurement { position: plant.measured_position(), pressure: plant.measured_pressure(), age: 0 };
-        if twin.is_none() && ctl.state().x3_track_n >= 5 {
+        if twin.is_none() && ctl.state().air.track.n >= 5 {
             let mut fresh = Controller::new(&cfg).unwrap();
             fresh.restore(&ctl.state());
             assert_eq!(fresh.state(), ctl.state());
@@ -534,7 +534,7 @@ fn reference_preview_state_restores_mid_ramp() {
         }
     }
     assert_eq!(c.state(), twin.state());
-    assert!((c.state().preview_lead + 10.0 * 8e-6).abs() < 1e-12, "{}", c.state().preview_lead);
+    assert!((c.state().reference.preview.lead + 10.0 * 8e-6).abs() < 1e-12, "{}", c.state().reference.preview.lead);
 }
 
 /// The issue-8 target with a 30 ms reference preview (Config::ref_preview = 0.03, the

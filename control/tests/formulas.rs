@@ -302,29 +302,31 @@ fn default_lyapunov_thresholds_follow_their_derivation() {
 
 #[test]
 fn velocity_filter() {
-    use clutch_control::observe::velocity::VelocityFilter;
+    use clutch_control::observe::velocity::{VelocityFilter, VelocityState};
     let ts = 1e-3;
-    let mut f = VelocityFilter::new(40.0, ts);
+    let f = VelocityFilter::new(40.0, ts);
+    let mut s = VelocityState::default();
     // First sample: rest at the measured position, no transient.
-    assert_eq!(f.update(0.01), 0.0);
+    assert_eq!(f.update(&mut s, 0.01), 0.0);
     for _ in 0..100 {
-        assert_eq!(f.update(0.01), 0.0);
+        assert_eq!(f.update(&mut s, 0.01), 0.0);
     }
     // Ramp of 0.05 m/s: estimate converges to the slope (type-1 tracking of a ramp's
     // derivative; the double pole at 40 rad/s settles in ~0.3 s).
     let mut v = 0.0;
     for k in 1..=1000 {
-        v = f.update(0.01 + 0.05 * k as f64 * ts);
+        v = f.update(&mut s, 0.01 + 0.05 * k as f64 * ts);
     }
     assert!((v - 0.05).abs() < 1e-5, "{v}");
     // Exact ZOH: compare with a fine-step RK4 integration of the continuous filter.
     let w0 = 40.0;
-    let mut f = VelocityFilter::new(w0, ts);
-    f.update(0.0);
+    let f = VelocityFilter::new(w0, ts);
+    let mut s = VelocityState::default();
+    f.update(&mut s, 0.0);
     let (mut q1, mut q2) = (0.0f64, 0.0f64);
     for k in 1..=200 {
         let x = (k as f64 * 0.01).sin() * 1e-3;
-        let v = f.update(x);
+        let v = f.update(&mut s, x);
         let h = ts / 1000.0;
         for _ in 0..1000 {
             let d = |q1: f64, q2: f64| (q2, w0 * w0 * (x - q1) - 2.0 * w0 * q2);

@@ -16,12 +16,25 @@ use crate::persist_struct;
 use crate::state_bytes::{Persist, Reader, StateError, Writer};
 use clutch_control as cc;
 
-persist_struct!(cc::ControllerState {
-    filter_x, filter_v, filter_ready, valve, valve_held, switch_count, deact_latched, fault, good_count,
-    prev_pressure, stuck_count, prev_position, prev_ref, stuck_position_count, load_c, load_theta, load_info, load_rhs, rest_still, rest_n, rest_anchor, x3_mean, x3_n, x3_track_s, x3_track_y0, x3_track_n, layer_off, pwm_phase,
-    pwm_on, pwm_dir, pid_integral, sp_bias, sp_ref, sp_engaged, mem_x, mem_f, mem_age, mem_clock, hold_rested,
-    sp_held, pulse_left, pulse_dir, rest_forced, prev_ref_in, preview_lead,
+// The controller's state is its stages' states; each travels field by field.
+persist_struct!(<R> cc::ControllerState { faults, reference, velocity, air, load, pwm, latched, shaping, driver });
+persist_struct!(<R> cc::faults::FaultMonitor {
+    fault, good_count, prev_pressure, stuck_count, prev_position, stuck_position_count,
 });
+persist_struct!(<R> cc::reference::Reference { preview, prev });
+persist_struct!(<R> cc::reference::Preview { prev_ref_in, lead });
+persist_struct!(<R> cc::observe::velocity::VelocityState { x, v, ready });
+persist_struct!(<R> cc::observe::air::AirObserver { mean, n, track });
+persist_struct!(<R> cc::observe::air::X3Track { s, y0, n });
+persist_struct!(<R> cc::load::LoadState {
+    est, rest, memory, sp_bias, sp_ref, sp_engaged, hold_rested, sp_held, rest_forced,
+});
+persist_struct!(<R> cc::LoadEstimate { c, theta, info, rhs });
+persist_struct!(<R> cc::load::rest::RestDetector { still, anchor, n });
+persist_struct!(<R> cc::SetPointMemory { x, f, age, clock });
+persist_struct!(<R> cc::pwm::PwmPid { phase, on, dir, integral });
+persist_struct!(cc::shaping::ShapingState { layer_off, pulse_left, pulse_dir });
+persist_struct!(cc::valve::ValveDriver { valve, held, switch_count });
 persist_struct!(cc::Output {
     valve, w, mode, V1, V2, velocity_est, x3_est, switch_count, fault, x1_ref, eps, fl_ref, learning,
 });
@@ -114,18 +127,20 @@ impl Ctl {
         }
     }
 
-    fn state(&self) -> cc::ControllerState {
+    fn save(&self, w: &mut Writer) {
         match self {
-            Ctl::Double(c) => c.state(),
-            Ctl::Single(c) => c.state(),
+            Ctl::Double(c) => c.state().put(w),
+            Ctl::Single(c) => c.state().put(w),
         }
     }
 
-    fn restore(&mut self, s: &cc::ControllerState) {
+    /// The state as [`Ctl::save`] wrote it (the valve and fault codes are checked on the way).
+    fn load(&mut self, r: &mut Reader) -> Result<(), StateError> {
         match self {
-            Ctl::Double(c) => c.restore(s),
-            Ctl::Single(c) => c.restore(s),
+            Ctl::Double(c) => c.restore(&Persist::get(r)?),
+            Ctl::Single(c) => c.restore(&Persist::get(r)?),
         }
+        Ok(())
     }
 }
 
@@ -347,23 +362,22 @@ impl Model for Controller {
 
     fn save(&self, w: &mut Writer) {
         w.u64(self.next_sample as u64);
-        self.ctrl.as_ref().map(Ctl::state).put(w);
+        w.bool(self.ctrl.is_some());
+        if let Some(ctrl) = &self.ctrl {
+            ctrl.save(w);
+        }
         self.out.put(w);
     }
 
     fn load(&mut self, r: &mut Reader) -> Result<(), StateError> {
         self.next_sample = i64::try_from(r.u64()?)
             .map_err(|_| StateError("serialized controller state has an invalid sample counter".into()))?;
-        self.ctrl = match Option::<cc::ControllerState>::get(r)? {
-            None => None,
-            Some(s) => {
-                if cc::Valve::from_i32(s.valve).is_none() || (s.fault != 0 && cc::FaultCode::from_i32(s.fault).is_none()) {
-                    return Err(StateError("serialized controller state has an invalid valve or fault code".into()));
-                }
-                let mut ctrl = self.build().map_err(StateError)?;
-                ctrl.restore(&s);
-                Some(ctrl)
-            }
+        self.ctrl = if r.bool()? {
+            let mut ctrl = self.build().map_err(StateError)?;
+            ctrl.load(r)?;
+            Some(ctrl)
+        } else {
+            None
         };
         self.out = Option::<cc::Output>::get(r)?;
         Ok(())

@@ -65,19 +65,9 @@ pub struct LoadStep {
     pub stepped: bool,
 }
 
-/// The load model stage: sample counts from the configuration, and its state.
-#[derive(Clone, Copy, Debug)]
-pub struct LoadModel<R = f64> {
-    /// Learn (`adaptive`), and with the set-point integral (`adapt_integral`).
-    learnt: bool,
-    integral: bool,
-    /// Predict the closed-valve rest ([`Config::rest_predict`]).
-    rest_predict: bool,
-    /// Samples with valves closed and the position still before a rest sample.
-    pub(crate) need: u32,
-    move_samples: u32,
-    memory_hold_samples: u32,
-    integral_samples: u32,
+/// The load model stage's state.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LoadState<R = f64> {
     /// The estimate.
     pub est: LoadEstimate<R>,
     /// Rest detector.
@@ -98,18 +88,9 @@ pub struct LoadModel<R = f64> {
     pub rest_forced: bool,
 }
 
-impl<R: Real> LoadModel<R> {
-    /// The stage for the active configuration `cfg` (sample counts from the f64 `cfg64`).
-    pub fn new(cfg: &Config<R>, cfg64: &Config, dead_samples: u32) -> LoadModel<R> {
-        let ts = cfg64.params.Ts;
-        LoadModel {
-            learnt: cfg.adaptive,
-            integral: cfg.adaptive && cfg.adapt_integral,
-            rest_predict: cfg.rest_predict,
-            need: dead_samples.saturating_add(crate::config::samples(cfg64.adapt_settle, ts)),
-            move_samples: crate::config::samples(cfg64.adapt_move_settle, ts),
-            memory_hold_samples: crate::config::samples(crate::SP_MEMORY_HOLD, ts),
-            integral_samples: crate::config::samples(cfg64.adapt_integral_period, ts).max(1),
+impl<R: Real> Default for LoadState<R> {
+    fn default() -> Self {
+        LoadState {
             est: LoadEstimate::default(),
             rest: RestDetector::default(),
             memory: SetPointMemory::default(),
@@ -121,13 +102,9 @@ impl<R: Real> LoadModel<R> {
             rest_forced: false,
         }
     }
+}
 
-    /// The piston has been still long enough to be at rest (the rest detector's test,
-    /// valves or not).
-    pub fn settled(&self) -> bool {
-        self.rest.still >= self.need
-    }
-
+impl<R: Real> LoadState<R> {
     /// A fault interrupted the sample stream: restart rest detection; the hold is not
     /// remembered.
     pub fn on_fault(&mut self) {
@@ -143,24 +120,61 @@ impl<R: Real> LoadModel<R> {
         // remembered when it ends.
         self.hold_rested = false;
     }
+}
+
+/// The load model stage: what it does and its sample counts (from the configuration).
+#[derive(Clone, Copy, Debug)]
+pub struct LoadModel {
+    /// Learn (`adaptive`), and with the set-point integral (`adapt_integral`).
+    learnt: bool,
+    integral: bool,
+    /// Predict the closed-valve rest ([`Config::rest_predict`]).
+    rest_predict: bool,
+    /// Samples with valves closed and the position still before a rest sample.
+    pub(crate) need: u32,
+    move_samples: u32,
+    memory_hold_samples: u32,
+    integral_samples: u32,
+}
+
+impl LoadModel {
+    /// The stage for the active configuration `cfg` (sample counts from the f64 `cfg64`).
+    pub fn new<R: Real>(cfg: &Config<R>, cfg64: &Config, dead_samples: u32) -> LoadModel {
+        let ts = cfg64.params.Ts;
+        LoadModel {
+            learnt: cfg.adaptive,
+            integral: cfg.adaptive && cfg.adapt_integral,
+            rest_predict: cfg.rest_predict,
+            need: dead_samples.saturating_add(crate::config::samples(cfg64.adapt_settle, ts)),
+            move_samples: crate::config::samples(cfg64.adapt_move_settle, ts),
+            memory_hold_samples: crate::config::samples(crate::SP_MEMORY_HOLD, ts),
+            integral_samples: crate::config::samples(cfg64.adapt_integral_period, ts).max(1),
+        }
+    }
+
+    /// The piston has been still long enough to be at rest (the rest detector's test,
+    /// valves or not).
+    pub fn settled<R: Real>(&self, st: &LoadState<R>) -> bool {
+        st.rest.still >= self.need
+    }
 
     /// fl(x1) as the laws use it, from the nominal value `fl_nom`: plus the learnt correction
     /// and the set-point offset.
-    pub fn fl_at(&self, p: &Params<R>, x1: R, fl_nom: R) -> R {
+    pub fn fl_at<R: Real>(&self, st: &LoadState<R>, p: &Params<R>, x1: R, fl_nom: R) -> R {
         if !self.learnt {
             return fl_nom;
         }
-        let bias = if self.integral { self.sp_bias } else { R::ZERO };
-        fl_nom + self.est.correction(p, x1) + bias
+        let bias = if self.integral { st.sp_bias } else { R::ZERO };
+        fl_nom + st.est.correction(p, x1) + bias
     }
 
     /// The load the laws use at x1* and x3*(x1*) from it: the nominal fl(x1*) from the
     /// set-point cache (loaded here), plus the learnt correction and the integral offset.
-    pub fn setpoint_load(&self, p: &Params<R>, c: &Consts<R>, sp: &mut SetPoint<R>, xr: R) -> (R, R) {
+    pub fn setpoint_load<R: Real>(&self, st: &LoadState<R>, p: &Params<R>, c: &Consts<R>, sp: &mut SetPoint<R>, xr: R) -> (R, R) {
         sp.load(p, c);
         if self.learnt {
-            let bias = if self.integral { self.sp_bias } else { R::ZERO };
-            let fl_ref = sp.fl + self.est.correction(p, xr) + bias;
+            let bias = if self.integral { st.sp_bias } else { R::ZERO };
+            let fl_ref = sp.fl + st.est.correction(p, xr) + bias;
             (fl_ref, sp.vr_a * (fl_ref + c.ap0))
         } else {
             (sp.fl, sp.x3s)
@@ -173,8 +187,9 @@ impl<R: Real> LoadModel<R> {
     /// x_rest − x1* ≈ (x3 − x3*(x1*)) / (dx3*/dx1)(x1*), with the laws' set-point load
     /// (`target`, computed here if not yet this sample). Returns (x_rest, x3*(x1*)).
     #[allow(clippy::too_many_arguments)]
-    pub fn predicted_rest(
+    pub fn predicted_rest<R: Real>(
         &self,
+        st: &LoadState<R>,
         p: &Params<R>,
         c: &Consts<R>,
         sp: &mut SetPoint<R>,
@@ -186,7 +201,7 @@ impl<R: Real> LoadModel<R> {
         if !(self.rest_predict && air_n >= crate::observe::air::MIN_MEAN_SAMPLES) {
             return None;
         }
-        let (fl_ref, x3s) = *target.get_or_insert_with(|| self.setpoint_load(p, c, sp, xr));
+        let (fl_ref, x3s) = *target.get_or_insert_with(|| self.setpoint_load(st, p, c, sp, xr));
         // dx3*/dx1 at x1* (V/A times the rest stiffness, at least the air's).
         let k = (fl_ref + c.ap0) + sp.vr_a * model::fl_prime(p, xr);
         let k = if k > c.ap0 { k } else { c.ap0 };
@@ -200,9 +215,9 @@ impl<R: Real> LoadModel<R> {
 
     /// ∫ fl from x1* to x1 (for V2) from the nominal antiderivatives F(x1) and F(x1*).
     #[allow(non_snake_case)]
-    pub fn fl_integral(&self, p: &Params<R>, x1: R, xr: R, F_x1: R, F_xr: R) -> R {
+    pub fn fl_integral<R: Real>(&self, st: &LoadState<R>, p: &Params<R>, x1: R, xr: R, F_x1: R, F_xr: R) -> R {
         if self.learnt {
-            (F_x1 + self.est.correction_integral(p, x1)) - (F_xr + self.est.correction_integral(p, xr))
+            (F_x1 + st.est.correction_integral(p, x1)) - (F_xr + st.est.correction_integral(p, xr))
         } else {
             F_x1 - F_xr
         }
@@ -211,27 +226,27 @@ impl<R: Real> LoadModel<R> {
     /// One sample: rest detection, then (adaptive) learning at rest or in steady motion, the
     /// upper-stop bound and the set-point integral.
     #[allow(clippy::neg_cmp_op_on_partial_ord)]
-    pub fn sample(&mut self, cfg: &Config<R>, s: &LoadInput<R>) -> LoadStep {
+    pub fn sample<R: Real>(&self, st: &mut LoadState<R>, cfg: &Config<R>, s: &LoadInput<R>) -> LoadStep {
         let p = cfg.params;
         let LoadInput { x1, x2, x3, xr, pressure, valve, held, at_eq, latched } = *s;
         let closed = if valve == Valve::Closed { held } else { 0 };
-        let rest = self.rest.informative(&p, x1, pressure, closed, self.need, cfg.adapt_pos_tol, cfg.adapt_margin);
+        let rest = st.rest.informative(&p, x1, pressure, closed, self.need, cfg.adapt_pos_tol, cfg.adapt_margin);
         let mut learning = self.learnt && rest;
         let mut hold = false;
         let integral = self.integral;
-        if integral && !((xr - self.sp_ref).abs() <= R::of(SP_TOL)) {
-            self.new_set_point(cfg, xr);
+        if integral && !((xr - st.sp_ref).abs() <= R::of(SP_TOL)) {
+            self.new_set_point(st, cfg, xr);
         }
-        self.sp_held = self.sp_held.saturating_add(1);
+        st.sp_held = st.sp_held.saturating_add(1);
         if integral && rest {
-            self.hold_rested = (x1 - xr).abs() <= cfg.band_leave;
+            st.hold_rested = (x1 - xr).abs() <= cfg.band_leave;
             // The set-point load that brought the piston to this rest is what the integral
             // steps correct: from now on in this hold, data updates do not move it.
-            self.sp_engaged = true;
+            st.sp_engaged = true;
         }
-        let corr_before = if integral { self.est.correction(&p, xr) } else { R::ZERO };
+        let corr_before = if integral { st.est.correction(&p, xr) } else { R::ZERO };
         if learning {
-            hold = self.learn(cfg, x1, xr, x3, at_eq) && at_eq;
+            hold = Self::learn(st, cfg, x1, xr, x3, at_eq) && at_eq;
         } else if self.learnt
             && cfg.adapt_moving
             && held >= self.move_samples
@@ -246,15 +261,15 @@ impl<R: Real> LoadModel<R> {
             let force = p.A * (pressure - p.P0) - p.D * x2;
             if cfg.adapt_param {
                 let b2 = R::of(2.0) * cfg.adapt_bound;
-                self.est.fit(&p, x1, force, R::of(0.5), cfg.adapt_forget, b2);
+                st.est.fit(&p, x1, force, R::of(0.5), cfg.adapt_forget, b2);
             }
-            self.est.update(&p, x1, force, R::of(0.5) * cfg.adapt_gain, cfg.adapt_bound);
+            st.est.update(&p, x1, force, R::of(0.5) * cfg.adapt_gain, cfg.adapt_bound);
             learning = true;
         }
-        if self.learnt && self.upper_stop_bound(cfg, x1, pressure) {
+        if self.learnt && Self::upper_stop_bound(st, cfg, x1, pressure) {
             learning = true;
         }
-        let stepped = integral && self.integral_step(cfg, x1, xr, x3, corr_before, rest && !hold, latched);
+        let stepped = integral && self.integral_step(st, cfg, x1, xr, x3, corr_before, rest && !hold, latched);
         LoadStep { learning, hold, stepped }
     }
 
@@ -263,17 +278,17 @@ impl<R: Real> LoadModel<R> {
     /// bound is known; an estimate above it (+ 3σ of the pressure noise) is lowered. Without
     /// it a load overestimated near the stop (nothing else is learnt there) keeps the law
     /// pumping into the stop (Kl −30 %, 24 mm hold). True if it lowered the estimate.
-    fn upper_stop_bound(&mut self, cfg: &Config<R>, x1: R, pressure: R) -> bool {
+    fn upper_stop_bound<R: Real>(st: &mut LoadState<R>, cfg: &Config<R>, x1: R, pressure: R) -> bool {
         let p = cfg.params;
-        if self.rest.still >= STOP_STILL
+        if st.rest.still >= STOP_STILL
             && x1 > p.stroke - cfg.adapt_stop_tol
             && pressure >= cfg.p_min
             && pressure <= p.PS
         {
             let xs = x1.min(p.stroke);
             let bound_f = p.A * (pressure - p.P0) + R::of(STOP_FORCE_MARGIN);
-            if self.est.fl(&p, xs) > bound_f {
-                self.est.update(&p, xs, bound_f, cfg.adapt_gain, cfg.adapt_bound);
+            if st.est.fl(&p, xs) > bound_f {
+                st.est.update(&p, xs, bound_f, cfg.adapt_gain, cfg.adapt_bound);
                 return true;
             }
         }
@@ -283,26 +298,26 @@ impl<R: Real> LoadModel<R> {
     /// A new set point (or a moving one): the hold that ends is remembered, and the offset
     /// starts at 0 or at the remembered one.
     #[allow(clippy::manual_clamp, clippy::neg_cmp_op_on_partial_ord)]
-    fn new_set_point(&mut self, cfg: &Config<R>, xr: R) {
+    fn new_set_point<R: Real>(&self, st: &mut LoadState<R>, cfg: &Config<R>, xr: R) {
         let p = cfg.params;
-        let step_in = !((xr - self.sp_ref).abs() <= R::of(SP_STEP));
+        let step_in = !((xr - st.sp_ref).abs() <= R::of(SP_STEP));
         let tol = R::of(SP_MEMORY_TOL);
-        if cfg.sp_memory && self.hold_rested && self.sp_held >= self.memory_hold_samples {
+        if cfg.sp_memory && st.hold_rested && st.sp_held >= self.memory_hold_samples {
             // The hold that ends: its set point and the estimate there (learnt at rest).
-            let xo = self.sp_ref;
-            self.memory.store(xo, model::fl(&p, xo) + self.est.correction(&p, xo), tol);
+            let xo = st.sp_ref;
+            st.memory.store(xo, model::fl(&p, xo) + st.est.correction(&p, xo), tol);
         }
-        self.sp_bias = R::ZERO;
-        self.sp_ref = xr;
-        self.sp_engaged = false;
-        self.hold_rested = false;
-        self.sp_held = 0;
+        st.sp_bias = R::ZERO;
+        st.sp_ref = xr;
+        st.sp_engaged = false;
+        st.hold_rested = false;
+        st.sp_held = 0;
         if cfg.sp_memory && step_in {
-            if let Some((xm, fm)) = self.memory.recall(xr, tol) {
+            if let Some((xm, fm)) = st.memory.recall(xr, tol) {
                 let f = fm + model::fl_prime(&p, xr) * (xr - xm);
-                let b = f - (model::fl(&p, xr) + self.est.correction(&p, xr));
+                let b = f - (model::fl(&p, xr) + st.est.correction(&p, xr));
                 let bound = cfg.adapt_bound;
-                self.sp_bias = if b.is_finite() { b.max(-bound).min(bound) } else { R::ZERO };
+                st.sp_bias = if b.is_finite() { b.max(-bound).min(bound) } else { R::ZERO };
             }
         }
     }
@@ -313,15 +328,15 @@ impl<R: Real> LoadModel<R> {
     /// stepped.
     // max/min instead of f64::clamp (clamp asserts min <= max: a panic path).
     #[allow(clippy::manual_clamp, clippy::too_many_arguments)]
-    fn integral_step(&mut self, cfg: &Config<R>, x1: R, xr: R, x3: R, corr_before: R, rest: bool, latched: bool) -> bool {
+    fn integral_step<R: Real>(&self, st: &mut LoadState<R>, cfg: &Config<R>, x1: R, xr: R, x3: R, corr_before: R, rest: bool, latched: bool) -> bool {
         let p = cfg.params;
         let bound = if cfg.adapt_bound.is_finite() { cfg.adapt_bound } else { R::ZERO };
-        let moved = if self.sp_engaged { self.est.correction(&p, xr) - corr_before } else { R::ZERO };
-        let mut b = self.sp_bias - moved;
-        let n = self.rest.n;
+        let moved = if st.sp_engaged { st.est.correction(&p, xr) - corr_before } else { R::ZERO };
+        let mut b = st.sp_bias - moved;
+        let n = st.rest.n;
         if n == 0 {
             // A new rest phase (the piston moved, or the rest detector restarted).
-            self.rest_forced = false;
+            st.rest_forced = false;
         }
         let due = rest && n >= SP_FIRST && n.saturating_sub(SP_FIRST).checked_rem(self.integral_samples) == Some(0);
         let margin = cfg.adapt_margin;
@@ -329,7 +344,7 @@ impl<R: Real> LoadModel<R> {
         let stepped = due && !latched && d.abs() > cfg.band_enter && xr >= margin && xr <= p.stroke - margin;
         if stepped {
             let vr = model::volume(&p, xr);
-            let f_ref = self.est.fl(&p, xr) + b;
+            let f_ref = st.est.fl(&p, xr) + b;
             let k = (f_ref + p.A * p.P0) * p.A / vr + model::fl_prime(&p, xr);
             // A stiffness below the air's alone is not physical (NaN fails too).
             let k_air = p.A * p.P0 * p.A / vr;
@@ -342,14 +357,14 @@ impl<R: Real> LoadModel<R> {
             // zero, and a rest held off x1* by the boundary layer alone would stay there for
             // good (0.21-0.24 mm at 24 mm, Kl -30 %). The later steps of the same rest (the
             // piston has not moved since) integrate -K·(x1 - x1*).
-            let first = !self.rest_forced;
-            self.rest_forced = true;
+            let first = !st.rest_forced;
+            st.rest_forced = true;
             if cfg.adapt_integral_force && !at_stop && first {
                 // The load at x1 is measured (eq. 2 at rest); carried to x1* along the
                 // estimated slope, it is the set-point load the law needs.
                 let v = model::volume(&p, x1);
                 let force = p.A * (x3 / v - p.P0);
-                let slope = self.est.fl_prime(&p, xr);
+                let slope = st.est.fl_prime(&p, xr);
                 let target = force - slope * d;
                 let s2 = target - f_ref;
                 if s2.is_finite() {
@@ -363,7 +378,7 @@ impl<R: Real> LoadModel<R> {
             }
             b += step;
         }
-        self.sp_bias = if b.is_finite() { b.max(-bound).min(bound) } else { R::ZERO };
+        st.sp_bias = if b.is_finite() { b.max(-bound).min(bound) } else { R::ZERO };
         stepped
     }
 
@@ -383,14 +398,14 @@ impl<R: Real> LoadModel<R> {
     ///    stop with x1* below it, the estimate at x1* is too high). The tangent
     ///    extrapolation is then used only in that direction, plus one step of
     ///    `adapt_stop_step` per rest phase.
-    fn learn(&mut self, cfg: &Config<R>, x1: R, xr: R, x3: R, at_eq: bool) -> bool {
+    fn learn<R: Real>(st: &mut LoadState<R>, cfg: &Config<R>, x1: R, xr: R, x3: R, at_eq: bool) -> bool {
         let p = cfg.params;
         let g = cfg.adapt_gain;
         // With the integral action the rest force is averaged over the rest phase (gain
         // 1/n, at least adapt_gain): x3 is already the closed-valve mean, so the first
         // rest samples carry nearly all the information.
-        let g = if cfg.adapt_integral && self.rest.n > 0 {
-            let inv = R::ONE / R::of_u32(self.rest.n);
+        let g = if cfg.adapt_integral && st.rest.n > 0 {
+            let inv = R::ONE / R::of_u32(st.rest.n);
             if inv > g { inv } else { g }
         } else {
             g
@@ -408,9 +423,9 @@ impl<R: Real> LoadModel<R> {
         let mut moving = false;
         if !upper && !lower {
             if cfg.adapt_param {
-                self.est.fit(&p, x1, force, R::ONE, cfg.adapt_forget, R::of(2.0) * bound);
+                st.est.fit(&p, x1, force, R::ONE, cfg.adapt_forget, R::of(2.0) * bound);
             }
-            let e = self.est.update(&p, x1, force, g, bound);
+            let e = st.est.update(&p, x1, force, g, bound);
             moving |= e.abs() > cfg.adapt_tol;
         }
         let far = (x1 - xr).abs() > cfg.band_leave;
@@ -427,8 +442,8 @@ impl<R: Real> LoadModel<R> {
             };
             let x1 = xa;
             let mut target = force + slope * (xr - x1);
-            let cur = self.est.fl(&p, xr);
-            let first = self.rest.n == 1;
+            let cur = st.est.fl(&p, xr);
+            let first = st.rest.n == 1;
             let step = if first { cfg.adapt_stop_step } else { R::ZERO };
             if upper && xr < x1 {
                 target = target.min(cur - step);
@@ -437,7 +452,7 @@ impl<R: Real> LoadModel<R> {
             }
             // The stop step is taken at once (gain 1), everything else by NLMS.
             let gain = if (upper || lower) && first { R::ONE } else { g };
-            let e = self.est.update(&p, xr, target, gain, bound);
+            let e = st.est.update(&p, xr, target, gain, bound);
             moving |= e.abs() > cfg.adapt_tol;
         }
         moving

@@ -10,14 +10,17 @@
 //! Each step propagates the filter over one period with the newest sample as the held
 //! input and returns the new q2, so the estimate uses x_k without an extra sample delay.
 
-use crate::model::volume;
-use crate::params::Params;
 use crate::real::Real;
 
-/// Discrete ZOH velocity filter.
+/// Discrete ZOH velocity filter: its transition matrix Φ (the configuration).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct VelocityFilter<R = f64> {
     phi: [R; 4],
+}
+
+/// The filter's state.
+#[derive(Clone, Copy, Debug, PartialEq, Default)]
+pub struct VelocityState<R = f64> {
     /// Filtered position q1 [m].
     pub x: R,
     /// Velocity estimate q2 [m/s].
@@ -26,48 +29,36 @@ pub struct VelocityFilter<R = f64> {
     pub ready: bool,
 }
 
+impl<R: Real> VelocityState<R> {
+    /// Reinitialise: the next sample starts the filter at rest at that position.
+    pub fn reset(&mut self) {
+        *self = VelocityState { x: R::ZERO, v: R::ZERO, ready: false };
+    }
+}
+
 impl<R: Real> VelocityFilter<R> {
     /// Filter with double pole at −`w0` [rad/s], sample period `ts` [s].
     /// Φ is computed in f64 and rounded to `R` (the constructor is not the hot path).
     pub fn new(w0: f64, ts: f64) -> VelocityFilter<R> {
         let e = libm::exp(-w0 * ts);
         let phi = [e * (1.0 + w0 * ts), e * ts, -e * w0 * w0 * ts, e * (1.0 - w0 * ts)];
-        VelocityFilter {
-            phi: phi.map(R::of),
-            x: R::ZERO,
-            v: R::ZERO,
-            ready: false,
-        }
-    }
-
-    /// Reinitialise: the next sample starts the filter at rest at that position.
-    pub fn reset(&mut self) {
-        self.ready = false;
-        self.x = R::ZERO;
-        self.v = R::ZERO;
+        VelocityFilter { phi: phi.map(R::of) }
     }
 
     /// Feed one position sample [m]; returns the velocity estimate [m/s]. The first sample
-    /// after `new`/`reset` sets the filter at rest at the measured position (no start-up
+    /// after a reset sets the filter at rest at the measured position (no start-up
     /// transient) and returns 0.
-    pub fn update(&mut self, x: R) -> R {
-        if !self.ready {
-            self.x = x;
-            self.v = R::ZERO;
-            self.ready = true;
+    pub fn update(&self, s: &mut VelocityState<R>, x: R) -> R {
+        if !s.ready {
+            *s = VelocityState { x, v: R::ZERO, ready: true };
             return R::ZERO;
         }
         let [p11, p12, p21, p22] = self.phi;
-        let e = self.x - x;
-        let e_next = p11 * e + p12 * self.v;
-        let v_next = p21 * e + p22 * self.v;
-        self.x = x + e_next;
-        self.v = v_next;
-        self.v
+        let e = s.x - x;
+        let e_next = p11 * e + p12 * s.v;
+        let v_next = p21 * e + p22 * s.v;
+        s.x = x + e_next;
+        s.v = v_next;
+        s.v
     }
-}
-
-/// Accumulated air x3 = p·V(x1) [J] from measured pressure [Pa] and position [m] (eq. 15).
-pub fn x3_from_measurement<R: Real>(p: &Params<R>, position: R, pressure: R) -> R {
-    pressure * volume(p, position)
 }

@@ -82,7 +82,7 @@ pub fn deactivate<R: Real>(
 }
 
 /// The deactivation stage: the rule and its thresholds (from the active configuration),
-/// and the hysteresis latch.
+/// (its state is the hysteresis latch, a `bool`).
 #[derive(Clone, Copy, Debug)]
 pub struct Deactivation<R = f64> {
     mode: DeactivationMode,
@@ -91,14 +91,12 @@ pub struct Deactivation<R = f64> {
     ramp_band_scale: R,
     /// The paper's laws are in charge (the PWM baseline has its own dead band).
     paper_law: bool,
-    /// Hysteresis deactivation latched.
-    pub latched: bool,
 }
 
 impl<R: Real> Deactivation<R> {
     /// The stage for `mode` with `thresholds`.
     pub fn new(mode: DeactivationMode, thresholds: Thresholds<R>, ramp_band_scale: R, paper_law: bool) -> Deactivation<R> {
-        Deactivation { mode, thresholds, ramp_band_scale, paper_law, latched: false }
+        Deactivation { mode, thresholds, ramp_band_scale, paper_law }
     }
 
     /// The rule reads V1 and V2.
@@ -117,22 +115,22 @@ impl<R: Real> Deactivation<R> {
 
     /// The rules that do not read V1/V2, decided before the laws (at `x1`: the position, or
     /// the predicted rest); None for the Lyapunov rule (and the PWM baseline).
-    pub fn by_position(&mut self, x1: R, x1_ref: R, moving: bool) -> Option<bool> {
+    pub fn by_position(&self, latched: &mut bool, x1: R, x1_ref: R, moving: bool) -> Option<bool> {
         if !self.paper_law || self.is_lyapunov() {
             return None;
         }
         let th = self.thresholds(moving);
-        Some(deactivate(self.mode, &th, x1, x1_ref, R::NAN, R::NAN, &mut self.latched))
+        Some(deactivate(self.mode, &th, x1, x1_ref, R::NAN, R::NAN, latched))
     }
 
     /// The decision: the one [`Deactivation::by_position`] took, else the Lyapunov rule's.
     #[allow(clippy::too_many_arguments)]
-    pub fn decide(&mut self, by_position: Option<bool>, x1: R, x1_ref: R, V1: R, V2: R, moving: bool) -> bool {
+    pub fn decide(&self, latched: &mut bool, by_position: Option<bool>, x1: R, x1_ref: R, V1: R, V2: R, moving: bool) -> bool {
         match by_position {
             Some(off) => off,
             None => {
                 let th = self.thresholds(moving);
-                self.paper_law && deactivate(self.mode, &th, x1, x1_ref, V1, V2, &mut self.latched)
+                self.paper_law && deactivate(self.mode, &th, x1, x1_ref, V1, V2, latched)
             }
         }
     }
