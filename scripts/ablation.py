@@ -2,40 +2,45 @@
 """Ablation of the adaptive controller's mechanisms in the Rust spread.
 
 For each mechanism, runs `adaptive_cases` (11 load cases x 5 holds of the second clutch sequence per
-plant seed) with that one mechanism switched off (through the example's environment overrides) and
+plant seed) with that one mechanism switched off (through the example's SET overrides) and
 compares, seed by seed, the holds on target (< 0.2 mm, < 5 switches/s while holding) with the full
 adaptive controller. A mechanism earns its place when the paired mean loss per seed exceeds twice
 its standard error (the seed-to-seed scatter of the difference).
 
 Build first: cargo build -p clutch-control --release --examples
-Usage: scripts/ablation.py [first_seed last_seed] (default 11 34)
+Usage: scripts/ablation.py [first_seed last_seed] (default 11 34); SET=ref_preview=0.03 for the preview
 """
 import json, math, os, re, subprocess, sys
 from concurrent.futures import ThreadPoolExecutor
 
 B = os.path.join(os.environ.get("CARGO_TARGET_DIR", "target"), "release/examples/adaptive_cases")
+# Each mechanism switched off (or set to the value named), as flat parameters (see env_overrides in
+# control/tests/plant_sim). x3_average off also switches off what needs the averaged air (the
+# boundary layer, the rest prediction): alone it is a contradictory setting the controller refuses.
 ABLATIONS = {
-    "full": {},
-    "adapt_moving": {"ADAPT_MOVING": "0"},
-    "adapt_move_v_max (0.06)": {"MOVE_VMAX": "0.06"},
-    "adapt_gain (0.05)": {"ADAPT_GAIN": "0.05"},
-    "adapt_param": {"ADAPT_PARAM": "0"},
-    "adapt_stop_tol (0.5 mm)": {"STOP_TOL": "0.5e-3"},
-    "ramp_band_scale (1)": {"RAMP_BAND": "1"},
-    "rest_predict": {"REST_PREDICT": "0"},
-    "adapt_integral_force": {"INTEGRAL_FORCE": "0"},
-    "correction_pulse": {"PULSE": "0"},
-    "sp_memory": {"SP_MEMORY": "0"},
-    "x3_track": {"X3TRACK": "0"},
-    "x3_average": {"X3AVG": "0"},
-    "boundary_layer leave (= enter)": {"LAYER_LEAVE": "0"},
-    "boundary_layer": {"LAYER": "0", "LAYER_LEAVE": "0"},
-    "adapt_integral": {"INTEGRAL": "0"},
+    "full": "",
+    "adapt_moving": "adapt_moving=0",
+    "adapt_move_v_max (0.06)": "adapt_move_v_max=0.06",
+    "adapt_gain (0.05)": "adapt_gain=0.05",
+    "adapt_param": "adapt_param=0",
+    "adapt_stop_tol (0.5 mm)": "adapt_stop_tol=0.5e-3",
+    "ramp_band_scale (1)": "ramp_band_scale=1",
+    "rest_predict": "rest_predict=0",
+    "adapt_integral_force": "adapt_integral_force=0",
+    "correction_pulse": "correction_pulse=0",
+    "sp_memory": "sp_memory=0",
+    "x3_track": "x3_track=0",
+    "x3_average": "x3_average=0,boundary_layer=0,boundary_layer_leave=0,rest_predict=0",
+    "boundary_layer leave (= enter)": "boundary_layer_leave=0",
+    "boundary_layer": "boundary_layer=0,boundary_layer_leave=0",
+    "adapt_integral": "adapt_integral=0",
 }
 
 
-def run(env_extra, seed):
-    env = dict(os.environ, **env_extra)
+def run(settings, seed):
+    # SET from the caller's environment (e.g. SET=ref_preview=0.03) applies to every run.
+    base = os.environ.get("SET", "")
+    env = dict(os.environ, SET=",".join(x for x in (base, settings) if x))
     out = subprocess.run([B, str(seed)], capture_output=True, text=True, env=env, check=True).stdout
     held = int(re.search(r"alternative reading.*: (\d+)/\d+", out).group(1))
     worst = float(re.search(r"total \d+/\d+, worst ([\d.]+) mm", out).group(1))

@@ -66,7 +66,7 @@ fn main() {
         for deact in [DeactivationMode::PositionHysteresis, DeactivationMode::None] {
             let mut cfg = Config::default();
             cfg.law = law;
-            cfg.deactivation = deact;
+            cfg.deactivation.mode = deact;
             let seq = record(&cfg, n);
             let f64_ns = bench::<f64>(&cfg, &seq, reps);
             let f32_ns = bench::<f32>(&cfg, &seq, reps);

@@ -18,9 +18,7 @@ fn main() {
     let t_end = a.get(4).copied().unwrap_or(SEQ);
     let ev_thr: f64 = std::env::var("ATTRIB_EVENTS").ok().and_then(|s| s.parse().ok()).unwrap_or(f64::INFINITY);
     let pp = plant_params(sc, seed);
-    let mut cfg = env_overrides(Config::adaptive());
-    if let Ok(v) = std::env::var("RAMP_BAND") { cfg.ramp_band_scale = v.parse().unwrap(); }
-    if std::env::var("NO_MOVING").is_ok() { cfg.adapt_moving = false; }
+    let cfg = env_overrides(Config::adaptive());
     let cp = cfg.params;
     let mut ctl = Controller::new(&cfg).unwrap();
     let mut plant = Plant::new(pp.clone(), Init::AtRest { x1: 6e-3 }, 0.0).unwrap();
@@ -38,7 +36,7 @@ fn main() {
         let st = ctl.state();
         let after = ctl.load_estimate().c;
         if before != after {
-            let src = if st.load.rest.n > 0 { 0 } else if m.position > cp.stroke - cfg.adapt_margin { 2 } else { 1 };
+            let src = if st.load.rest.n > 0 { 0 } else if m.position > cp.stroke - cfg.adaptive.cfg.load.adapt_margin { 2 } else { 1 };
             let force = match src {
                 0 => {
                     let x3 = if st.air.n > 0 { st.air.mean } else { m.pressure * (cp.A * m.position + cp.V0) };

@@ -3,29 +3,30 @@
 //! shaping → valve driver).
 
 use crate::config::samples;
-use crate::deactivation::{Deactivation, Thresholds};
+use crate::deactivation::Deactivation;
 use crate::eps::{self, EpsTable};
 use crate::faults::Limits;
 use crate::law::{LawInput, Laws, Needs};
 use crate::load::estimator::{self, LoadEstimate};
-use crate::load::{LoadInput, LoadModel};
+use crate::load::{LoadContext, LoadInput, LoadModel};
 use crate::model::{self, Consts};
 use crate::observe::air::AirConfig;
 use crate::observe::velocity::VelocityFilter;
+use crate::params::Params;
 use crate::pwm::{PwmGains, PwmPid};
 use crate::real::Real;
 use crate::reference::SetPoint;
 use crate::shaping::Shaping;
 use crate::valve::Valve;
-use crate::{Config, ConfigError, ControllerState, Measurement, Mode, Output};
+use crate::{Config, ConfigError, ControllerState, Law, Measurement, Mode, Output};
 
 /// The controller. `Copy` on purpose: the FMU previews a sample on a copy.
 #[derive(Clone, Copy, Debug)]
 pub struct Controller<R = f64> {
     /// The configuration as given (f64), for [`Controller::config`] and the constructor.
     cfg64: Config,
-    /// The active configuration ([`Config::active`]) in the controller's float type.
-    cfg: Config<R>,
+    /// The paper's parameters in the controller's float type.
+    params: Params<R>,
     /// Parameter products and quotients used every sample.
     consts: Consts<R>,
     eps: EpsTable<R>,
@@ -35,7 +36,7 @@ pub struct Controller<R = f64> {
     limits: Limits<R>,
     filter: VelocityFilter<R>,
     air: AirConfig,
-    load: LoadModel,
+    load: LoadModel<R>,
     laws: Laws<R>,
     deact: Deactivation<R>,
     shaping: Shaping<R>,
@@ -73,47 +74,42 @@ impl<R: Real> Controller<R> {
         Controller::build(cfg, EpsTable::from_values(*table, cfg.params.stroke))
     }
 
-    /// The controller for a validated `cfg64` and its eps table.
+    /// The controller for a validated `cfg64` and its eps table: each stage from its part
+    /// of the configuration, in the controller's float type.
     fn build(cfg64: &Config, eps: EpsTable<R>) -> Result<Controller<R>, ConfigError> {
-        let cfg: Config<R> = cfg64.cast();
-        cfg.validate()?;
-        // What runs: the advanced values are checked above even while they do not act.
-        let cfg: Config<R> = cfg64.active().cast();
-        // The same check for `new` and `with_eps_table`: a level finite in f64 may overflow R.
+        // A parameter finite in f64 may overflow R (and the paper's checks must hold in R).
+        let p: Params<R> = cfg64.params.cast();
+        p.validate()?;
         if !eps.values().iter().all(|v| v.is_finite()) {
             return Err(ConfigError::new("eps_table", "eps(x1*) overflows the controller's float type"));
         }
+        // The adaptive controller's settings act only while it is on; they are kept (and
+        // were checked) either way.
+        let on = cfg64.active_adaptive().is_some();
+        let a = &cfg64.adaptive.cfg;
         // Sample counts from the f64 values (the same integers whatever R is).
         let ts = cfg64.params.Ts;
-        let dead_samples = samples(cfg64.valve_dead_time, ts);
-        let p = &cfg.params;
-        let thresholds =
-            Thresholds { c1: cfg.c1, c2: cfg.c2, band: cfg.band, band_enter: cfg.band_enter, band_leave: cfg.band_leave };
-        let pwm_gains = PwmGains {
-            period: samples(cfg64.pwm_period, ts).max(1),
-            ts: p.Ts,
-            kp: cfg.pid_kp,
-            ki: cfg.pid_ki,
-            kd: cfg.pid_kd,
-            deadband: cfg.pid_deadband,
-            exhaust_scale: cfg.pid_exhaust_scale,
-            i_max: cfg.pid_i_max,
-        };
+        let dead_samples = samples(cfg64.valve.valve_dead_time, ts);
+        let d = &cfg64.deactivation;
+        let rest_predict = a.shaping.rest_predict.on;
+        let context =
+            LoadContext { on, rest_predict, ts, dead_samples, band_enter: d.band_enter, band_leave: d.band_leave, p_min: cfg64.faults.p_min };
+        let paper_law = cfg64.law != Law::PwmPid;
         Ok(Controller {
             cfg64: *cfg64,
-            cfg,
-            consts: Consts::new(p),
+            params: p,
+            consts: Consts::new(&p),
             eps,
-            dwell_samples: samples(cfg64.min_dwell, ts),
+            dwell_samples: samples(cfg64.valve.min_dwell, ts),
             dead_samples,
-            preview_samples: samples(cfg64.ref_preview, ts),
-            limits: Limits::new(&cfg),
-            filter: VelocityFilter::new(cfg64.velocity_pole, ts),
-            air: AirConfig { average: cfg.x3_average, track: cfg.x3_track },
-            load: LoadModel::new(&cfg, cfg64, dead_samples),
-            laws: Laws::new(cfg.law, pwm_gains),
-            deact: Deactivation::new(cfg.deactivation, thresholds, cfg.ramp_band_scale, cfg.law != crate::Law::PwmPid),
-            shaping: Shaping::new(&cfg),
+            preview_samples: samples(cfg64.reference.ref_preview, ts),
+            limits: Limits::new(&cfg64.faults, &p)?,
+            filter: VelocityFilter::new(cfg64.observer.velocity_pole, ts),
+            air: if on { a.air } else { AirConfig::RAW },
+            load: LoadModel::new(&a.load, &context)?,
+            laws: Laws::new(cfg64.law, PwmGains::new(&cfg64.pwm, ts)?),
+            deact: Deactivation::new(d, if on { a.ramp_band_scale } else { 1.0 }, paper_law)?,
+            shaping: Shaping::new(&a.shaping, on)?,
             st: ControllerState::default(),
             setpoint: SetPoint::INVALID,
             full_outputs: true,
@@ -153,7 +149,7 @@ impl<R: Real> Controller<R> {
     /// non-finite knots become 0.
     #[allow(clippy::manual_clamp)]
     pub fn set_load_estimate(&mut self, est: &LoadEstimate<R>) {
-        let b = self.cfg.adapt_bound;
+        let b = self.load.bound();
         for (d, s) in self.st.load.est.c.iter_mut().zip(est.c.iter()) {
             *d = if s.is_finite() { s.max(-b).min(b) } else { R::ZERO };
         }
@@ -212,8 +208,8 @@ impl<R: Real> Controller<R> {
     }
 
     /// [`Controller::step`] with a reference preview: `x1_ref_ahead` is x1* at
-    /// [`Config::ref_preview`] ahead of this sample (ignored when that is 0). The laws take
-    /// the reference [`Config::ref_preview`] describes; [`Output::x1_ref`] is that
+    /// [`crate::ReferenceConfig::ref_preview`] ahead of this sample (ignored when that is 0). The laws take
+    /// the reference [`crate::ReferenceConfig::ref_preview`] describes; [`Output::x1_ref`] is that
     /// reference. A non-finite `x1_ref_ahead` is not used (x1* itself is).
     pub fn step_with_preview(&mut self, m: Measurement<R>, x1_ref: R, x1_ref_ahead: R) -> Output<R> {
         let xr = self.st.reference.preview.reference(self.preview_samples, x1_ref, x1_ref_ahead);
@@ -222,7 +218,7 @@ impl<R: Real> Controller<R> {
 
     /// One sample with the reference the laws take, through the stages in order.
     fn sample(&mut self, m: Measurement<R>, x1_ref: R) -> Output<R> {
-        let (p, c) = (self.cfg.params, self.consts);
+        let (p, c) = (self.params, self.consts);
         // Faults: stuck sensors are judged with the same valve open for longer than the dead time.
         let st = &mut self.st;
         let open_long = st.driver.valve != Valve::Closed && st.driver.held > self.dead_samples;
@@ -250,7 +246,7 @@ impl<R: Real> Controller<R> {
         // Load model: learns from this sample before the laws use it.
         let (at_eq, latched) = (st.shaping.holding(), st.latched);
         let input = LoadInput { x1, x2, x3, xr, pressure: m.pressure, valve, held, at_eq, latched };
-        let learnt = self.load.sample(&mut st.load, &self.cfg, &input);
+        let learnt = self.load.sample(&mut st.load, &p, &input);
         if learnt.stepped {
             st.shaping.release();
         }
@@ -273,7 +269,7 @@ impl<R: Real> Controller<R> {
         let input = LawInput { x1, x2, x3, xr, v_x1 };
         let e = self.laws.evaluate(&p, &c, &input, needs, eps, &self.load, &st.load, &mut self.setpoint, &mut target);
         let hold = self.shaping.layer(&mut st.shaping, e.switching(), st.air.n, learnt.hold);
-        let (w, mode) = self.laws.w(&mut st.pwm, &p, &e, hold, x1, x2, xr);
+        let (w, mode) = self.laws.w(&mut st.pwm, &p, &e, hold, &input);
         // Deactivation, then the timed pulse, then the valve driver.
         let off = self.deact.decide(&mut st.latched, by_position, x1, xr, e.V1, e.V2, r.moving);
         let (w, mode) = if off { (R::ZERO, Mode::Deactivated) } else { (w, mode) };

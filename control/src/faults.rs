@@ -2,8 +2,10 @@
 //! stuck, spikes), and the recovery from the safe hold. The stage after the measurement and
 //! before the observer: a sample that fails here reaches no law, and both valves close.
 
+use crate::error::{self, narrow, non_negative, positive, ConfigError};
+use crate::params::Params;
 use crate::real::Real;
-use crate::{Config, Measurement};
+use crate::Measurement;
 
 /// Why the controller is in its safe hold (valves closed).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -74,7 +76,84 @@ impl FaultCode {
     }
 }
 
-/// The limits of the checks, from the [`Config`] fields of the same names.
+/// The plausibility and fault checks, and the recovery from a fault.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct FaultConfig {
+    /// Position plausibility margin [m]: position must lie in
+    /// [−pos_margin, stroke + pos_margin]. Default 1e-3. Must be < V0/A (V stays > 0).
+    pub pos_margin: f64,
+    /// Lowest plausible absolute pressure [Pa]. Default 0.5e5 (half an atmosphere; the
+    /// chamber vents to ambient 1.095e5, so anything below is a sensor fault).
+    pub p_min: f64,
+    /// Highest plausible absolute pressure [Pa]. Default 12e5 (supply 9.5e5 plus margin).
+    pub p_max: f64,
+    /// Stale limit (samples): fault if `Measurement::age > max_age`. Default 5.
+    pub max_age: u32,
+    /// Stuck-pressure detector (samples), 0 = off. Default 20. Fault if the pressure is
+    /// bit-identical for this many consecutive samples while the same valve has been
+    /// commanded open for longer than `valve_dead_time` and the pressure is between
+    /// 1.05·P0 and 0.95·PS. An open valve moves the pressure by about 1 kPa per sample
+    /// (a few ADC counts) in that window, so a real sensor changes; a noise-free
+    /// simulation at rest has the valves closed and cannot trigger it, and near P0/PS
+    /// (where the flow can vanish) it is not evaluated.
+    /// The same count also applies to the position: bit-identical for this many samples
+    /// while a valve has been open longer than the dead time is a stuck sensor, unless the
+    /// piston is within `stop_margin` of an end stop (where it rests legitimately).
+    pub stuck_samples: u32,
+    /// Spike detector [m]: fault if the position moves more than this in one sample;
+    /// 0 = off. Default 1e-3 (1 m/s; the piston's fastest moves are about 0.3 mm per sample).
+    pub max_position_jump: f64,
+    /// Spike detector [Pa]: fault if the pressure moves more than this in one sample;
+    /// 0 = off. Default 1e5 (filling changes it by about 1 kPa per sample, a fast stroke
+    /// by a few kPa through the volume).
+    pub max_pressure_jump: f64,
+    /// End-stop margin of the stuck-position detector [m]. Default 0.5e-3.
+    pub stop_margin: f64,
+    /// Recovery: consecutive good samples before leaving the fault hold. Default 10.
+    /// The velocity filter restarts at rest on the recovery sample.
+    pub recovery_samples: u32,
+}
+
+impl Default for FaultConfig {
+    fn default() -> Self {
+        FaultConfig {
+            pos_margin: 1e-3,
+            p_min: 0.5e5,
+            p_max: 12e5,
+            max_age: 5,
+            stuck_samples: 20,
+            max_position_jump: 1e-3,
+            max_pressure_jump: 1e5,
+            stop_margin: 0.5e-3,
+            recovery_samples: 10,
+        }
+    }
+}
+
+impl FaultConfig {
+    /// Check the limits (against the stroke and volume of `p`).
+    #[inline]
+    pub fn validate(&self, p: &Params) -> Result<(), ConfigError> {
+        non_negative("pos_margin", self.pos_margin)?;
+        if self.pos_margin >= p.V0 / p.A {
+            return Err(ConfigError::new("pos_margin", "must be < V0/A (volume must stay > 0)"));
+        }
+        error::finite("p_min", self.p_min)?;
+        positive("p_max", self.p_max)?;
+        if self.p_max <= self.p_min {
+            return Err(ConfigError::new("p_max", "must be > p_min"));
+        }
+        non_negative("max_position_jump", self.max_position_jump)?;
+        non_negative("max_pressure_jump", self.max_pressure_jump)?;
+        non_negative("stop_margin", self.stop_margin)?;
+        if self.recovery_samples == 0 {
+            return Err(ConfigError::new("recovery_samples", "must be >= 1"));
+        }
+        Ok(())
+    }
+}
+
+/// The limits of the checks, from the [`FaultConfig`] fields of the same names.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Limits<R> {
     /// Plausible position: [−pos_margin, stroke + pos_margin] [m].
@@ -99,24 +178,25 @@ pub struct Limits<R> {
 }
 
 impl<R: Real> Limits<R> {
-    /// From a validated configuration.
-    pub fn new(cfg: &Config<R>) -> Limits<R> {
-        let p = &cfg.params;
-        Limits {
-            pos_lo: -cfg.pos_margin,
-            pos_hi: p.stroke + cfg.pos_margin,
-            p_min: cfg.p_min,
-            p_max: cfg.p_max,
+    /// From a validated configuration, for the parameters `p` in the controller's type.
+    pub fn new(cfg: &FaultConfig, p: &Params<R>) -> Result<Limits<R>, ConfigError> {
+        let pos_margin: R = narrow("pos_margin", cfg.pos_margin)?;
+        let stop_margin: R = narrow("stop_margin", cfg.stop_margin)?;
+        Ok(Limits {
+            pos_lo: -pos_margin,
+            pos_hi: p.stroke + pos_margin,
+            p_min: narrow("p_min", cfg.p_min)?,
+            p_max: narrow("p_max", cfg.p_max)?,
             max_age: cfg.max_age,
             stuck_samples: cfg.stuck_samples,
-            stop_lo: cfg.stop_margin,
-            stop_hi: p.stroke - cfg.stop_margin,
+            stop_lo: stop_margin,
+            stop_hi: p.stroke - stop_margin,
             stuck_p_lo: R::of(1.05) * p.P0,
             stuck_p_hi: R::of(0.95) * p.PS,
-            max_position_jump: cfg.max_position_jump,
-            max_pressure_jump: cfg.max_pressure_jump,
+            max_position_jump: narrow("max_position_jump", cfg.max_position_jump)?,
+            max_pressure_jump: narrow("max_pressure_jump", cfg.max_pressure_jump)?,
             recovery_samples: cfg.recovery_samples,
-        }
+        })
     }
 }
 

@@ -130,7 +130,7 @@ impl<R: Real> Laws<R> {
         i: &LawInput<R>,
         needs: Needs,
         eps: R,
-        load: &LoadModel,
+        load: &LoadModel<R>,
         st: &LoadState<R>,
         sp: &mut SetPoint<R>,
         target: &mut Option<(R, R)>,
@@ -174,12 +174,12 @@ impl<R: Real> Laws<R> {
 
     /// w and the mode: the paper's law in charge (w = 0 while `hold`), or the PWM baseline
     /// on the position error.
-    pub fn w(&self, pwm: &mut PwmPid<R>, p: &Params<R>, e: &Evaluation<R>, hold: bool, x1: R, x2: R, xr: R) -> (R, Mode) {
+    pub fn w(&self, pwm: &mut PwmPid<R>, p: &Params<R>, e: &Evaluation<R>, hold: bool, i: &LawInput<R>) -> (R, Mode) {
         let w1 = |z3: R| if hold { R::ZERO } else { local::w1(p, z3) };
         let w2 = |s: R| if hold { R::ZERO } else { global::w2(p, s) };
         match self.law {
             Law::PwmPid => {
-                let d = pwm.step(&self.pwm_gains, xr - x1, x2);
+                let d = pwm.step(&self.pwm_gains, i.xr - i.x1, i.x2);
                 (R::of(f64::from(d)) * p.Umax, Mode::Pwm)
             }
             _ if e.local => (w1(e.z3), Mode::Local),

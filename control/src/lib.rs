@@ -46,17 +46,18 @@ pub mod reference;
 pub mod shaping;
 pub mod valve;
 
-pub use config::{Config, PULSE_MAX, PULSE_RANGE, SP_MEMORY_HOLD, SP_MEMORY_TOL, SP_STEP, SP_TOL};
+pub use config::{Adaptive, Config, Switch, PULSE_MAX, PULSE_RANGE, SP_MEMORY_HOLD, SP_MEMORY_TOL, SP_STEP, SP_TOL};
 pub use controller::Controller;
 pub use error::ConfigError;
 pub use faults::FaultCode;
 pub use law::Law;
 pub use load::estimator::LoadEstimate;
 pub use load::memory::SetPointMemory;
-pub use paper::deactivation::DeactivationMode;
+pub use paper::deactivation::{DeactivationConfig, DeactivationMode};
 pub use paper::{deactivation, eps, global, local, model, params};
 pub use params::Params;
 pub use real::{Precision, Real};
+pub use reference::ReferenceConfig;
 pub use valve::Valve;
 
 /// −Umax·sgn(v) with sgn(0) = 0 (reading I5); NaN gives 0.

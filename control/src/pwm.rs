@@ -12,6 +12,7 @@
 //! and is clamped to ±`pid_i_max` (in duty units). No feed-forward: the chamber is an
 //! integrator (closed valves hold any position), so a zero duty holds the piston.
 
+use crate::error::{self, duration, narrow, non_negative, positive, ConfigError};
 use crate::real::Real;
 
 /// PWM/PID state.
@@ -25,6 +26,54 @@ pub struct PwmPid<R = f64> {
     pub dir: i32,
     /// Integrator state ki·∫e, in duty units [-].
     pub integral: R,
+}
+
+/// The PWM + PID baseline's tuning ([`crate::Law::PwmPid`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PwmConfig {
+    /// PWM period of [`Law::PwmPid`] [s] (rounded up to whole samples). Default 0.01.
+    pub pwm_period: f64,
+    /// PID proportional gain [1/m] (duty per metre of error). Default 1000.
+    pub pid_kp: f64,
+    /// PID integral gain [1/(m·s)]. Default 0.
+    pub pid_ki: f64,
+    /// PID derivative gain on the velocity estimate [s/m]. Default 10.
+    pub pid_kd: f64,
+    /// PID dead band on |x1 − x1*| [m]. Default 0.05e-3.
+    pub pid_deadband: f64,
+    /// Gain factor on exhaust duties [-] (venting is slower than filling). Default 2.
+    pub pid_exhaust_scale: f64,
+    /// Integrator bound, in duty units [-]. Default 0.3.
+    pub pid_i_max: f64,
+}
+
+impl Default for PwmConfig {
+    fn default() -> Self {
+        PwmConfig {
+            pwm_period: 0.01,
+            pid_kp: 1000.0,
+            pid_ki: 0.0,
+            pid_kd: 10.0,
+            pid_deadband: 0.05e-3,
+            pid_exhaust_scale: 2.0,
+            pid_i_max: 0.3,
+        }
+    }
+}
+
+impl PwmConfig {
+    /// Check the tuning (the period at most 1e6 samples of `ts`).
+    #[inline]
+    pub fn validate(&self, ts: f64) -> Result<(), ConfigError> {
+        positive("pwm_period", self.pwm_period)?;
+        duration("pwm_period", self.pwm_period, ts)?;
+        error::finite("pid_kp", self.pid_kp)?;
+        error::finite("pid_ki", self.pid_ki)?;
+        error::finite("pid_kd", self.pid_kd)?;
+        non_negative("pid_deadband", self.pid_deadband)?;
+        non_negative("pid_exhaust_scale", self.pid_exhaust_scale)?;
+        non_negative("pid_i_max", self.pid_i_max)
+    }
 }
 
 /// Gains and timing of the baseline.
@@ -46,6 +95,22 @@ pub struct PwmGains<R = f64> {
     pub exhaust_scale: R,
     /// Integrator bound [-] (duty units).
     pub i_max: R,
+}
+
+impl<R: Real> PwmGains<R> {
+    /// The gains of `cfg` in the controller's type, for the sample period `ts` [s].
+    pub fn new(cfg: &PwmConfig, ts: f64) -> Result<PwmGains<R>, ConfigError> {
+        Ok(PwmGains {
+            period: crate::config::samples(cfg.pwm_period, ts).max(1),
+            ts: R::of(ts),
+            kp: narrow("pid_kp", cfg.pid_kp)?,
+            ki: narrow("pid_ki", cfg.pid_ki)?,
+            kd: narrow("pid_kd", cfg.pid_kd)?,
+            deadband: narrow("pid_deadband", cfg.pid_deadband)?,
+            exhaust_scale: narrow("pid_exhaust_scale", cfg.pid_exhaust_scale)?,
+            i_max: narrow("pid_i_max", cfg.pid_i_max)?,
+        })
+    }
 }
 
 impl<R: Real> PwmPid<R> {

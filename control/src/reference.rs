@@ -1,14 +1,51 @@
 //! Reference: the x1* the laws take. Without a preview, x1* as given. With one
-//! ([`crate::Config::ref_preview`]), on ramps x1* plus a lead from what the preview shows ahead,
+//! ([`ReferenceConfig::ref_preview`]), on ramps x1* plus a lead from what the preview shows ahead,
 //! so the ramp's end is reached early and the hold after it starts settled. Then clamped to
 //! the stroke, judged held or moving, and the values that depend on x1* alone ([`SetPoint`]),
 //! computed only when x1* changes.
 
 use crate::eps::EpsTable;
+use crate::error::{duration, ConfigError};
 use crate::model::{self, Consts};
 use crate::params::Params;
 use crate::real::Real;
 use crate::{SP_STEP, SP_TOL};
+
+/// The reference stage.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ReferenceConfig {
+    /// Reference preview horizon [s] (rounded up to whole samples), for
+    /// [`Controller::step_with_preview`], whose third argument is x1* this far ahead.
+    /// Default 0 (off: the preview is ignored). While x1* moves by ramp steps (more than
+    /// [`SP_TOL`], at most half of [`SP_STEP`] per sample: 50 mm/s at 1 kHz) the laws
+    /// track the previewed x1*, at most this many ramp steps ahead and in the ramp's
+    /// direction, the lead built up over the ramp's first samples; on a hold or at a step
+    /// x1* itself. A step inside the horizon is not anticipated: the laws' reference then
+    /// stays at the last point the preview showed on the ramp until x1* reaches it. x1* must
+    /// arrive every sample (held over longer communication steps it is a staircase, not a
+    /// ramp, and the preview is not used). Why: on/off valves track a ramp by pulses, and
+    /// without a preview the ramp's last sample is one more ramp sample, so its pulse (or
+    /// the correction of the piston's lag behind the ramp) falls into the hold that
+    /// follows. With the preview the laws reach the ramp's end this much earlier and the
+    /// hold starts settled. The transmission controller that plans a slip ramp knows it.
+    pub ref_preview: f64,
+}
+
+impl Default for ReferenceConfig {
+    fn default() -> Self {
+        ReferenceConfig {
+            ref_preview: 0.0,
+        }
+    }
+}
+
+impl ReferenceConfig {
+    /// Check the horizon (at most 1e6 samples of `ts`).
+    #[inline]
+    pub fn validate(&self, ts: f64) -> Result<(), ConfigError> {
+        duration("ref_preview", self.ref_preview, ts)
+    }
+}
 
 /// The reference stage's state.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -64,7 +101,7 @@ impl<R: Real> Default for Preview<R> {
 }
 
 impl<R: Real> Preview<R> {
-    /// The reference the laws take ([`crate::Config::ref_preview`], its horizon `n` samples): x1* plus a lead, zero off
+    /// The reference the laws take ([`ReferenceConfig::ref_preview`], its horizon `n` samples): x1* plus a lead, zero off
     /// ramps. On a ramp sample the lead is what the preview shows ahead of x1* in the ramp's
     /// direction, as long as that is within the ramp's own reach over the horizon (n ramp
     /// steps, one step of slack for rounding); otherwise (a step or a faster move inside the

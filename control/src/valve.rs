@@ -1,6 +1,8 @@
 //! Valve driver: flow demand w → on/off valve command, with interlock, minimum dwell
 //! and a switch counter.
 
+use crate::error::{duration, ConfigError};
+
 /// The valve command. Both valves open is unrepresentable by construction (eq. 1:
 /// w ∈ {−Umax, 0, Umax}; opening both would waste supply air and cancel out).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
@@ -59,6 +61,34 @@ impl Valve {
     /// state counts 1, Supply ↔ Exhaust counts 2 (one closes, the other opens).
     pub fn transitions(self, to: Valve) -> u32 {
         u32::from(self.supply_open() != to.supply_open()) + u32::from(self.exhaust_open() != to.exhaust_open())
+    }
+}
+
+/// The valves as the driver assumes them.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ValveConfig {
+    /// Minimum dwell [s]: a new valve state is not taken before the current one has been
+    /// held this long (rounded up to whole samples). Default 0 (off).
+    pub min_dwell: f64,
+    /// Valve dead time assumed by the stuck detector [s]. Default 1e-3 (section IV.A).
+    pub valve_dead_time: f64,
+}
+
+impl Default for ValveConfig {
+    fn default() -> Self {
+        ValveConfig {
+            min_dwell: 0.0,
+            valve_dead_time: 1e-3,
+        }
+    }
+}
+
+impl ValveConfig {
+    /// Check the durations (at most 1e6 samples of `ts`).
+    #[inline]
+    pub fn validate(&self, ts: f64) -> Result<(), ConfigError> {
+        duration("min_dwell", self.min_dwell, ts)?;
+        duration("valve_dead_time", self.valve_dead_time, ts)
     }
 }
 

@@ -5,7 +5,8 @@
 
 mod plant_sim;
 use clutch_control::load::estimator as adapt;
-use clutch_control::{Config, Controller, LoadEstimate, Measurement};
+
+use clutch_control::{Config, ReferenceConfig, Controller, LoadEstimate, Measurement};
 use plant_sim::*;
 
 fn cases() -> Vec<[f64; 3]> {
@@ -27,7 +28,7 @@ fn estimator_starts_nominal_resets_and_stays_bounded() {
     }
     let est = *c.load_estimate();
     assert!(est.c.iter().any(|&x| x != 0.0), "never learnt");
-    assert!(est.c.iter().all(|&x| x.abs() <= cfg.adapt_bound), "{:?}", est.c);
+    assert!(est.c.iter().all(|&x| x.abs() <= cfg.adaptive.cfg.load.adapt_bound), "{:?}", est.c);
     c.reset_load_estimate();
     assert_eq!(c.load_estimate(), &LoadEstimate::default());
     // set_load_estimate clamps and sanitises.
@@ -36,7 +37,7 @@ fn estimator_starts_nominal_resets_and_stays_bounded() {
     bad.c[4] = 1e9;
     c.set_load_estimate(&bad);
     assert_eq!(c.load_estimate().c[3], 0.0);
-    assert_eq!(c.load_estimate().c[4], cfg.adapt_bound);
+    assert_eq!(c.load_estimate().c[4], cfg.adaptive.cfg.load.adapt_bound);
 }
 
 #[test]
@@ -270,25 +271,20 @@ fn parametric_correction_formulas_and_fit() {
 #[test]
 fn defaults_keep_the_paper_laws() {
     let d = Config::default();
-    assert!(!d.adaptive);
+    assert!(!d.adaptive.on);
     // With `adaptive` off, the adaptive controller's mechanisms (at their tuned values in
     // the defaults) do not act: the same trace, sample for sample, as with every one of them
     // switched off by hand.
-    let off = Config {
-        adapt_moving: false,
-        adapt_param: false,
-        adapt_integral: false,
-        adapt_integral_force: false,
-        boundary_layer: 0.0,
-        boundary_layer_leave: 0.0,
-        x3_average: false,
-        x3_track: false,
-        rest_predict: false,
-        ramp_band_scale: 1.0,
-        correction_pulse: false,
-        sp_memory: false,
-        ..d
-    };
+    let mut off = d;
+    for name in ["adapt_moving", "adapt_param", "adapt_integral", "adapt_integral_force", "x3_average", "x3_track",
+        "rest_predict", "correction_pulse", "sp_memory"]
+    {
+        *off.bool_mut(name).unwrap() = false;
+    }
+    for name in ["boundary_layer", "boundary_layer_leave"] {
+        *off.real_mut(name).unwrap() = 0.0;
+    }
+    *off.real_mut("ramp_band_scale").unwrap() = 1.0;
     let pp = plant_params([1.3, 0.7, 1.3], 1);
     let (a, b) = (run(&d, pp.clone(), 1), run(&off, pp.clone(), 1));
     assert_eq!(a.x1, b.x1);
@@ -438,7 +434,7 @@ fn ramp_then_step(k: usize, start: usize, steps: usize, step_at: usize) -> f64 {
 /// argument changes nothing. In f32 as in f64.
 #[test]
 fn reference_preview_leads_ramps_only() {
-    let cfg = Config { ref_preview: 0.005, ..Config::adaptive() }; // 5 samples
+    let cfg = Config { reference: ReferenceConfig { ref_preview: 0.005 }, ..Config::adaptive() }; // 5 samples
     let n = 5usize;
     let d = RAMP_STEP;
     // Hold at 16 mm (10 samples), ramp 16 -> 15.84 mm (20 steps), hold, then a step to 6 mm.
@@ -490,7 +486,7 @@ fn reference_preview_leads_ramps_only() {
 /// step that x1* does not make).
 #[test]
 fn reference_preview_does_not_anticipate_steps() {
-    let cfg = Config { ref_preview: 0.03, ..Config::adaptive() }; // 30 samples
+    let cfg = Config { reference: ReferenceConfig { ref_preview: 0.03 }, ..Config::adaptive() }; // 30 samples
     let d = RAMP_STEP;
     // Ramp 16 -> 15.6 mm (50 steps), a 10-sample hold, a step to 6 mm (the review's case).
     let x = |k: usize| ramp_then_step(k, 5, 50, 66);
@@ -518,7 +514,7 @@ fn reference_preview_does_not_anticipate_steps() {
 /// A state restored mid-ramp continues the preview bit for bit (prev_ref_in, preview_lead).
 #[test]
 fn reference_preview_state_restores_mid_ramp() {
-    let cfg = Config { ref_preview: 0.01, ..Config::adaptive() };
+    let cfg = Config { reference: ReferenceConfig { ref_preview: 0.01 }, ..Config::adaptive() };
     let x = |k: usize| if k < 5 { 16e-3 } else { 16e-3 - 8e-6 * (k - 5) as f64 };
     let m = Measurement { position: 16e-3, pressure: 4.2e5, age: 0 };
     let mut c = Controller::<f64>::new(&cfg).unwrap();
@@ -543,7 +539,7 @@ fn reference_preview_state_restores_mid_ramp() {
 /// the preview 651), and none of the misses in the 8 mm hold after the ramp.
 #[test]
 fn issue8_target_with_reference_preview() {
-    let cfg = Config { ref_preview: 0.03, ..Config::adaptive() };
+    let cfg = Config { reference: ReferenceConfig { ref_preview: 0.03 }, ..Config::adaptive() };
     let (mut ok, mut n, mut at_8mm) = (0, 0, vec![]);
     for seed in 11..=22 {
         for sc in cases() {

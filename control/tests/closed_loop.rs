@@ -8,7 +8,7 @@ use clutch_control::{Config, DeactivationMode, Law, Mode};
 fn check(law: Law, deact: DeactivationMode, x_ref: f64) -> sim::Summary {
     let mut cfg = Config::default();
     cfg.law = law;
-    cfg.deactivation = deact;
+    cfg.deactivation.mode = deact;
     let run = sim::simulate(&cfg, 0.010, x_ref, 1.0, 1);
     assert!(run.out.iter().all(|o| o.fault.is_none()), "fault in a noise-free run");
     let s = sim::summarize(&run, x_ref, 0.5);

@@ -20,8 +20,8 @@ fn interlock_and_counter_under_random_inputs() {
         for dwell in [0.0, 3e-3] {
             let mut cfg = Config::default();
             cfg.law = law;
-            cfg.min_dwell = dwell;
-            cfg.deactivation = DeactivationMode::None;
+            cfg.valve.min_dwell = dwell;
+            cfg.deactivation.mode = DeactivationMode::None;
             let mut ctl = Controller::new(&cfg).unwrap();
             let mut prev = Valve::Closed;
             let mut count = 0u32;
@@ -79,8 +79,8 @@ fn transitions_count() {
 #[test]
 fn dwell_holds_state() {
     let mut cfg = Config::default();
-    cfg.min_dwell = 3e-3;
-    cfg.deactivation = DeactivationMode::None;
+    cfg.valve.min_dwell = 3e-3;
+    cfg.deactivation.mode = DeactivationMode::None;
     cfg.law = Law::Global;
     let mut ctl = Controller::new(&cfg).unwrap();
     let m = at_rest(&cfg, 0.010);
@@ -113,7 +113,7 @@ fn sensor_faults_and_recovery() {
         (Measurement { position: -0.002, ..good }, 0.012, FaultCode::PositionOutOfRange),
         (Measurement { pressure: 13e5, ..good }, 0.012, FaultCode::PressureOutOfRange),
         (Measurement { pressure: 0.2e5, ..good }, 0.012, FaultCode::PressureOutOfRange),
-        (Measurement { age: cfg.max_age + 1, ..good }, 0.012, FaultCode::Stale),
+        (Measurement { age: cfg.faults.max_age + 1, ..good }, 0.012, FaultCode::Stale),
         (good, f64::NAN, FaultCode::ReferenceInvalid),
     ];
     for (bad, xr, code) in cases {
@@ -125,7 +125,7 @@ fn sensor_faults_and_recovery() {
         assert!(!code.description().is_empty() && code.code() != 0);
         assert_eq!(FaultCode::from_i32(code.code()), Some(code));
         // Recovery after recovery_samples good samples; the filter restarts at rest.
-        for i in 1..cfg.recovery_samples {
+        for i in 1..cfg.faults.recovery_samples {
             let o = ctl.step(good, 0.012);
             assert_eq!(o.mode, Mode::Fault, "sample {i}");
         }
@@ -136,7 +136,7 @@ fn sensor_faults_and_recovery() {
     }
     // Age exactly max_age is still fresh enough.
     let mut ctl = Controller::new(&cfg).unwrap();
-    assert_eq!(ctl.step(Measurement { age: cfg.max_age, ..good }, 0.012).fault, None);
+    assert_eq!(ctl.step(Measurement { age: cfg.faults.max_age, ..good }, 0.012).fault, None);
     // A reference outside the stroke is clamped, not a fault.
     let o = ctl.step(good, 0.1);
     assert_eq!((o.fault, o.x1_ref), (None, p.stroke));
@@ -145,11 +145,11 @@ fn sensor_faults_and_recovery() {
     // A fault during recovery restarts the count.
     let mut ctl = Controller::new(&cfg).unwrap();
     ctl.step(Measurement { position: f64::NAN, ..good }, 0.012);
-    for _ in 0..cfg.recovery_samples - 1 {
+    for _ in 0..cfg.faults.recovery_samples - 1 {
         ctl.step(good, 0.012);
     }
     assert_eq!(ctl.step(Measurement { age: 99, ..good }, 0.012).fault, Some(FaultCode::Stale));
-    for _ in 0..cfg.recovery_samples - 1 {
+    for _ in 0..cfg.faults.recovery_samples - 1 {
         assert_eq!(ctl.step(good, 0.012).mode, Mode::Fault);
     }
     assert_eq!(ctl.step(good, 0.012).fault, None);
@@ -173,7 +173,7 @@ fn stuck_pressure_detected_only_with_valve_open() {
     }
     let (k, f) = first_fault.expect("stuck not detected");
     assert_eq!(f, Some(FaultCode::PressureStuck));
-    assert!(k >= cfg.stuck_samples as usize && k <= cfg.stuck_samples as usize + 3, "k {k}");
+    assert!(k >= cfg.faults.stuck_samples as usize && k <= cfg.faults.stuck_samples as usize + 3, "k {k}");
     // Same bit-identical pressure at rest with the valves closed: never a fault.
     let mut ctl = Controller::new(&cfg).unwrap();
     for _ in 0..1000 {
@@ -181,7 +181,7 @@ fn stuck_pressure_detected_only_with_valve_open() {
     }
     // Detector off with stuck_samples = 0.
     let mut c0 = cfg;
-    c0.stuck_samples = 0;
+    c0.faults.stuck_samples = 0;
     let mut ctl = Controller::new(&c0).unwrap();
     for _ in 0..200 {
         assert_eq!(ctl.step(m, 0.020).fault, None);
@@ -257,18 +257,18 @@ fn validate_names_the_field() {
         ("params.Ts", Box::new(|c| c.params.Ts = 0.0)),
         ("params.delta", Box::new(|c| c.params.delta = f64::NAN)),
         ("params.delta", Box::new(|c| c.params.delta = 1e306)),
-        ("c1", Box::new(|c| c.c1 = f64::NAN)),
-        ("c2", Box::new(|c| c.c2 = -1.0)),
-        ("band", Box::new(|c| c.band = -1e-3)),
-        ("band_leave", Box::new(|c| c.band_leave = 0.05e-3)),
-        ("min_dwell", Box::new(|c| c.min_dwell = f64::NAN)),
-        ("min_dwell", Box::new(|c| c.min_dwell = 1e4)),
-        ("velocity_pole", Box::new(|c| c.velocity_pole = 0.0)),
-        ("pos_margin", Box::new(|c| c.pos_margin = 0.02)),
-        ("p_max", Box::new(|c| c.p_max = 0.4e5)),
-        ("p_min", Box::new(|c| c.p_min = f64::NAN)),
-        ("valve_dead_time", Box::new(|c| c.valve_dead_time = -1e-3)),
-        ("recovery_samples", Box::new(|c| c.recovery_samples = 0)),
+        ("c1", Box::new(|c| *c.real_mut("c1").unwrap() = f64::NAN)),
+        ("c2", Box::new(|c| *c.real_mut("c2").unwrap() = -1.0)),
+        ("band", Box::new(|c| *c.real_mut("band").unwrap() = -1e-3)),
+        ("band_leave", Box::new(|c| *c.real_mut("band_leave").unwrap() = 0.05e-3)),
+        ("min_dwell", Box::new(|c| *c.real_mut("min_dwell").unwrap() = f64::NAN)),
+        ("min_dwell", Box::new(|c| *c.real_mut("min_dwell").unwrap() = 1e4)),
+        ("velocity_pole", Box::new(|c| *c.real_mut("velocity_pole").unwrap() = 0.0)),
+        ("pos_margin", Box::new(|c| *c.real_mut("pos_margin").unwrap() = 0.02)),
+        ("p_max", Box::new(|c| *c.real_mut("p_max").unwrap() = 0.4e5)),
+        ("p_min", Box::new(|c| *c.real_mut("p_min").unwrap() = f64::NAN)),
+        ("valve_dead_time", Box::new(|c| *c.real_mut("valve_dead_time").unwrap() = -1e-3)),
+        ("recovery_samples", Box::new(|c| *c.count_mut("recovery_samples").unwrap() = 0)),
     ];
     for (field, f) in cases {
         let mut c = ok;
@@ -278,4 +278,56 @@ fn validate_names_the_field() {
         assert!(Controller::<f64>::new(&c).is_err());
         assert!(format!("{e}").contains(field));
     }
+    // Settings that contradict each other, only while the adaptive controller is on: the
+    // boundary-layer hold and the rest prediction need the averaged air.
+    let mut c = Config::adaptive();
+    *c.bool_mut("x3_average").unwrap() = false;
+    let e = c.validate().unwrap_err();
+    assert_eq!(e.field, "boundary_layer", "{e:?}");
+    assert!(format!("{e}").contains("x3_average"), "{e}");
+    *c.real_mut("boundary_layer").unwrap() = 0.0;
+    let e = c.validate().unwrap_err();
+    assert_eq!(e.field, "rest_predict", "{e:?}");
+    assert!(format!("{e}").contains("x3_average"), "{e}");
+    *c.bool_mut("rest_predict").unwrap() = false;
+    assert_eq!(c.validate(), Ok(()));
+    *c.bool_mut("adaptive").unwrap() = false;
+    *c.bool_mut("rest_predict").unwrap() = true;
+    *c.real_mut("boundary_layer").unwrap() = 0.3;
+    assert_eq!(c.validate(), Ok(()), "nothing contradicts while the adaptive controller is off");
+}
+
+/// The flat parameters' table covers the nested configuration exactly: each name sets a leaf
+/// of its own, and no numeric or boolean leaf is without a name (set every parameter through
+/// the table, and every such leaf of the Debug rendering differs from the default).
+#[test]
+fn every_config_field_is_a_flat_parameter() {
+    let d = Config::default();
+    let mut c = d;
+    for (i, n) in Config::REAL_PARAMETERS.iter().enumerate() {
+        let f = c.real_mut(n).unwrap();
+        *f = *f * 1.5 + 1.0 + i as f64;
+    }
+    for n in Config::BOOLEAN_PARAMETERS {
+        let f = c.bool_mut(n).unwrap();
+        *f = !*f;
+    }
+    for n in Config::COUNT_PARAMETERS {
+        *c.count_mut(n).unwrap() += 7;
+    }
+    // "key: value" pieces of the Debug rendering; struct and enum names start upper case.
+    let leaves = |c: &Config| -> Vec<(String, String)> {
+        format!("{c:?}")
+            .replace(['{', '}'], ",")
+            .split(',')
+            .filter_map(|p| p.trim().split_once(": ").map(|(k, v)| (k.to_string(), v.trim().to_string())))
+            .filter(|(_, v)| !v.starts_with(|ch: char| ch.is_ascii_uppercase()))
+            .collect()
+    };
+    let (a, b) = (leaves(&d), leaves(&c));
+    assert_eq!(a.len(), b.len());
+    let unnamed: Vec<&String> = a.iter().zip(&b).filter(|(x, y)| x == y).map(|(x, _)| &x.0).collect();
+    assert!(unnamed.is_empty(), "leaves no flat parameter sets: {unnamed:?}");
+    let n = Config::REAL_PARAMETERS.len() + Config::BOOLEAN_PARAMETERS.len() + Config::COUNT_PARAMETERS.len();
+    assert_eq!(a.len(), n, "each flat parameter sets a leaf of its own");
 }

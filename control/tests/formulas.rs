@@ -287,8 +287,8 @@ fn eps_table_interpolates() {
 fn default_lyapunov_thresholds_follow_their_derivation() {
     let cfg = Config::default();
     let (c1, c2) = deactivation::rest_offset_levels(&cfg.params, 0.1e-3, 251);
-    assert!(close(cfg.c1, c1, 0.01, 0.0), "c1 {c1}");
-    assert!(close(cfg.c2, c2, 0.01, 0.0), "c2 {c2}");
+    assert!(close(cfg.deactivation.c1, c1, 0.01, 0.0), "c1 {c1}");
+    assert!(close(cfg.deactivation.c2, c2, 0.01, 0.0), "c2 {c2}");
     // The paper's V1 <= 300 (with k = 38.2, as the design note computed it) holds for
     // every rest state on the stroke: it would deactivate everywhere (meaningless in SI).
     let mut p38 = cfg.params;

@@ -143,7 +143,8 @@ fn run<R: Real>(cfg: &Config, n: usize) -> u64 {
 fn configs() -> Vec<(&'static str, Config)> {
     // "adaptive": Config::adaptive() as recorded before the set-point integral action
     // (adapt_integral = false keeps it bit-identical); "adaptive_integral" at the end.
-    let pre_integral = Config { adapt_integral: false, ..Config::adaptive() };
+    let mut pre_integral = Config::adaptive();
+    pre_integral.adaptive.cfg.load.integral.on = false;
     let mut v = vec![("default", Config::default()), ("adaptive", pre_integral), ("pwm_pid", Config::pwm_pid())];
     for law in [Law::Local, Law::Global, Law::Combined] {
         for d in [
@@ -154,19 +155,21 @@ fn configs() -> Vec<(&'static str, Config)> {
         ] {
             let mut c = Config::default();
             c.law = law;
-            c.deactivation = d;
+            c.deactivation.mode = d;
             v.push((if law == Law::Combined && d == DeactivationMode::PositionHysteresis { "combined_hyst" } else { "law_deact" }, c));
         }
     }
     let mut c = Config::adaptive();
     c.law = Law::Global;
-    c.deactivation = DeactivationMode::Lyapunov;
+    c.deactivation.mode = DeactivationMode::Lyapunov;
     // As recorded before the set-point integral action existed (bit-identical).
-    c.adapt_integral = false;
+    c.adaptive.cfg.load.integral.on = false;
     v.push(("adaptive_global_lyapunov", c));
     // The minimum dwell under the adaptive controller (its boundary layer acts only with
     // `adaptive`; re-recorded when the boundary layer became part of it).
-    v.push(("dwell_adaptive", Config { min_dwell: 3e-3, ..Config::adaptive() }));
+    let mut c = Config::adaptive();
+    c.valve.min_dwell = 3e-3;
+    v.push(("dwell_adaptive", c));
     // Config::adaptive() with the set-point integral action (hash recorded when it was added).
     v.push(("adaptive_integral", Config::adaptive()));
     v

@@ -32,7 +32,7 @@ pub mod valves;
 
 pub use clutch_control;
 
-use clutch_control::{Config, ConfigError, Controller};
+use clutch_control::{Config, ConfigError, Controller, ReferenceConfig};
 
 /// The float type the controller computes in on the ECU: f32 (default) or f64 (feature `f64`).
 #[cfg(not(feature = "f64"))]
@@ -96,7 +96,7 @@ impl Preset {
             Preset::Default => Config::default(),
             Preset::Adaptive => Config::adaptive(),
             Preset::PwmPid => Config::pwm_pid(),
-            Preset::AdaptivePreview => Config { ref_preview: 0.03, ..Config::adaptive() },
+            Preset::AdaptivePreview => Config { reference: ReferenceConfig { ref_preview: 0.03 }, ..Config::adaptive() },
         }
     }
 }

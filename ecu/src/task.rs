@@ -172,7 +172,7 @@ impl ControlTask {
         out: &mut O,
         wd: &mut W,
     ) -> Report {
-        let max_age = self.ctrl.config().max_age;
+        let max_age = self.ctrl.config().faults.max_age;
         let mut f = 0u8;
         if s.range_fault {
             f |= EcuFaults::SENSOR_RANGE;
@@ -292,7 +292,7 @@ mod tests {
         assert!(!c.s && !c.e);
         // Back in range: the controller's recovery holds for recovery_samples periods.
         adc = adc_at(0.010);
-        let n = Config::default().recovery_samples;
+        let n = Config::default().faults.recovery_samples;
         for i in 1..n {
             let r = t.run(&mut adc, 0.020, 0.020, false, &mut c, &mut w);
             assert!(r.fault && r.coils == Valve::Closed, "period {i}");
@@ -307,7 +307,7 @@ mod tests {
         let mut t = task();
         let (mut c, mut w) = (Coils::default(), Wd::default());
         let mut adc = adc_at(0.010);
-        adc.pos.age = Config::default().max_age + 1;
+        adc.pos.age = Config::default().faults.max_age + 1;
         let r = t.run(&mut adc, 0.020, 0.020, false, &mut c, &mut w);
         assert!(r.faults.has(EcuFaults::SENSOR_STALE) && r.fault && w.0 == 0);
         assert_eq!(r.decision.fault, Some(FaultCode::Stale));

@@ -12,6 +12,7 @@ use crate::generated::controller::{
     MODEL_IDENTIFIER,
 };
 use crate::layer::{Log, Model};
+use crate::vars::Var;
 use crate::persist_struct;
 use crate::state_bytes::{Persist, Reader, StateError, Writer};
 use clutch_control as cc;
@@ -173,10 +174,10 @@ impl Controller {
     fn config(&self) -> Result<cc::Config, String> {
         let mut cfg = self.cfg;
         cfg.law = cc::Law::from_i32(self.law).ok_or_else(|| format!("law {} is not 0, 1, 2 or 3", self.law))?;
-        cfg.deactivation = cc::DeactivationMode::from_i32(self.deactivation)
+        cfg.deactivation.mode = cc::DeactivationMode::from_i32(self.deactivation)
             .ok_or_else(|| format!("deactivation {} is not 0..3", self.deactivation))?;
-        cfg.stuck_samples = u32::try_from(self.stuck_samples).map_err(|_| "stuck_samples must not be negative")?;
-        cfg.recovery_samples =
+        cfg.faults.stuck_samples = u32::try_from(self.stuck_samples).map_err(|_| "stuck_samples must not be negative")?;
+        cfg.faults.recovery_samples =
             u32::try_from(self.recovery_samples).map_err(|_| "recovery_samples must not be negative")?;
         Ok(cfg)
     }
@@ -240,36 +241,54 @@ impl Model for Controller {
         })
     }
 
-    crate::settable_fields!(get_real_in, set_real, RealIn, f64 {
-        position_ref => position_ref, position_ref_preview => position_ref_preview, position => position,
-        pressure => pressure, ref_preview => cfg.ref_preview,
-        c1 => cfg.c1, c2 => cfg.c2, band => cfg.band, band_enter => cfg.band_enter, band_leave => cfg.band_leave,
-        min_dwell => cfg.min_dwell, velocity_pole => cfg.velocity_pole, pos_margin => cfg.pos_margin,
-        p_min => cfg.p_min, p_max => cfg.p_max, valve_dead_time => cfg.valve_dead_time,
-        max_position_jump => cfg.max_position_jump, max_pressure_jump => cfg.max_pressure_jump,
-        stop_margin => cfg.stop_margin, adapt_gain => cfg.adapt_gain, boundary_layer => cfg.boundary_layer,
-        boundary_layer_leave => cfg.boundary_layer_leave, pwm_period => cfg.pwm_period, pid_kp => cfg.pid_kp,
-        pid_ki => cfg.pid_ki, pid_kd => cfg.pid_kd, adapt_integral_period => cfg.adapt_integral_period,
-        adapt_move_v_max => cfg.adapt_move_v_max, adapt_forget => cfg.adapt_forget,
-        adapt_stop_tol => cfg.adapt_stop_tol, ramp_band_scale => cfg.ramp_band_scale,
-        Ts => cfg.params.Ts, delta => cfg.params.delta, k => cfg.params.k, b => cfg.params.b,
-        alpha1 => cfg.params.alpha1, beta1 => cfg.params.beta1, lambda1 => cfg.params.lambda1,
-        alpha2 => cfg.params.alpha2, beta2 => cfg.params.beta2, lambda2 => cfg.params.lambda2,
-        A => cfg.params.A, P0 => cfg.params.P0, T0 => cfg.params.T0, R => cfg.params.R, M => cfg.params.M,
-        D => cfg.params.D, Kl => cfg.params.Kl, Ll => cfg.params.Ll, Ml => cfg.params.Ml, V0 => cfg.params.V0,
-        Umax => cfg.params.Umax, stroke => cfg.params.stroke,
-    });
+    // The controller's own inputs here; every parameter through the control crate's table of
+    // flat parameters (a name it does not know is a binding error, caught by the tests).
+    fn get_real_in(&self, v: RealIn) -> f64 {
+        match v {
+            RealIn::position_ref => self.position_ref,
+            RealIn::position_ref_preview => self.position_ref_preview,
+            RealIn::position => self.position,
+            RealIn::pressure => self.pressure,
+            _ => self.cfg.real(Real::of(v).meta().name).unwrap_or(f64::NAN),
+        }
+    }
+
+    fn set_real(&mut self, v: RealIn, x: f64) {
+        match v {
+            RealIn::position_ref => self.position_ref = x,
+            RealIn::position_ref_preview => self.position_ref_preview = x,
+            RealIn::position => self.position = x,
+            RealIn::pressure => self.pressure = x,
+            _ => {
+                if let Some(f) = self.cfg.real_mut(Real::of(v).meta().name) {
+                    *f = x;
+                }
+            }
+        }
+    }
+
     crate::settable_fields!(get_integer_in, set_integer, IntegerIn, i32 {
         law => law, deactivation => deactivation, stuck_samples => stuck_samples,
         recovery_samples => recovery_samples, precision => precision,
     });
-    crate::settable_fields!(get_boolean_in, set_boolean, BooleanIn, bool {
-        adaptive => cfg.adaptive, adapt_moving => cfg.adapt_moving, adapt_integral => cfg.adapt_integral,
-        x3_average => cfg.x3_average, nan_is_sensor_fault => nan_is_sensor_fault, adapt_param => cfg.adapt_param,
-        rest_predict => cfg.rest_predict, adapt_integral_force => cfg.adapt_integral_force,
-        correction_pulse => cfg.correction_pulse,
-        sp_memory => cfg.sp_memory, x3_track => cfg.x3_track,
-    });
+
+    fn get_boolean_in(&self, v: BooleanIn) -> bool {
+        match v {
+            BooleanIn::nan_is_sensor_fault => self.nan_is_sensor_fault,
+            _ => self.cfg.boolean(Boolean::of(v).meta().name).unwrap_or(false),
+        }
+    }
+
+    fn set_boolean(&mut self, v: BooleanIn, x: bool) {
+        match v {
+            BooleanIn::nan_is_sensor_fault => self.nan_is_sensor_fault = x,
+            _ => {
+                if let Some(f) = self.cfg.bool_mut(Boolean::of(v).meta().name) {
+                    *f = x;
+                }
+            }
+        }
+    }
 
     /// Before the first sample the valves are closed and nothing has been computed (zeros).
     fn get_real_out(&self, v: RealOut) -> f64 {
@@ -393,6 +412,20 @@ mod tests {
     #[test]
     fn xml_start_values_are_the_control_crate_defaults() {
         assert_eq!(Controller::new().config().unwrap(), cc::Config::default());
+    }
+
+    /// Every parameter of the XML sets a field of the control crate's configuration (the
+    /// binding passes parameters to its table by name, so a name it lacks would be ignored).
+    #[test]
+    fn every_parameter_is_a_config_field() {
+        let mut cfg = cc::Config::default();
+        let own = [RealIn::position_ref, RealIn::position_ref_preview, RealIn::position, RealIn::pressure];
+        for &v in <Real as Var>::SETTABLE.iter().filter(|v| !own.contains(v)) {
+            assert!(cfg.real_mut(Real::of(v).meta().name).is_some(), "{}", Real::of(v).meta().name);
+        }
+        for &v in <Boolean as Var>::SETTABLE.iter().filter(|v| **v != BooleanIn::nan_is_sensor_fault) {
+            assert!(cfg.bool_mut(Boolean::of(v).meta().name).is_some(), "{}", Boolean::of(v).meta().name);
+        }
     }
 
     /// One switch: `adaptive = true` alone gives the tuned adaptive controller, the one the

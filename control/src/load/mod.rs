@@ -3,16 +3,21 @@
 //! steady motion, the set-point integral that corrects the load at x1* from where the piston
 //! rests, and the set-point memory ([`memory`]) that recalls it when a set point comes back.
 
+mod config;
 pub mod estimator;
 pub mod memory;
 pub mod rest;
+
+pub use config::{FitConfig, IntegralConfig, LoadConfig, MovingConfig};
 
 use crate::model;
 use crate::params::Params;
 use crate::real::Real;
 use crate::reference::SetPoint;
 use crate::valve::Valve;
-use crate::{Config, SP_MEMORY_TOL, SP_STEP, SP_TOL};
+use crate::config::samples;
+use crate::error::{narrow, ConfigError};
+use crate::{SP_MEMORY_TOL, SP_STEP, SP_TOL};
 use estimator::LoadEstimate;
 use memory::SetPointMemory;
 use model::Consts;
@@ -72,7 +77,7 @@ pub struct LoadState<R = f64> {
     pub est: LoadEstimate<R>,
     /// Rest detector.
     pub rest: RestDetector<R>,
-    /// Set-point memory ([`Config::sp_memory`]).
+    /// Set-point memory ([`crate::load::IntegralConfig::sp_memory`]).
     pub memory: SetPointMemory<R>,
     /// Set-point integral: load offset at x1* [N].
     pub sp_bias: R,
@@ -84,7 +89,7 @@ pub struct LoadState<R = f64> {
     pub hold_rested: bool,
     /// Samples x1* has been held (saturating).
     pub sp_held: u32,
-    /// The current rest phase has had its force step ([`Config::adapt_integral_force`]).
+    /// The current rest phase has had its force step ([`IntegralConfig::adapt_integral_force`]).
     pub rest_forced: bool,
 }
 
@@ -122,45 +127,105 @@ impl<R: Real> LoadState<R> {
     }
 }
 
-/// The load model stage: what it does and its sample counts (from the configuration).
+/// The load model stage: what it does, its tuning in the controller's type and its sample
+/// counts (from [`LoadConfig`]).
 #[derive(Clone, Copy, Debug)]
-pub struct LoadModel {
-    /// Learn (`adaptive`), and with the set-point integral (`adapt_integral`).
+pub struct LoadModel<R = f64> {
+    /// Learn (the adaptive controller acts), with the set-point integral, set-point memory,
+    /// force step, steady-motion learning, parametric fit; predict the rest.
     learnt: bool,
     integral: bool,
-    /// Predict the closed-valve rest ([`Config::rest_predict`]).
+    memory: bool,
+    force: bool,
+    moving: bool,
+    fit: bool,
     rest_predict: bool,
     /// Samples with valves closed and the position still before a rest sample.
-    pub(crate) need: u32,
+    need: u32,
     move_samples: u32,
     memory_hold_samples: u32,
     integral_samples: u32,
+    gain: R,
+    pos_tol: R,
+    bound: R,
+    margin: R,
+    stop_tol: R,
+    tol: R,
+    stop_step: R,
+    move_v_max: R,
+    forget: R,
+    /// The hysteresis bands and the lowest plausible pressure (of the deactivation and
+    /// fault stages) [m, m, Pa].
+    band_enter: R,
+    band_leave: R,
+    p_min: R,
 }
 
-impl LoadModel {
-    /// The stage for the active configuration `cfg` (sample counts from the f64 `cfg64`).
-    pub fn new<R: Real>(cfg: &Config<R>, cfg64: &Config, dead_samples: u32) -> LoadModel {
-        let ts = cfg64.params.Ts;
-        LoadModel {
-            learnt: cfg.adaptive,
-            integral: cfg.adaptive && cfg.adapt_integral,
-            rest_predict: cfg.rest_predict,
-            need: dead_samples.saturating_add(crate::config::samples(cfg64.adapt_settle, ts)),
-            move_samples: crate::config::samples(cfg64.adapt_move_settle, ts),
-            memory_hold_samples: crate::config::samples(crate::SP_MEMORY_HOLD, ts),
-            integral_samples: crate::config::samples(cfg64.adapt_integral_period, ts).max(1),
-        }
+/// What the load model needs of other stages.
+#[derive(Clone, Copy, Debug)]
+pub struct LoadContext {
+    /// The adaptive controller acts.
+    pub on: bool,
+    /// The rest prediction acts.
+    pub rest_predict: bool,
+    /// Sample period [s].
+    pub ts: f64,
+    /// The valves' dead time, in samples.
+    pub dead_samples: u32,
+    /// The hysteresis bands [m]: a rest within band_leave is at the set point; the integral
+    /// steps only further than band_enter.
+    pub band_enter: f64,
+    pub band_leave: f64,
+    /// Lowest plausible pressure [Pa].
+    pub p_min: f64,
+}
+
+impl<R: Real> LoadModel<R> {
+    /// The stage for `cfg`.
+    pub fn new(cfg: &LoadConfig, x: &LoadContext) -> Result<LoadModel<R>, ConfigError> {
+        let ts = x.ts;
+        let integral = cfg.integral.get().filter(|_| x.on);
+        Ok(LoadModel {
+            learnt: x.on,
+            integral: integral.is_some(),
+            memory: integral.is_some_and(|i| i.sp_memory),
+            force: integral.is_some_and(|i| i.adapt_integral_force),
+            moving: x.on && cfg.moving.on,
+            fit: x.on && cfg.fit.on,
+            rest_predict: x.on && x.rest_predict,
+            need: x.dead_samples.saturating_add(samples(cfg.adapt_settle, ts)),
+            move_samples: samples(cfg.moving.cfg.adapt_move_settle, ts),
+            memory_hold_samples: samples(crate::SP_MEMORY_HOLD, ts),
+            integral_samples: samples(cfg.integral.cfg.adapt_integral_period, ts).max(1),
+            gain: narrow("adapt_gain", cfg.adapt_gain)?,
+            pos_tol: narrow("adapt_pos_tol", cfg.adapt_pos_tol)?,
+            bound: narrow("adapt_bound", cfg.adapt_bound)?,
+            margin: narrow("adapt_margin", cfg.adapt_margin)?,
+            stop_tol: narrow("adapt_stop_tol", cfg.adapt_stop_tol)?,
+            tol: narrow("adapt_tol", cfg.adapt_tol)?,
+            stop_step: narrow("adapt_stop_step", cfg.adapt_stop_step)?,
+            move_v_max: narrow("adapt_move_v_max", cfg.moving.cfg.adapt_move_v_max)?,
+            forget: narrow("adapt_forget", cfg.fit.cfg.adapt_forget)?,
+            band_enter: narrow("band_enter", x.band_enter)?,
+            band_leave: narrow("band_leave", x.band_leave)?,
+            p_min: narrow("p_min", x.p_min)?,
+        })
+    }
+
+    /// Bound on each knot correction [N] (`adapt_bound`).
+    pub fn bound(&self) -> R {
+        self.bound
     }
 
     /// The piston has been still long enough to be at rest (the rest detector's test,
     /// valves or not).
-    pub fn settled<R: Real>(&self, st: &LoadState<R>) -> bool {
+    pub fn settled(&self, st: &LoadState<R>) -> bool {
         st.rest.still >= self.need
     }
 
     /// fl(x1) as the laws use it, from the nominal value `fl_nom`: plus the learnt correction
     /// and the set-point offset.
-    pub fn fl_at<R: Real>(&self, st: &LoadState<R>, p: &Params<R>, x1: R, fl_nom: R) -> R {
+    pub fn fl_at(&self, st: &LoadState<R>, p: &Params<R>, x1: R, fl_nom: R) -> R {
         if !self.learnt {
             return fl_nom;
         }
@@ -170,7 +235,7 @@ impl LoadModel {
 
     /// The load the laws use at x1* and x3*(x1*) from it: the nominal fl(x1*) from the
     /// set-point cache (loaded here), plus the learnt correction and the integral offset.
-    pub fn setpoint_load<R: Real>(&self, st: &LoadState<R>, p: &Params<R>, c: &Consts<R>, sp: &mut SetPoint<R>, xr: R) -> (R, R) {
+    pub fn setpoint_load(&self, st: &LoadState<R>, p: &Params<R>, c: &Consts<R>, sp: &mut SetPoint<R>, xr: R) -> (R, R) {
         sp.load(p, c);
         if self.learnt {
             let bias = if self.integral { st.sp_bias } else { R::ZERO };
@@ -181,13 +246,13 @@ impl LoadModel {
         }
     }
 
-    /// Closed-valve rest prediction ([`Config::rest_predict`]): with both valves closed past
+    /// Closed-valve rest prediction ([`crate::shaping::ShapingConfig::rest_predict`]): with both valves closed past
     /// the dead time the air mass is constant (eq. 2), and with `air_n` samples in its mean
     /// the piston, a damped air spring, comes to rest where x3 = x3*(x_rest):
     /// x_rest − x1* ≈ (x3 − x3*(x1*)) / (dx3*/dx1)(x1*), with the laws' set-point load
     /// (`target`, computed here if not yet this sample). Returns (x_rest, x3*(x1*)).
     #[allow(clippy::too_many_arguments)]
-    pub fn predicted_rest<R: Real>(
+    pub fn predicted_rest(
         &self,
         st: &LoadState<R>,
         p: &Params<R>,
@@ -215,7 +280,7 @@ impl LoadModel {
 
     /// ∫ fl from x1* to x1 (for V2) from the nominal antiderivatives F(x1) and F(x1*).
     #[allow(non_snake_case)]
-    pub fn fl_integral<R: Real>(&self, st: &LoadState<R>, p: &Params<R>, x1: R, xr: R, F_x1: R, F_xr: R) -> R {
+    pub fn fl_integral(&self, st: &LoadState<R>, p: &Params<R>, x1: R, xr: R, F_x1: R, F_xr: R) -> R {
         if self.learnt {
             (F_x1 + st.est.correction_integral(p, x1)) - (F_xr + st.est.correction_integral(p, xr))
         } else {
@@ -226,50 +291,49 @@ impl LoadModel {
     /// One sample: rest detection, then (adaptive) learning at rest or in steady motion, the
     /// upper-stop bound and the set-point integral.
     #[allow(clippy::neg_cmp_op_on_partial_ord)]
-    pub fn sample<R: Real>(&self, st: &mut LoadState<R>, cfg: &Config<R>, s: &LoadInput<R>) -> LoadStep {
-        let p = cfg.params;
-        let LoadInput { x1, x2, x3, xr, pressure, valve, held, at_eq, latched } = *s;
+    pub fn sample(&self, st: &mut LoadState<R>, p: &Params<R>, s: &LoadInput<R>) -> LoadStep {
+                let LoadInput { x1, x2, x3, xr, pressure, valve, held, at_eq, latched } = *s;
         let closed = if valve == Valve::Closed { held } else { 0 };
-        let rest = st.rest.informative(&p, x1, pressure, closed, self.need, cfg.adapt_pos_tol, cfg.adapt_margin);
+        let rest = st.rest.informative(p, x1, pressure, closed, self.need, self.pos_tol, self.margin);
         let mut learning = self.learnt && rest;
         let mut hold = false;
         let integral = self.integral;
         if integral && !((xr - st.sp_ref).abs() <= R::of(SP_TOL)) {
-            self.new_set_point(st, cfg, xr);
+            self.new_set_point(st, p, xr);
         }
         st.sp_held = st.sp_held.saturating_add(1);
         if integral && rest {
-            st.hold_rested = (x1 - xr).abs() <= cfg.band_leave;
+            st.hold_rested = (x1 - xr).abs() <= self.band_leave;
             // The set-point load that brought the piston to this rest is what the integral
             // steps correct: from now on in this hold, data updates do not move it.
             st.sp_engaged = true;
         }
-        let corr_before = if integral { st.est.correction(&p, xr) } else { R::ZERO };
+        let corr_before = if integral { st.est.correction(p, xr) } else { R::ZERO };
         if learning {
-            hold = Self::learn(st, cfg, x1, xr, x3, at_eq) && at_eq;
+            hold = self.learn(st, p, x1, xr, x3, at_eq) && at_eq;
         } else if self.learnt
-            && cfg.adapt_moving
+            && self.moving
             && held >= self.move_samples
-            && x2.abs() <= cfg.adapt_move_v_max
-            && x1 >= cfg.adapt_margin
-            && x1 <= p.stroke - cfg.adapt_margin
-            && pressure >= cfg.p_min
+            && x2.abs() <= self.move_v_max
+            && x1 >= self.margin
+            && x1 <= p.stroke - self.margin
+            && pressure >= self.p_min
             && pressure <= p.PS
         {
             // Steady motion: one valve state held long enough for the velocity filter to
             // have converged; x2' ≈ 0, so fl(x1) = A·(p − P0) − D·x2 (eq. 2).
             let force = p.A * (pressure - p.P0) - p.D * x2;
-            if cfg.adapt_param {
-                let b2 = R::of(2.0) * cfg.adapt_bound;
-                st.est.fit(&p, x1, force, R::of(0.5), cfg.adapt_forget, b2);
+            if self.fit {
+                let b2 = R::of(2.0) * self.bound;
+                st.est.fit(p, x1, force, R::of(0.5), self.forget, b2);
             }
-            st.est.update(&p, x1, force, R::of(0.5) * cfg.adapt_gain, cfg.adapt_bound);
+            st.est.update(p, x1, force, R::of(0.5) * self.gain, self.bound);
             learning = true;
         }
-        if self.learnt && Self::upper_stop_bound(st, cfg, x1, pressure) {
+        if self.learnt && self.upper_stop_bound(st, p, x1, pressure) {
             learning = true;
         }
-        let stepped = integral && self.integral_step(st, cfg, x1, xr, x3, corr_before, rest && !hold, latched);
+        let stepped = integral && self.integral_step(st, p, x1, xr, x3, corr_before, rest && !hold, latched);
         LoadStep { learning, hold, stepped }
     }
 
@@ -278,17 +342,16 @@ impl LoadModel {
     /// bound is known; an estimate above it (+ 3σ of the pressure noise) is lowered. Without
     /// it a load overestimated near the stop (nothing else is learnt there) keeps the law
     /// pumping into the stop (Kl −30 %, 24 mm hold). True if it lowered the estimate.
-    fn upper_stop_bound<R: Real>(st: &mut LoadState<R>, cfg: &Config<R>, x1: R, pressure: R) -> bool {
-        let p = cfg.params;
-        if st.rest.still >= STOP_STILL
-            && x1 > p.stroke - cfg.adapt_stop_tol
-            && pressure >= cfg.p_min
+    fn upper_stop_bound(&self, st: &mut LoadState<R>, p: &Params<R>, x1: R, pressure: R) -> bool {
+                if st.rest.still >= STOP_STILL
+            && x1 > p.stroke - self.stop_tol
+            && pressure >= self.p_min
             && pressure <= p.PS
         {
             let xs = x1.min(p.stroke);
             let bound_f = p.A * (pressure - p.P0) + R::of(STOP_FORCE_MARGIN);
-            if st.est.fl(&p, xs) > bound_f {
-                st.est.update(&p, xs, bound_f, cfg.adapt_gain, cfg.adapt_bound);
+            if st.est.fl(p, xs) > bound_f {
+                st.est.update(p, xs, bound_f, self.gain, self.bound);
                 return true;
             }
         }
@@ -298,40 +361,38 @@ impl LoadModel {
     /// A new set point (or a moving one): the hold that ends is remembered, and the offset
     /// starts at 0 or at the remembered one.
     #[allow(clippy::manual_clamp, clippy::neg_cmp_op_on_partial_ord)]
-    fn new_set_point<R: Real>(&self, st: &mut LoadState<R>, cfg: &Config<R>, xr: R) {
-        let p = cfg.params;
-        let step_in = !((xr - st.sp_ref).abs() <= R::of(SP_STEP));
+    fn new_set_point(&self, st: &mut LoadState<R>, p: &Params<R>, xr: R) {
+                let step_in = !((xr - st.sp_ref).abs() <= R::of(SP_STEP));
         let tol = R::of(SP_MEMORY_TOL);
-        if cfg.sp_memory && st.hold_rested && st.sp_held >= self.memory_hold_samples {
+        if self.memory && st.hold_rested && st.sp_held >= self.memory_hold_samples {
             // The hold that ends: its set point and the estimate there (learnt at rest).
             let xo = st.sp_ref;
-            st.memory.store(xo, model::fl(&p, xo) + st.est.correction(&p, xo), tol);
+            st.memory.store(xo, model::fl(p, xo) + st.est.correction(p, xo), tol);
         }
         st.sp_bias = R::ZERO;
         st.sp_ref = xr;
         st.sp_engaged = false;
         st.hold_rested = false;
         st.sp_held = 0;
-        if cfg.sp_memory && step_in {
+        if self.memory && step_in {
             if let Some((xm, fm)) = st.memory.recall(xr, tol) {
-                let f = fm + model::fl_prime(&p, xr) * (xr - xm);
-                let b = f - (model::fl(&p, xr) + st.est.correction(&p, xr));
-                let bound = cfg.adapt_bound;
+                let f = fm + model::fl_prime(p, xr) * (xr - xm);
+                let b = f - (model::fl(p, xr) + st.est.correction(p, xr));
+                let bound = self.bound;
                 st.sp_bias = if b.is_finite() { b.max(-bound).min(bound) } else { R::ZERO };
             }
         }
     }
 
-    /// Set-point integral action ([`Config::adapt_integral`]): keep fl_est(x1*) + bias
+    /// Set-point integral action ([`LoadConfig::integral`]): keep fl_est(x1*) + bias
     /// unchanged by this sample's data updates (`corr_before`: the correction at x1* before
     /// them) and, at rest far from x1*, step the bias toward the set point. True if it
     /// stepped.
     // max/min instead of f64::clamp (clamp asserts min <= max: a panic path).
     #[allow(clippy::manual_clamp, clippy::too_many_arguments)]
-    fn integral_step<R: Real>(&self, st: &mut LoadState<R>, cfg: &Config<R>, x1: R, xr: R, x3: R, corr_before: R, rest: bool, latched: bool) -> bool {
-        let p = cfg.params;
-        let bound = if cfg.adapt_bound.is_finite() { cfg.adapt_bound } else { R::ZERO };
-        let moved = if st.sp_engaged { st.est.correction(&p, xr) - corr_before } else { R::ZERO };
+    fn integral_step(&self, st: &mut LoadState<R>, p: &Params<R>, x1: R, xr: R, x3: R, corr_before: R, rest: bool, latched: bool) -> bool {
+                let bound = if self.bound.is_finite() { self.bound } else { R::ZERO };
+        let moved = if st.sp_engaged { st.est.correction(p, xr) - corr_before } else { R::ZERO };
         let mut b = st.sp_bias - moved;
         let n = st.rest.n;
         if n == 0 {
@@ -339,18 +400,18 @@ impl LoadModel {
             st.rest_forced = false;
         }
         let due = rest && n >= SP_FIRST && n.saturating_sub(SP_FIRST).checked_rem(self.integral_samples) == Some(0);
-        let margin = cfg.adapt_margin;
+        let margin = self.margin;
         let d = x1 - xr;
-        let stepped = due && !latched && d.abs() > cfg.band_enter && xr >= margin && xr <= p.stroke - margin;
+        let stepped = due && !latched && d.abs() > self.band_enter && xr >= margin && xr <= p.stroke - margin;
         if stepped {
-            let vr = model::volume(&p, xr);
-            let f_ref = st.est.fl(&p, xr) + b;
-            let k = (f_ref + p.A * p.P0) * p.A / vr + model::fl_prime(&p, xr);
+            let vr = model::volume(p, xr);
+            let f_ref = st.est.fl(p, xr) + b;
+            let k = (f_ref + p.A * p.P0) * p.A / vr + model::fl_prime(p, xr);
             // A stiffness below the air's alone is not physical (NaN fails too).
             let k_air = p.A * p.P0 * p.A / vr;
             let k = if k > k_air { k } else { k_air };
             let mut step = -k * d;
-            let stop = cfg.adapt_stop_tol;
+            let stop = self.stop_tol;
             let at_stop = x1 > p.stroke - stop || x1 < stop;
             // Only the rest's first step: the force step is idempotent (it sets the load to
             // the measured one), so where the estimate already agrees with the data it is
@@ -359,12 +420,12 @@ impl LoadModel {
             // piston has not moved since) integrate -K·(x1 - x1*).
             let first = !st.rest_forced;
             st.rest_forced = true;
-            if cfg.adapt_integral_force && !at_stop && first {
+            if self.force && !at_stop && first {
                 // The load at x1 is measured (eq. 2 at rest); carried to x1* along the
                 // estimated slope, it is the set-point load the law needs.
-                let v = model::volume(&p, x1);
+                let v = model::volume(p, x1);
                 let force = p.A * (x3 / v - p.P0);
-                let slope = st.est.fl_prime(&p, xr);
+                let slope = st.est.fl_prime(p, xr);
                 let target = force - slope * d;
                 let s2 = target - f_ref;
                 if s2.is_finite() {
@@ -372,9 +433,9 @@ impl LoadModel {
                 }
             }
             if x1 > p.stroke - stop && d > R::ZERO {
-                step -= cfg.adapt_stop_step;
+                step -= self.stop_step;
             } else if x1 < stop && d < R::ZERO {
-                step += cfg.adapt_stop_step;
+                step += self.stop_step;
             }
             b += step;
         }
@@ -398,53 +459,52 @@ impl LoadModel {
     ///    stop with x1* below it, the estimate at x1* is too high). The tangent
     ///    extrapolation is then used only in that direction, plus one step of
     ///    `adapt_stop_step` per rest phase.
-    fn learn<R: Real>(st: &mut LoadState<R>, cfg: &Config<R>, x1: R, xr: R, x3: R, at_eq: bool) -> bool {
-        let p = cfg.params;
-        let g = cfg.adapt_gain;
+    fn learn(&self, st: &mut LoadState<R>, p: &Params<R>, x1: R, xr: R, x3: R, at_eq: bool) -> bool {
+                let g = self.gain;
         // With the integral action the rest force is averaged over the rest phase (gain
         // 1/n, at least adapt_gain): x3 is already the closed-valve mean, so the first
         // rest samples carry nearly all the information.
-        let g = if cfg.adapt_integral && st.rest.n > 0 {
+        let g = if self.integral && st.rest.n > 0 {
             let inv = R::ONE / R::of_u32(st.rest.n);
             if inv > g { inv } else { g }
         } else {
             g
         };
-        let bound = cfg.adapt_bound;
-        let margin = cfg.adapt_margin;
-        let v = model::volume(&p, x1);
+        let bound = self.bound;
+        let margin = self.margin;
+        let v = model::volume(p, x1);
         if v.is_nan() || v <= R::ZERO {
             return false;
         }
         let force = p.A * (x3 / v - p.P0);
-        let stop = cfg.adapt_stop_tol;
+        let stop = self.stop_tol;
         let upper = x1 > p.stroke - stop;
         let lower = x1 < stop;
         let mut moving = false;
         if !upper && !lower {
-            if cfg.adapt_param {
-                st.est.fit(&p, x1, force, R::ONE, cfg.adapt_forget, R::of(2.0) * bound);
+            if self.fit {
+                st.est.fit(p, x1, force, R::ONE, self.forget, R::of(2.0) * bound);
             }
-            let e = st.est.update(&p, x1, force, g, bound);
-            moving |= e.abs() > cfg.adapt_tol;
+            let e = st.est.update(p, x1, force, g, bound);
+            moving |= e.abs() > self.tol;
         }
-        let far = (x1 - xr).abs() > cfg.band_leave;
+        let far = (x1 - xr).abs() > self.band_leave;
         let xr_inside = xr >= margin && xr <= p.stroke - margin;
-        if far && xr_inside && at_eq && !cfg.adapt_integral {
+        if far && xr_inside && at_eq && !self.integral {
             // The nominal slope between x1 and x1* (secant of the nominal curve): the
             // slope of the learnt correction is not reliable (a knot learnt from data next
             // to one moved by this very extrapolation), and feeding it back diverges.
             let xa = x1.max(margin).min(p.stroke - margin);
             let slope = if (xr - xa).abs() > R::of(1e-9) {
-                (model::fl(&p, xr) - model::fl(&p, xa)) / (xr - xa)
+                (model::fl(p, xr) - model::fl(p, xa)) / (xr - xa)
             } else {
-                model::fl_prime(&p, xa)
+                model::fl_prime(p, xa)
             };
             let x1 = xa;
             let mut target = force + slope * (xr - x1);
-            let cur = st.est.fl(&p, xr);
+            let cur = st.est.fl(p, xr);
             let first = st.rest.n == 1;
-            let step = if first { cfg.adapt_stop_step } else { R::ZERO };
+            let step = if first { self.stop_step } else { R::ZERO };
             if upper && xr < x1 {
                 target = target.min(cur - step);
             } else if lower && xr > x1 {
@@ -452,8 +512,8 @@ impl LoadModel {
             }
             // The stop step is taken at once (gain 1), everything else by NLMS.
             let gain = if (upper || lower) && first { R::ONE } else { g };
-            let e = st.est.update(&p, xr, target, gain, bound);
-            moving |= e.abs() > cfg.adapt_tol;
+            let e = st.est.update(p, xr, target, gain, bound);
+            moving |= e.abs() > self.tol;
         }
         moving
     }

@@ -16,13 +16,37 @@ pub const MIN_MEAN_SAMPLES: u32 = 4;
 /// Samples after which the closed-valve mean becomes an exponential average (4 s).
 const AVERAGE_CAP: u32 = 4096;
 
-/// Which estimates the observer may use (the adaptive controller's `x3_average`, `x3_track`).
+/// Which estimates the observer may use besides the sample (adaptive controller only).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct AirConfig {
-    /// Closed valves: the mean since they closed.
-    pub average: bool,
-    /// One valve open: the line fitted to the opening.
-    pub track: bool,
+    /// Closed-valve air averaging: while both valves have been closed for longer than
+    /// `valve_dead_time`, the laws (and the load estimator) use the mean of x3 = p·V since
+    /// then instead of the single sample (x3 is constant with closed valves, eq. 2).
+    /// Default true (`adaptive` only).
+    pub x3_average: bool,
+    /// Open-valve x3 tracking (`adaptive` only): while one valve has been open
+    /// for longer than the dead time, the laws take x3 from a line fitted to this
+    /// opening's measured x3 ([`filter::X3Track`], about 16 samples of memory) instead of
+    /// the newest sample. Why: the closing decision at the end of a move is the switching
+    /// function entering the 0.3 J boundary layer, and one x3 sample carries 0.35 J of
+    /// pressure noise (1 kPa): the exhaust closed on a noise dip up to 0.15 mm early, a
+    /// rest inside the band the hysteresis then held, and the integral step corrected it
+    /// with a pulse while holding (the 16 mm hold's misses). Default true (`adaptive` only).
+    pub x3_track: bool,
+}
+
+impl Default for AirConfig {
+    fn default() -> Self {
+        AirConfig {
+            x3_average: true,
+            x3_track: true,
+        }
+    }
+}
+
+impl AirConfig {
+    /// Neither estimate: x3 of the sample (the paper's laws).
+    pub const RAW: AirConfig = AirConfig { x3_average: false, x3_track: false };
 }
 
 /// The observer's state.
@@ -53,7 +77,7 @@ impl<R: Real> AirObserver<R> {
         // A running mean, not a sum divided at the end: a sum of an hour-long hold (3.6e6
         // samples of about 100 J) loses its last digits in f32 and drifts by joules. After
         // AVERAGE_CAP samples it becomes an exponential average of that length.
-        if cfg.average && closed > dead_samples && x3_meas.is_finite() {
+        if cfg.x3_average && closed > dead_samples && x3_meas.is_finite() {
             if self.n < AVERAGE_CAP {
                 self.n += 1;
             }
@@ -63,7 +87,7 @@ impl<R: Real> AirObserver<R> {
             self.n = 0;
         }
         let open = if valve != Valve::Closed { held } else { 0 };
-        let x3_open = if cfg.track && open > dead_samples && x3_meas.is_finite() {
+        let x3_open = if cfg.x3_track && open > dead_samples && x3_meas.is_finite() {
             self.track.update(x3_meas)
         } else {
             self.track.reset();
@@ -84,7 +108,7 @@ pub const X3_TRACK_FORGET: f64 = 0.9375;
 /// points is no better than the newest point).
 pub const X3_TRACK_MIN: u32 = 3;
 
-/// Open-valve x3 tracker (issue 8, `Config::x3_track`): the value at the newest sample of
+/// Open-valve x3 tracker ([`AirConfig::x3_track`]): the value at the newest sample of
 /// a straight line fitted by exponentially weighted least squares to the measured x3 of
 /// the current valve opening. Why a line: with one valve open the air flows at a nearly
 /// constant rate (choked, or slowly varying with p) so x3 is nearly linear over 16 ms,

@@ -2,6 +2,7 @@
 //! w = 0 when the state is "close enough", against chattering of the on/off valves.
 #![allow(non_snake_case)]
 
+use crate::error::{narrow, non_negative, ConfigError};
 use crate::model::x3_star;
 use crate::params::Params;
 use crate::real::Real;
@@ -31,6 +32,64 @@ impl DeactivationMode {
             3 => Some(DeactivationMode::PositionHysteresis),
             _ => None,
         }
+    }
+}
+
+/// The deactivation rule and its thresholds (section IV.A).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct DeactivationConfig {
+    /// The rule. Default [`DeactivationMode::PositionHysteresis`]: the paper's
+    /// position rule gives the accuracy, the hysteresis removes the chattering at the
+    /// band edge that the paper reports (Fig. 7).
+    pub mode: DeactivationMode,
+    /// Lyapunov rule: deactivate if V1 ≤ c1 [-]. Default 1.76e-3: the smallest V1 of a rest
+    /// state 0.1 mm from x1* over the stroke ([`deactivation::rest_offset_levels`], reached
+    /// at x1* = 0). The paper's 300 is not an SI value: V1 ≤ 300 holds along the whole
+    /// stroke at rest and would switch the controller off everywhere.
+    pub c1: f64,
+    /// Lyapunov rule: deactivate if V2 ≤ c2 [J]. Default 0.084: the smallest V2 of a rest
+    /// state 0.1 mm from x1* over the stroke (reached at x1* = 25 mm); elsewhere the V2
+    /// band is narrower, so the rule never deactivates further than 0.1 mm at rest. (The
+    /// paper's 20 is a ±0.9 to 1.5 mm band.)
+    pub c2: f64,
+    /// Position rule band [m]: deactivate if |x1 − x1*| ≤ band. Default 0.04e-3, the
+    /// paper's 0.4·10⁻⁴ (section IV.B).
+    pub band: f64,
+    /// Hysteresis rule: enter the deactivated hold once |x1 − x1*| ≤ band_enter [m].
+    /// Default 0.1e-3: a few 1 ms pulses (0.01-0.06 mm each) inside the 0.2 mm spec.
+    pub band_enter: f64,
+    /// Hysteresis rule: leave the hold only once |x1 − x1*| > band_leave [m]. Default
+    /// 0.18e-3: inside the 0.2 mm steady-error spec, and wide enough that the settling
+    /// piston (about 140 rad/s air spring) does not re-trigger the valves.
+    pub band_leave: f64,
+}
+
+impl Default for DeactivationConfig {
+    fn default() -> Self {
+        DeactivationConfig {
+            mode: DeactivationMode::PositionHysteresis,
+            c1: 1.76e-3,
+            c2: 0.084,
+            band: 0.04e-3,
+            band_enter: 0.1e-3,
+            band_leave: 0.18e-3,
+        }
+    }
+}
+
+impl DeactivationConfig {
+    /// Check the thresholds.
+    #[inline]
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        non_negative("c1", self.c1)?;
+        non_negative("c2", self.c2)?;
+        non_negative("band", self.band)?;
+        non_negative("band_enter", self.band_enter)?;
+        non_negative("band_leave", self.band_leave)?;
+        if self.band_leave < self.band_enter {
+            return Err(ConfigError::new("band_leave", "must be >= band_enter"));
+        }
+        Ok(())
     }
 }
 
@@ -87,16 +146,24 @@ pub fn deactivate<R: Real>(
 pub struct Deactivation<R = f64> {
     mode: DeactivationMode,
     thresholds: Thresholds<R>,
-    /// Hysteresis bands factor while x1* moves ([`crate::Config::ramp_band_scale`]).
+    /// Hysteresis bands factor while x1* moves ([`crate::Adaptive::ramp_band_scale`]).
     ramp_band_scale: R,
     /// The paper's laws are in charge (the PWM baseline has its own dead band).
     paper_law: bool,
 }
 
 impl<R: Real> Deactivation<R> {
-    /// The stage for `mode` with `thresholds`.
-    pub fn new(mode: DeactivationMode, thresholds: Thresholds<R>, ramp_band_scale: R, paper_law: bool) -> Deactivation<R> {
-        Deactivation { mode, thresholds, ramp_band_scale, paper_law }
+    /// The stage for `cfg`, with the bands scaled by `ramp_band_scale` while x1* moves, for
+    /// one of the paper's laws (`paper_law`) or the PWM baseline.
+    pub fn new(cfg: &DeactivationConfig, ramp_band_scale: f64, paper_law: bool) -> Result<Deactivation<R>, ConfigError> {
+        let thresholds = Thresholds {
+            c1: narrow("c1", cfg.c1)?,
+            c2: narrow("c2", cfg.c2)?,
+            band: narrow("band", cfg.band)?,
+            band_enter: narrow("band_enter", cfg.band_enter)?,
+            band_leave: narrow("band_leave", cfg.band_leave)?,
+        };
+        Ok(Deactivation { mode: cfg.mode, thresholds, ramp_band_scale: R::of(ramp_band_scale), paper_law })
     }
 
     /// The rule reads V1 and V2.

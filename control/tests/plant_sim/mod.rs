@@ -77,7 +77,7 @@ pub fn run_as<R: Real>(cfg: &Config, pp: clutch_plant::Params, n_seq: usize) -> 
         let t = k as f64 * TS;
         let m = Measurement { position: R::of(plant.measured_position()), pressure: R::of(plant.measured_pressure()), age: 0 };
         // x1* and x1* ref_preview ahead (ignored by the controller when ref_preview is 0).
-        let o = ctl.step_with_preview(m, R::of(reference(t)), R::of(reference(t + cfg.ref_preview)));
+        let o = ctl.step_with_preview(m, R::of(reference(t)), R::of(reference(t + cfg.reference.ref_preview)));
         tr.x1.push(plant.x1());
         tr.sw.push(o.switch_count);
         tr.open.push(o.valve.supply_open() || o.valve.exhaust_open());
@@ -182,27 +182,21 @@ pub fn corners() -> Vec<[f64; 3]> {
     v
 }
 
-/// Experiment overrides from the environment (ADAPT_PARAM, ADAPT_FORGET, STOP_TOL, RAMP_BAND,
-/// ADAPT_GAIN, REST_PREDICT, INTEGRAL_FORCE, PULSE, PREVIEW [s], ...), for the examples.
+/// Experiment overrides from the environment, for the examples: `SET="name=value,..."` with
+/// the flat parameter names of [`Config::REAL_PARAMETERS`] and [`Config::BOOLEAN_PARAMETERS`]
+/// (booleans as 0/1), e.g. `SET="x3_track=0"` or `SET="ref_preview=0.03"`.
 #[allow(dead_code)]
 pub fn env_overrides(mut cfg: Config) -> Config {
-    let get = |k: &str| std::env::var(k).ok();
-    if let Some(v) = get("ADAPT_PARAM") { cfg.adapt_param = v == "1"; }
-    if let Some(v) = get("ADAPT_FORGET") { cfg.adapt_forget = v.parse().expect("ADAPT_FORGET"); }
-    if let Some(v) = get("RAMP_BAND") { cfg.ramp_band_scale = v.parse().expect("RAMP_BAND"); }
-    if let Some(v) = get("STOP_TOL") { cfg.adapt_stop_tol = v.parse().expect("STOP_TOL"); }
-    if let Some(v) = get("ADAPT_GAIN") { cfg.adapt_gain = v.parse().expect("ADAPT_GAIN"); }
-    if let Some(v) = get("REST_PREDICT") { cfg.rest_predict = v == "1"; }
-    if let Some(v) = get("PULSE") { cfg.correction_pulse = v == "1"; }
-    if let Some(v) = get("INTEGRAL_FORCE") { cfg.adapt_integral_force = v == "1"; }
-    if let Some(v) = get("ADAPT_MOVING") { cfg.adapt_moving = v == "1"; }
-    if let Some(v) = get("MOVE_VMAX") { cfg.adapt_move_v_max = v.parse().expect("MOVE_VMAX"); }
-    if let Some(v) = get("SP_MEMORY") { cfg.sp_memory = v == "1"; }
-    if let Some(v) = get("X3TRACK") { cfg.x3_track = v == "1"; }
-    if let Some(v) = get("X3AVG") { cfg.x3_average = v == "1"; }
-    if let Some(v) = get("LAYER") { cfg.boundary_layer = v.parse().expect("LAYER"); }
-    if let Some(v) = get("LAYER_LEAVE") { cfg.boundary_layer_leave = v.parse().expect("LAYER_LEAVE"); }
-    if let Some(v) = get("INTEGRAL") { cfg.adapt_integral = v == "1"; }
-    if let Some(v) = get("PREVIEW") { cfg.ref_preview = v.parse().expect("PREVIEW"); }
+    let set = std::env::var("SET").unwrap_or_default();
+    for item in set.split(',').filter(|s| !s.is_empty()) {
+        let (name, value) = item.split_once('=').unwrap_or_else(|| panic!("SET item {item:?} is not name=value"));
+        if let Some(f) = cfg.real_mut(name) {
+            *f = value.parse().unwrap_or_else(|_| panic!("SET {name}: {value:?} is not a number"));
+        } else if let Some(f) = cfg.bool_mut(name) {
+            *f = value == "1" || value == "true";
+        } else {
+            panic!("SET: no parameter {name}");
+        }
+    }
     cfg
 }
