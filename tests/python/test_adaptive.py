@@ -150,3 +150,69 @@ def test_issue8_full_target_with_reference_preview(spread, spread_preview, figur
     _, p = spread[(1.0, 1.0, 1.0)]
     for ra, rp in zip(spread_preview[(1.0, 1.0, 1.0)], p):
         assert ra["settle"] is not None and ra["settle"] <= 1.05 * rp["settle"] + 2e-3, (ra, rp)
+
+
+# Clutch sequences the adaptive controller was not tuned on: other set points, a rising ramp,
+# holds at least 0.2 s longer than the plant needs for the move with the valve held open
+# (`cosim.plant_valve_open_time`, worst of the loads below). (until [s], set point [m] or a ramp
+# (from, to)); each repeats every 3 s, the first run learns and the second is measured.
+NEW_SEQUENCES = {
+    "A": [(0.3, 0.007), (0.8, 0.021), (1.4, 0.012), (1.9, (0.012, 0.017)), (2.3, 0.017), (3.0, 0.009)],
+    "B": [(0.3, 0.005), (0.9, 0.018), (1.4, 0.022), (2.2, 0.010), (2.6, (0.010, 0.006)), (3.0, 0.005)],
+}
+# Load errors drawn anew (not the spread's seed) and another noise seed.
+NEW_LOADS = [tuple(float(v) for v in np.random.default_rng(2026).uniform(0.7, 1.3, (3, 3))[i]) for i in range(3)]
+NEW_NOISE_SEED = 23
+
+
+def _sequence(segments):
+    def reference(t):
+        t %= 3.0
+        start = 0.0
+        for until, sp in segments:
+            if t < until:
+                if isinstance(sp, tuple):
+                    return sp[0] + (sp[1] - sp[0]) * (t - start) / (until - start)
+                return sp
+            start = until
+        return segments[-1][1]
+    return reference
+
+
+@pytest.fixture(scope="module")
+def new_sequences():
+    """{(sequence, load): rows of the second run's holds} with `adaptive = true` alone (6 runs)."""
+    out = {}
+    for name, segments in NEW_SEQUENCES.items():
+        holds, start = [], 0.0
+        for until, sp in segments:
+            if not isinstance(sp, tuple):
+                holds.append((3.0 + start, 3.0 + until, sp))
+            start = until
+        for scale in NEW_LOADS:
+            load = {k: v * s for (k, v), s in zip(cosim.NOMINAL_LOAD.items(), scale)}
+            plant = {**load, **cosim.NOISY_SENSORS, "noise_seed": NEW_NOISE_SEED}
+            res = cosim.cosimulate(reference=_sequence(segments), t_end=6.0, controller={"adaptive": True}, plant=plant)
+            out[(name, scale)] = [{"to": sp, "err": cosim.steady_error(res, t0, t1, sp, SS_WINDOW),
+                                   "sw": cosim.holding_switch_rate(res, t0, t1, sp, SWITCH_WINDOW)}
+                                  for t0, t1, sp in holds]
+    return out
+
+
+def test_adaptive_alone_on_sequences_it_was_not_tuned_on(new_sequences, figures):
+    """A new user's check: the FMU's defaults with `adaptive = true` alone, on clutch sequences and
+    load errors not in the tuning. Measured: every hold of the second run on target (< 0.2 mm and
+    < 5 switches/s while holding), worst 0.114 mm. The margin is thin on the 7 mm hold of sequence A
+    (after a 2 mm retraction): with the same loads rounded to three digits, two of its holds get one
+    valve switch after arrival (5/s in the 0.2 s window, 28/30); hence the guard at 29."""
+    rows = [(k, r) for k, rs in new_sequences.items() for r in rs]
+    ok = sum(_on_target(r) for _, r in rows)
+    worst = max(r["err"] for _, r in rows)
+    figures(f"adaptive = true alone, new sequences and loads: {ok}/{len(rows)} holds on target, worst "
+            f"{worst * 1e3:.3f} mm, worst {max(r['sw'] for _, r in rows):.0f}/s while holding")
+    for (name, scale), r in rows:
+        if not _on_target(r):
+            figures(f"  miss: sequence {name}, load x {scale[0]:.3f}/{scale[1]:.3f}/{scale[2]:.3f}, "
+                    f"{r['to'] * 1e3:.0f} mm: {r['err'] * 1e3:.3f} mm, {r['sw']:.0f}/s")
+    assert worst < cosim.TOL, worst
+    assert ok >= 29, ok
