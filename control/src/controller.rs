@@ -8,7 +8,8 @@ use crate::eps::{self, EpsTable};
 use crate::faults::Limits;
 use crate::law::{LawInput, Laws, Needs};
 use crate::load::estimator::{self, LoadEstimate};
-use crate::load::{LoadContext, LoadInput, LoadModel};
+use crate::load::estimator::At;
+use crate::load::{LoadContext, LoadInput, LoadModel, Points};
 use crate::model::{self, Consts};
 use crate::observe::air::AirConfig;
 use crate::observe::velocity::VelocityFilter;
@@ -45,6 +46,8 @@ pub struct Controller<R = f64> {
     /// Values that depend only on x1* (derived state: not in [`ControllerState`];
     /// `restore` invalidates it).
     setpoint: SetPoint<R>,
+    /// The load functions' evaluations at x1* (derived: a function of x1* alone).
+    xr_at: At<R>,
     /// Compute V1, V2 and fl_ref every sample (default) or only when the decision needs
     /// them ([`Controller::set_full_outputs`]).
     full_outputs: bool,
@@ -112,6 +115,7 @@ impl<R: Real> Controller<R> {
             shaping: Shaping::new(&a.shaping, on)?,
             st: ControllerState::default(),
             setpoint: SetPoint::INVALID,
+            xr_at: At::new(R::NAN),
             full_outputs: true,
         })
     }
@@ -246,13 +250,16 @@ impl<R: Real> Controller<R> {
         // Load model: learns from this sample before the laws use it.
         let (at_eq, latched) = (st.shaping.holding(), st.latched);
         let input = LoadInput { x1, x2, x3, xr, pressure: m.pressure, valve, held, at_eq, latched };
-        let learnt = self.load.sample(&mut st.load, &p, &input);
+        // x1 and x1* with the load functions' shared evaluations (at x1*: kept while it is held).
+        let xr_at = if self.xr_at.x.bits() == xr.bits() { self.xr_at } else { At::new(xr) };
+        let mut at = Points { x1: At::new(x1), xr: xr_at, prev_xr: self.xr_at };
+        let learnt = self.load.sample(&mut st.load, &p, &input, &mut at);
         if learnt.stepped {
             st.shaping.release();
         }
         // The laws' set-point load, computed at most once per sample, after the learning.
         let mut target = None;
-        let pred = self.load.predicted_rest(&st.load, &p, &c, &mut self.setpoint, &mut target, xr, x3, st.air.n);
+        let pred = self.load.predicted_rest(&st.load, &p, &c, &mut self.setpoint, &mut target, &mut at.xr, x3, st.air.n);
         if r.moving {
             st.shaping.cancel_pulse();
         }
@@ -267,7 +274,8 @@ impl<R: Real> Controller<R> {
         let sw = layer || (self.laws.is_paper() && by_position != Some(true));
         let needs = Needs { sw, lyapunov: self.full_outputs || self.deact.is_lyapunov(), s_value: layer };
         let input = LawInput { x1, x2, x3, xr, v_x1 };
-        let e = self.laws.evaluate(&p, &c, &input, needs, eps, &self.load, &st.load, &mut self.setpoint, &mut target);
+        let e = self.laws.evaluate(&p, &c, &input, needs, eps, &self.load, &st.load, &mut self.setpoint, &mut target, &mut at);
+        self.xr_at = at.xr;
         let hold = self.shaping.layer(&mut st.shaping, e.switching(), st.air.n, learnt.hold);
         let (w, mode) = self.laws.w(&mut st.pwm, &p, &e, hold, &input);
         // Deactivation, then the timed pulse, then the valve driver.

@@ -8,7 +8,7 @@
 //! the equations written once.
 #![allow(non_snake_case)]
 
-use crate::load::{LoadModel, LoadState};
+use crate::load::{LoadModel, LoadState, Points};
 use crate::model::{self, Consts};
 use crate::params::Params;
 use crate::pwm::{PwmGains, PwmPid};
@@ -134,15 +134,16 @@ impl<R: Real> Laws<R> {
         st: &LoadState<R>,
         sp: &mut SetPoint<R>,
         target: &mut Option<(R, R)>,
+        at: &mut Points<R>,
     ) -> Evaluation<R> {
         let LawInput { x1, x2, x3, xr, v_x1 } = *i;
         let law = self.law;
         let need_v1 = needs.lyapunov || (law == Law::Combined && needs.sw);
         let need_z = need_v1 || (law == Law::Local && needs.sw);
         let need_v2 = needs.lyapunov;
-        let e1 = if need_z || need_v2 { model::exp_load(p, x1) } else { R::NAN };
         let z3 = if need_z {
-            let fl_x1 = load.fl_at(st, p, x1, model::fl_e(p, x1, e1));
+            let fl_nom = at.x1.fl_nominal(p);
+            let fl_x1 = load.fl_at(st, p, &mut at.x1, fl_nom);
             local::z_with(p, c, x1, x2, x3, xr, v_x1, fl_x1)
         } else {
             local::Z { z1: R::NAN, z2: R::NAN, z3: R::NAN }
@@ -158,14 +159,15 @@ impl<R: Real> Laws<R> {
         if !(need_v2 || (needs.sw && !use_local)) {
             return e;
         }
-        let (fl_ref, x3s) = *target.get_or_insert_with(|| load.setpoint_load(st, p, c, sp, xr));
+        let (fl_ref, x3s) = *target.get_or_insert_with(|| load.setpoint_load(st, p, c, sp, &mut at.xr));
         // Without V2 and without the boundary layer only the sign of s is needed
         // (w2 = −Umax·sgn(s)): s_sign decides it without the log when it can.
         let sign_only = !need_v2 && !needs.s_value;
         let ln = if sign_only { R::NAN } else { model::ln_ratio(v_x1, sp.vr) };
         e.s = if sign_only { global::s_sign(p, c, x3, x3s, v_x1, sp.vr) } else { global::s_with(p, c, x3, x3s, ln) };
         if need_v2 {
-            let fl_int = load.fl_integral(st, p, x1, xr, model::fl_integral_e(p, c, x1, e1), sp.F(p, c));
+            let F_x1 = model::fl_integral_e(p, c, x1, at.x1.load_e(p));
+            let fl_int = load.fl_integral(st, p, &mut at.x1, &mut at.xr, F_x1, sp.F(p, c));
             e.V2 = global::V2_with(c, x1, x2, x3, xr, x3s, fl_int, ln);
         }
         e.fl_ref = fl_ref;

@@ -196,12 +196,13 @@ impl<R: Real> SetPoint<R> {
     }
 
     /// Make fl, e^(−Ll·x1*) and x3* at the cached x1* valid (one exp if not yet computed).
-    pub fn load(&mut self, p: &Params<R>, c: &Consts<R>) {
+    /// `exp_load` gives e^(−Ll·x1*) (the caller may have it already).
+    pub fn load(&mut self, p: &Params<R>, c: &Consts<R>, exp_load: impl FnOnce() -> R) {
         if self.load_valid {
             return;
         }
         let xr = self.xr;
-        let e = model::exp_load(p, xr);
+        let e = exp_load();
         let fl = model::fl_e(p, xr, e);
         self.fl = fl;
         self.e = e;

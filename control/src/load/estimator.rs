@@ -24,7 +24,7 @@
 //! exact for the piecewise-linear correction: its slope is constant on a segment, its
 //! integral is a sum of trapezoids.
 
-use crate::model::{fl, fl_integral, fl_prime};
+use crate::model::{self, fl_integral};
 use crate::params::Params;
 use crate::real::Real;
 
@@ -72,14 +72,69 @@ impl<R: Real> Default for LoadEstimate<R> {
 /// these three span to within 20 N (least squares over 4-25 mm, corners of the box), so
 /// data at a few rest positions and sweeps determine it everywhere.
 pub fn basis<R: Real>(p: &Params<R>, x: R) -> [R; BASIS] {
-    let xc = clamp_stroke(p, x);
-    let [a, b] = BASIS_RATES.map(|k| R::of(k) * p.Ll);
-    [R::ONE - (-a * xc).exp(), R::ONE - (-b * xc).exp(), xc / p.stroke]
+    At::new(x).basis(p)
 }
 
 /// x clamped to [0, stroke] (NaN to 0).
 fn clamp_stroke<R: Real>(p: &Params<R>, x: R) -> R {
     if x > R::ZERO { if x < p.stroke { x } else { p.stroke } } else { R::ZERO }
+}
+
+/// A position and, computed on first use, what the estimate's functions need there: the two
+/// basis exponentials e^(−0.7·Ll·xc), e^(−1.3·Ll·xc) (xc: x clamped to the stroke) and the
+/// load curve's e^(−Ll·x). The functions at one position share them: the step evaluates each
+/// once per position and sample instead of once per call (the M4F's step cost).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct At<R> {
+    /// The position [m].
+    pub x: R,
+    basis_e: Option<[R; 2]>,
+    load_e: Option<R>,
+}
+
+impl<R: Real> At<R> {
+    /// Nothing computed yet.
+    pub fn new(x: R) -> At<R> {
+        At { x, basis_e: None, load_e: None }
+    }
+
+    fn basis_e(&mut self, p: &Params<R>) -> [R; 2] {
+        let x = self.x;
+        *self.basis_e.get_or_insert_with(|| {
+            let xc = clamp_stroke(p, x);
+            BASIS_RATES.map(|k| (-(R::of(k) * p.Ll) * xc).exp())
+        })
+    }
+
+    /// [`basis`] at x.
+    pub fn basis(&mut self, p: &Params<R>) -> [R; BASIS] {
+        let [ea, eb] = self.basis_e(p);
+        [R::ONE - ea, R::ONE - eb, clamp_stroke(p, self.x) / p.stroke]
+    }
+
+    /// The basis' derivative at x inside the stroke.
+    fn basis_slope(&mut self, p: &Params<R>) -> [R; BASIS] {
+        let [a, b] = BASIS_RATES.map(|k| R::of(k) * p.Ll);
+        let [ea, eb] = self.basis_e(p);
+        [a * ea, b * eb, R::ONE / p.stroke]
+    }
+
+    /// e^(−Ll·x) ([`model::exp_load`]).
+    pub fn load_e(&mut self, p: &Params<R>) -> R {
+        let x = self.x;
+        *self.load_e.get_or_insert_with(|| model::exp_load(p, x))
+    }
+
+    /// The nominal fl(x) ([`model::fl`]).
+    pub fn fl_nominal(&mut self, p: &Params<R>) -> R {
+        let e = self.load_e(p);
+        model::fl_e(p, self.x, e)
+    }
+
+    /// The nominal fl'(x) ([`model::fl_prime`]).
+    pub fn fl_prime_nominal(&mut self, p: &Params<R>) -> R {
+        p.Kl * p.Ll * self.load_e(p) - p.Ml
+    }
 }
 
 fn dot<R: Real>(a: &[R; BASIS], b: &[R; BASIS]) -> R {
@@ -145,35 +200,40 @@ impl<R: Real> LoadEstimate<R> {
 
     /// Correction θ·φ(x) + Σ c_i·hat_i(x) [N] (constant beyond the ends of the stroke).
     pub fn correction(&self, p: &Params<R>, x: R) -> R {
-        let (i, t) = segment(p, x);
+        self.correction_at(p, &mut At::new(x))
+    }
+
+    /// [`LoadEstimate::correction`] at `at`.
+    pub fn correction_at(&self, p: &Params<R>, at: &mut At<R>) -> R {
+        let (i, t) = segment(p, at.x);
         let a = self.knot(i);
         let b = self.knot(i + 1);
-        self.parametric(p, x) + (a + (b - a) * t)
+        self.parametric_at(p, at) + (a + (b - a) * t)
     }
 
     /// Parametric part θ·φ(x) of the correction [N]. Zero without evaluating the basis while
-    /// θ = 0 (fit off or not yet learnt): saves two exp per call, and an absurd Ll that
-    /// overflows the basis cannot turn an unused fit into NaN. (Same bits: 0·φ summed is +0.)
-    pub fn parametric(&self, p: &Params<R>, x: R) -> R {
+    /// θ = 0 (fit off or not yet learnt): saves two exp, and an absurd Ll that overflows the
+    /// basis cannot turn an unused fit into NaN. (Same bits: 0·φ summed is +0.)
+    pub fn parametric_at(&self, p: &Params<R>, at: &mut At<R>) -> R {
         if self.theta.iter().all(|t| *t == R::ZERO) {
             return R::ZERO;
         }
-        dot(&self.theta, &basis(p, x))
+        dot(&self.theta, &at.basis(p))
     }
 
     /// Slope of the correction [N/m] (0 beyond the ends of the stroke).
-    pub fn correction_slope(&self, p: &Params<R>, x: R) -> R {
+    pub fn correction_slope_at(&self, p: &Params<R>, at: &mut At<R>) -> R {
+        let x = at.x;
         if !(x > R::ZERO && x < p.stroke) {
             return R::ZERO;
         }
         let (i, _) = segment(p, x);
-        let [a, b] = BASIS_RATES.map(|k| R::of(k) * p.Ll);
-        let dphi = [a * (-a * x).exp(), b * (-b * x).exp(), R::ONE / p.stroke];
-        dot(&self.theta, &dphi) + (self.knot(i + 1) - self.knot(i)) / Self::spacing(p)
+        dot(&self.theta, &at.basis_slope(p)) + (self.knot(i + 1) - self.knot(i)) / Self::spacing(p)
     }
 
     /// ∫₀^x correction [J] (x < 0 and x > stroke extend the end values).
-    pub fn correction_integral(&self, p: &Params<R>, x: R) -> R {
+    pub fn correction_integral_at(&self, p: &Params<R>, at: &mut At<R>) -> R {
+        let x = at.x;
         let h = Self::spacing(p);
         let below = if x < R::ZERO { self.knot(0) * x } else { R::ZERO };
         let beyond = if x > p.stroke { self.knot(KNOTS - 1) * (x - p.stroke) } else { R::ZERO };
@@ -192,7 +252,7 @@ impl<R: Real> LoadEstimate<R> {
         // Parametric part: ∫₀^xc φ exactly, extended linearly with φ(xc) beyond the stroke.
         let xc = clamp_stroke(p, x);
         let [ka, kb] = BASIS_RATES.map(|k| R::of(k) * p.Ll);
-        let phi = basis(p, x);
+        let phi = at.basis(p);
         let [pa, pb, _] = phi;
         let iphi = [xc - pa / ka, xc - pb / kb, R::of(0.5) * xc * xc / p.stroke];
         let param = dot(&self.theta, &iphi) + dot(&self.theta, &phi) * (x - xc);
@@ -207,12 +267,13 @@ impl<R: Real> LoadEstimate<R> {
     /// stroke or a singular system leave θ unchanged.
     // max/min instead of f64::clamp (clamp asserts min <= max: a panic path).
     #[allow(clippy::manual_clamp)]
-    pub fn fit(&mut self, p: &Params<R>, x: R, force: R, weight: R, forget: R, bound: R) {
-        let r = force - fl(p, x);
+    pub fn fit_at(&mut self, p: &Params<R>, at: &mut At<R>, force: R, weight: R, forget: R, bound: R) {
+        let x = at.x;
+        let r = force - at.fl_nominal(p);
         if !(x >= R::ZERO && x <= p.stroke && r.is_finite() && weight.is_finite() && forget.is_finite()) {
             return;
         }
-        let [f0, f1, f2] = basis(p, x);
+        let [f0, f1, f2] = at.basis(p);
         let outer = [f0 * f0, f0 * f1, f0 * f2, f1 * f1, f1 * f2, f2 * f2];
         for (m, o) in self.info.iter_mut().zip(outer.iter()) {
             *m = forget * *m + weight * *o;
@@ -228,17 +289,22 @@ impl<R: Real> LoadEstimate<R> {
 
     /// Estimated load fl_nom(x) + correction(x) [N].
     pub fn fl(&self, p: &Params<R>, x: R) -> R {
-        fl(p, x) + self.correction(p, x)
+        self.fl_at(p, &mut At::new(x))
+    }
+
+    /// [`LoadEstimate::fl`] at `at`.
+    pub fn fl_at(&self, p: &Params<R>, at: &mut At<R>) -> R {
+        at.fl_nominal(p) + self.correction_at(p, at)
     }
 
     /// Derivative of the estimated load [N/m].
-    pub fn fl_prime(&self, p: &Params<R>, x: R) -> R {
-        fl_prime(p, x) + self.correction_slope(p, x)
+    pub fn fl_prime_at(&self, p: &Params<R>, at: &mut At<R>) -> R {
+        at.fl_prime_nominal(p) + self.correction_slope_at(p, at)
     }
 
     /// Antiderivative of the estimated load [J] (nominal F plus ∫₀^x correction).
     pub fn fl_integral(&self, p: &Params<R>, x: R) -> R {
-        fl_integral(p, x) + self.correction_integral(p, x)
+        fl_integral(p, x) + self.correction_integral_at(p, &mut At::new(x))
     }
 
     /// One NLMS update toward the load value `force` [N] at position x [m] (at rest: the
@@ -248,13 +314,14 @@ impl<R: Real> LoadEstimate<R> {
     /// unchanged.
     // max/min instead of f64::clamp (clamp asserts min <= max: a panic path).
     #[allow(clippy::manual_clamp)]
-    pub fn update(&mut self, p: &Params<R>, x: R, force: R, gain: R, bound: R) -> R {
+    pub fn update_at(&mut self, p: &Params<R>, at: &mut At<R>, force: R, gain: R, bound: R) -> R {
+        let x = at.x;
         if !(x >= R::ZERO && x <= p.stroke && force.is_finite() && gain.is_finite()) {
             return R::ZERO;
         }
         let (i, t) = segment(p, x);
         let (hi, hj) = (R::ONE - t, t);
-        let e = force - fl(p, x) - self.correction(p, x);
+        let e = force - at.fl_nominal(p) - self.correction_at(p, at);
         if !e.is_finite() {
             return R::ZERO;
         }
@@ -268,5 +335,35 @@ impl<R: Real> LoadEstimate<R> {
             *cj = (*cj + step * hj).max(-bound).min(bound);
         }
         e
+    }
+
+    /// [`LoadEstimate::parametric_at`] at x.
+    pub fn parametric(&self, p: &Params<R>, x: R) -> R {
+        self.parametric_at(p, &mut At::new(x))
+    }
+
+    /// [`LoadEstimate::correction_slope_at`] at x.
+    pub fn correction_slope(&self, p: &Params<R>, x: R) -> R {
+        self.correction_slope_at(p, &mut At::new(x))
+    }
+
+    /// [`LoadEstimate::correction_integral_at`] at x.
+    pub fn correction_integral(&self, p: &Params<R>, x: R) -> R {
+        self.correction_integral_at(p, &mut At::new(x))
+    }
+
+    /// [`LoadEstimate::fit_at`] at x.
+    pub fn fit(&mut self, p: &Params<R>, x: R, force: R, weight: R, forget: R, bound: R) {
+        self.fit_at(p, &mut At::new(x), force, weight, forget, bound)
+    }
+
+    /// [`LoadEstimate::fl_prime_at`] at x.
+    pub fn fl_prime(&self, p: &Params<R>, x: R) -> R {
+        self.fl_prime_at(p, &mut At::new(x))
+    }
+
+    /// [`LoadEstimate::update_at`] at x.
+    pub fn update(&mut self, p: &Params<R>, x: R, force: R, gain: R, bound: R) -> R {
+        self.update_at(p, &mut At::new(x), force, gain, bound)
     }
 }

@@ -18,7 +18,7 @@ use crate::valve::Valve;
 use crate::config::samples;
 use crate::error::{narrow, ConfigError};
 use crate::{SP_MEMORY_TOL, SP_STEP, SP_TOL};
-use estimator::LoadEstimate;
+use estimator::{At, LoadEstimate};
 use memory::SetPointMemory;
 use model::Consts;
 use rest::RestDetector;
@@ -56,6 +56,18 @@ pub struct LoadInput<R> {
     pub at_eq: bool,
     /// The position deactivation is latched.
     pub latched: bool,
+}
+
+/// This sample's two positions, x1 and x1*, with what the load estimate's functions have
+/// computed there ([`At`]): shared by the load model and the laws.
+#[derive(Clone, Copy, Debug)]
+pub struct Points<R> {
+    /// The position.
+    pub x1: At<R>,
+    /// The set point.
+    pub xr: At<R>,
+    /// The previous sample's set point (where a hold that ends is remembered).
+    pub prev_xr: At<R>,
 }
 
 /// What the load model did this sample.
@@ -225,21 +237,21 @@ impl<R: Real> LoadModel<R> {
 
     /// fl(x1) as the laws use it, from the nominal value `fl_nom`: plus the learnt correction
     /// and the set-point offset.
-    pub fn fl_at(&self, st: &LoadState<R>, p: &Params<R>, x1: R, fl_nom: R) -> R {
+    pub fn fl_at(&self, st: &LoadState<R>, p: &Params<R>, x1: &mut At<R>, fl_nom: R) -> R {
         if !self.learnt {
             return fl_nom;
         }
         let bias = if self.integral { st.sp_bias } else { R::ZERO };
-        fl_nom + st.est.correction(p, x1) + bias
+        fl_nom + st.est.correction_at(p, x1) + bias
     }
 
     /// The load the laws use at x1* and x3*(x1*) from it: the nominal fl(x1*) from the
     /// set-point cache (loaded here), plus the learnt correction and the integral offset.
-    pub fn setpoint_load(&self, st: &LoadState<R>, p: &Params<R>, c: &Consts<R>, sp: &mut SetPoint<R>, xr: R) -> (R, R) {
-        sp.load(p, c);
+    pub fn setpoint_load(&self, st: &LoadState<R>, p: &Params<R>, c: &Consts<R>, sp: &mut SetPoint<R>, ar: &mut At<R>) -> (R, R) {
+        sp.load(p, c, || ar.load_e(p));
         if self.learnt {
             let bias = if self.integral { st.sp_bias } else { R::ZERO };
-            let fl_ref = sp.fl + st.est.correction(p, xr) + bias;
+            let fl_ref = sp.fl + st.est.correction_at(p, ar) + bias;
             (fl_ref, sp.vr_a * (fl_ref + c.ap0))
         } else {
             (sp.fl, sp.x3s)
@@ -259,16 +271,17 @@ impl<R: Real> LoadModel<R> {
         c: &Consts<R>,
         sp: &mut SetPoint<R>,
         target: &mut Option<(R, R)>,
-        xr: R,
+        ar: &mut At<R>,
         x3: R,
         air_n: u32,
     ) -> Option<(R, R)> {
+        let xr = ar.x;
         if !(self.rest_predict && air_n >= crate::observe::air::MIN_MEAN_SAMPLES) {
             return None;
         }
-        let (fl_ref, x3s) = *target.get_or_insert_with(|| self.setpoint_load(st, p, c, sp, xr));
+        let (fl_ref, x3s) = *target.get_or_insert_with(|| self.setpoint_load(st, p, c, sp, ar));
         // dx3*/dx1 at x1* (V/A times the rest stiffness, at least the air's).
-        let k = (fl_ref + c.ap0) + sp.vr_a * model::fl_prime(p, xr);
+        let k = (fl_ref + c.ap0) + sp.vr_a * ar.fl_prime_nominal(p);
         let k = if k > c.ap0 { k } else { c.ap0 };
         let xp = xr + (x3 - x3s) / k;
         if xp.is_finite() && x3s.is_finite() {
@@ -280,9 +293,9 @@ impl<R: Real> LoadModel<R> {
 
     /// ∫ fl from x1* to x1 (for V2) from the nominal antiderivatives F(x1) and F(x1*).
     #[allow(non_snake_case)]
-    pub fn fl_integral(&self, st: &LoadState<R>, p: &Params<R>, x1: R, xr: R, F_x1: R, F_xr: R) -> R {
+    pub fn fl_integral(&self, st: &LoadState<R>, p: &Params<R>, x1: &mut At<R>, xr: &mut At<R>, F_x1: R, F_xr: R) -> R {
         if self.learnt {
-            (F_x1 + st.est.correction_integral(p, x1)) - (F_xr + st.est.correction_integral(p, xr))
+            (F_x1 + st.est.correction_integral_at(p, x1)) - (F_xr + st.est.correction_integral_at(p, xr))
         } else {
             F_x1 - F_xr
         }
@@ -291,7 +304,8 @@ impl<R: Real> LoadModel<R> {
     /// One sample: rest detection, then (adaptive) learning at rest or in steady motion, the
     /// upper-stop bound and the set-point integral.
     #[allow(clippy::neg_cmp_op_on_partial_ord)]
-    pub fn sample(&self, st: &mut LoadState<R>, p: &Params<R>, s: &LoadInput<R>) -> LoadStep {
+    pub fn sample(&self, st: &mut LoadState<R>, p: &Params<R>, s: &LoadInput<R>, at: &mut Points<R>) -> LoadStep {
+        let Points { x1: a1, xr: ar, .. } = at;
                 let LoadInput { x1, x2, x3, xr, pressure, valve, held, at_eq, latched } = *s;
         let closed = if valve == Valve::Closed { held } else { 0 };
         let rest = st.rest.informative(p, x1, pressure, closed, self.need, self.pos_tol, self.margin);
@@ -299,7 +313,7 @@ impl<R: Real> LoadModel<R> {
         let mut hold = false;
         let integral = self.integral;
         if integral && !((xr - st.sp_ref).abs() <= R::of(SP_TOL)) {
-            self.new_set_point(st, p, xr);
+            self.new_set_point(st, p, ar, &mut at.prev_xr);
         }
         st.sp_held = st.sp_held.saturating_add(1);
         if integral && rest {
@@ -308,9 +322,9 @@ impl<R: Real> LoadModel<R> {
             // steps correct: from now on in this hold, data updates do not move it.
             st.sp_engaged = true;
         }
-        let corr_before = if integral { st.est.correction(p, xr) } else { R::ZERO };
+        let corr_before = if integral { st.est.correction_at(p, ar) } else { R::ZERO };
         if learning {
-            hold = self.learn(st, p, x1, xr, x3, at_eq) && at_eq;
+            hold = self.learn(st, p, a1, ar, x3, at_eq) && at_eq;
         } else if self.learnt
             && self.moving
             && held >= self.move_samples
@@ -325,15 +339,15 @@ impl<R: Real> LoadModel<R> {
             let force = p.A * (pressure - p.P0) - p.D * x2;
             if self.fit {
                 let b2 = R::of(2.0) * self.bound;
-                st.est.fit(p, x1, force, R::of(0.5), self.forget, b2);
+                st.est.fit_at(p, a1, force, R::of(0.5), self.forget, b2);
             }
-            st.est.update(p, x1, force, R::of(0.5) * self.gain, self.bound);
+            st.est.update_at(p, a1, force, R::of(0.5) * self.gain, self.bound);
             learning = true;
         }
         if self.learnt && self.upper_stop_bound(st, p, x1, pressure) {
             learning = true;
         }
-        let stepped = integral && self.integral_step(st, p, x1, xr, x3, corr_before, rest && !hold, latched);
+        let stepped = integral && self.integral_step(st, p, x1, ar, x3, corr_before, rest && !hold, latched);
         LoadStep { learning, hold, stepped }
     }
 
@@ -350,8 +364,9 @@ impl<R: Real> LoadModel<R> {
         {
             let xs = x1.min(p.stroke);
             let bound_f = p.A * (pressure - p.P0) + R::of(STOP_FORCE_MARGIN);
-            if st.est.fl(p, xs) > bound_f {
-                st.est.update(p, xs, bound_f, self.gain, self.bound);
+            let mut at = At::new(xs);
+            if st.est.fl_at(p, &mut at) > bound_f {
+                st.est.update_at(p, &mut at, bound_f, self.gain, self.bound);
                 return true;
             }
         }
@@ -361,13 +376,16 @@ impl<R: Real> LoadModel<R> {
     /// A new set point (or a moving one): the hold that ends is remembered, and the offset
     /// starts at 0 or at the remembered one.
     #[allow(clippy::manual_clamp, clippy::neg_cmp_op_on_partial_ord)]
-    fn new_set_point(&self, st: &mut LoadState<R>, p: &Params<R>, xr: R) {
+    fn new_set_point(&self, st: &mut LoadState<R>, p: &Params<R>, ar: &mut At<R>, prev: &mut At<R>) {
+        let xr = ar.x;
                 let step_in = !((xr - st.sp_ref).abs() <= R::of(SP_STEP));
         let tol = R::of(SP_MEMORY_TOL);
         if self.memory && st.hold_rested && st.sp_held >= self.memory_hold_samples {
             // The hold that ends: its set point and the estimate there (learnt at rest).
             let xo = st.sp_ref;
-            st.memory.store(xo, model::fl(p, xo) + st.est.correction(p, xo), tol);
+            let mut fresh = At::new(xo);
+            let ao = if prev.x.bits() == xo.bits() { prev } else { &mut fresh };
+            st.memory.store(xo, ao.fl_nominal(p) + st.est.correction_at(p, ao), tol);
         }
         st.sp_bias = R::ZERO;
         st.sp_ref = xr;
@@ -376,8 +394,8 @@ impl<R: Real> LoadModel<R> {
         st.sp_held = 0;
         if self.memory && step_in {
             if let Some((xm, fm)) = st.memory.recall(xr, tol) {
-                let f = fm + model::fl_prime(p, xr) * (xr - xm);
-                let b = f - (model::fl(p, xr) + st.est.correction(p, xr));
+                let f = fm + ar.fl_prime_nominal(p) * (xr - xm);
+                let b = f - (ar.fl_nominal(p) + st.est.correction_at(p, ar));
                 let bound = self.bound;
                 st.sp_bias = if b.is_finite() { b.max(-bound).min(bound) } else { R::ZERO };
             }
@@ -390,9 +408,10 @@ impl<R: Real> LoadModel<R> {
     /// stepped.
     // max/min instead of f64::clamp (clamp asserts min <= max: a panic path).
     #[allow(clippy::manual_clamp, clippy::too_many_arguments)]
-    fn integral_step(&self, st: &mut LoadState<R>, p: &Params<R>, x1: R, xr: R, x3: R, corr_before: R, rest: bool, latched: bool) -> bool {
+    fn integral_step(&self, st: &mut LoadState<R>, p: &Params<R>, x1: R, ar: &mut At<R>, x3: R, corr_before: R, rest: bool, latched: bool) -> bool {
+        let xr = ar.x;
                 let bound = if self.bound.is_finite() { self.bound } else { R::ZERO };
-        let moved = if st.sp_engaged { st.est.correction(p, xr) - corr_before } else { R::ZERO };
+        let moved = if st.sp_engaged { st.est.correction_at(p, ar) - corr_before } else { R::ZERO };
         let mut b = st.sp_bias - moved;
         let n = st.rest.n;
         if n == 0 {
@@ -405,8 +424,8 @@ impl<R: Real> LoadModel<R> {
         let stepped = due && !latched && d.abs() > self.band_enter && xr >= margin && xr <= p.stroke - margin;
         if stepped {
             let vr = model::volume(p, xr);
-            let f_ref = st.est.fl(p, xr) + b;
-            let k = (f_ref + p.A * p.P0) * p.A / vr + model::fl_prime(p, xr);
+            let f_ref = st.est.fl_at(p, ar) + b;
+            let k = (f_ref + p.A * p.P0) * p.A / vr + ar.fl_prime_nominal(p);
             // A stiffness below the air's alone is not physical (NaN fails too).
             let k_air = p.A * p.P0 * p.A / vr;
             let k = if k > k_air { k } else { k_air };
@@ -425,7 +444,7 @@ impl<R: Real> LoadModel<R> {
                 // estimated slope, it is the set-point load the law needs.
                 let v = model::volume(p, x1);
                 let force = p.A * (x3 / v - p.P0);
-                let slope = st.est.fl_prime(p, xr);
+                let slope = st.est.fl_prime_at(p, ar);
                 let target = force - slope * d;
                 let s2 = target - f_ref;
                 if s2.is_finite() {
@@ -459,7 +478,8 @@ impl<R: Real> LoadModel<R> {
     ///    stop with x1* below it, the estimate at x1* is too high). The tangent
     ///    extrapolation is then used only in that direction, plus one step of
     ///    `adapt_stop_step` per rest phase.
-    fn learn(&self, st: &mut LoadState<R>, p: &Params<R>, x1: R, xr: R, x3: R, at_eq: bool) -> bool {
+    fn learn(&self, st: &mut LoadState<R>, p: &Params<R>, a1: &mut At<R>, ar: &mut At<R>, x3: R, at_eq: bool) -> bool {
+        let (x1, xr) = (a1.x, ar.x);
                 let g = self.gain;
         // With the integral action the rest force is averaged over the rest phase (gain
         // 1/n, at least adapt_gain): x3 is already the closed-valve mean, so the first
@@ -483,9 +503,9 @@ impl<R: Real> LoadModel<R> {
         let mut moving = false;
         if !upper && !lower {
             if self.fit {
-                st.est.fit(p, x1, force, R::ONE, self.forget, R::of(2.0) * bound);
+                st.est.fit_at(p, a1, force, R::ONE, self.forget, R::of(2.0) * bound);
             }
-            let e = st.est.update(p, x1, force, g, bound);
+            let e = st.est.update_at(p, a1, force, g, bound);
             moving |= e.abs() > self.tol;
         }
         let far = (x1 - xr).abs() > self.band_leave;
@@ -502,7 +522,7 @@ impl<R: Real> LoadModel<R> {
             };
             let x1 = xa;
             let mut target = force + slope * (xr - x1);
-            let cur = st.est.fl(p, xr);
+            let cur = st.est.fl_at(p, ar);
             let first = st.rest.n == 1;
             let step = if first { self.stop_step } else { R::ZERO };
             if upper && xr < x1 {
@@ -512,7 +532,7 @@ impl<R: Real> LoadModel<R> {
             }
             // The stop step is taken at once (gain 1), everything else by NLMS.
             let gain = if (upper || lower) && first { R::ONE } else { g };
-            let e = st.est.update(p, xr, target, gain, bound);
+            let e = st.est.update_at(p, ar, target, gain, bound);
             moving |= e.abs() > self.tol;
         }
         moving
