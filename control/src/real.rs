@@ -1,4 +1,4 @@
-//! The float type of the controller (issue 6): `f64` (the default, what the FMU has always
+//! The float type of the controller: `f64` (the default, what the FMU has always
 //! computed) or `f32` (what the Cortex-M4F's single-precision FPU does in hardware; f64 is
 //! software arithmetic there and costs about 15 times as many instructions per step).
 //!

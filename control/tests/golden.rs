@@ -1,5 +1,5 @@
 #![allow(clippy::field_reassign_with_default, clippy::needless_range_loop)]
-//! Bit-identity guard for `Controller::step` (issue 6, step cost): closed loops for every law,
+//! Bit-identity guard for `Controller::step` (the step cost work): closed loops for every law,
 //! every deactivation rule, the adaptive configuration and the PWM baseline, with a reference
 //! that holds, jumps and ramps (a new x1* every sample), pressure noise, injected sensor faults
 //! and a state()/restore() round trip in the middle. Every field of every Output is hashed
@@ -177,12 +177,12 @@ fn configs() -> Vec<(&'static str, Config)> {
 
 /// Recorded with the step of commit 0cbc1cb (see the module docs); the three Config::adaptive()
 /// runs (adaptive, adaptive_global_lyapunov, adaptive_integral) re-recorded when adaptive() took
-/// adapt_stop_tol, adapt_param and ramp_band_scale 0.5 (issue 8); adaptive and
-/// adaptive_integral again when adaptive() took rest_predict (issue 8; the Lyapunov rule of
+/// adapt_stop_tol, adapt_param and ramp_band_scale 0.5; adaptive and
+/// adaptive_integral again when adaptive() took rest_predict (the Lyapunov rule of
 /// adaptive_global_lyapunov does not use it); the three again when the closed-valve x3 average
 /// became a running mean (a long f32 sum drifted; the non-averaging runs are unchanged); the
 /// three again with adapt_integral_force and correction_pulse (the pulse acts under any law);
-/// the three again with x3_track and the set-point integral's later stiffness steps (issue 8);
+/// the three again with x3_track and the set-point integral's later stiffness steps;
 /// dwell_layer became dwell_adaptive when the boundary layer became part of the adaptive
 /// controller (it no longer acts with `adaptive` off); the four adaptive runs when
 /// reverse_via_closed and landing_pulse were pruned (docs/experiments/adaptive-mechanisms.md).
@@ -193,9 +193,9 @@ const EXPECTED: &[u64] = &[
     0x02072040a4d5558a, 0x6feabcb7e3223539, 0x39e5864769d88d84,
 ];
 
-/// The f32 controller (issue 6: the firmware's arithmetic), recorded when the controller became
+/// The f32 controller (the firmware's arithmetic), recorded when the controller became
 /// generic over the float type: later changes to the step must keep these bits too (or say why).
-/// The three Config::adaptive() runs re-recorded with the f64 ones (issue 8, see above).
+/// The three Config::adaptive() runs re-recorded with the f64 ones (see above).
 const EXPECTED_F32: &[u64] = &[
     0x8b9a2817d750672d, 0xfdcf46e790e55650, 0xa53addbf81c3e823, 0xbbe7c30069143482, 0xf00e0a126b03480d,
     0xffd245c979ca05a5, 0xa55ab96d026ff8cf, 0x4aa763061b8e1d22, 0x1a79d2ad6868f10c, 0xf36296650f6422b4,

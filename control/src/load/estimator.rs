@@ -1,4 +1,4 @@
-//! Online estimation of the clutch load characteristic (issue 8), from position and
+//! Online estimation of the clutch load characteristic, from position and
 //! pressure at rest.
 //!
 //! At rest (x2 = 0, x2' = 0) eq. 2 gives fl(x1) = A·(p − P0) exactly, whatever the
@@ -41,7 +41,7 @@ const BASIS_RATES: [f64; 2] = [0.7, 1.3];
 /// curve) in every direction. Keeps the 3x3 system solvable from data at a single position
 /// (the minimum-norm fit then). Small, because above 6 mm the two exponentials differ
 /// little and a larger ridge biases the fit even at the data (1.0: 15 N at the rest points
-/// of the unit test; issue 8 over 12 plant seeds x 11 cases: 0.03 gives 560/660 holds,
+/// of the unit test; the Rust spread over 12 plant seeds x 11 cases: 0.03 gives 560/660 holds,
 /// 0.1 551, 1.0 516).
 const RIDGE: f64 = 0.03;
 

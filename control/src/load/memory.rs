@@ -5,7 +5,7 @@ use crate::real::Real;
 /// Number of set points [`SetPointMemory`] keeps.
 pub const SP_MEMORY: usize = 4;
 
-/// Set-point memory (issue 8, [`crate::load::IntegralConfig::sp_memory`]): the load estimate at the last
+/// Set-point memory ([`crate::load::IntegralConfig::sp_memory`]): the load estimate at the last
 /// [`SP_MEMORY`] set points where the piston rested, each taken when its hold ended.
 ///
 /// Why: a clutch goes back to the same few set points (engaged, touch point, disengaged),

@@ -1,5 +1,5 @@
 //! Closed loop with the realistic plant (clutch-plant: orifice flow, 1 ms valve dead time,
-//! end stops, sensor noise) and the issue-8 clutch sequence. Shared by tests/adaptive.rs
+//! end stops, sensor noise) and the clutch sequence. Shared by tests/adaptive.rs
 //! and examples/adaptive_table.rs.
 #![allow(dead_code)]
 
@@ -11,7 +11,7 @@ pub const SEQ: f64 = 3.0;
 /// Sample period [s].
 pub const TS: f64 = 1e-3;
 
-/// Issue-8 sequence [m]: 6 mm until 0.1 s, 24 mm until 0.8 s, 16 mm until 1.3 s,
+/// The clutch sequence [m]: 6 mm until 0.1 s, 24 mm until 0.8 s, 16 mm until 1.3 s,
 /// ramp 16 -> 8 mm until 2.3 s, 8 mm until 2.5 s, 6 mm until 3 s (repeats every 3 s).
 pub fn reference(t: f64) -> f64 {
     let t = t % SEQ;
