@@ -40,16 +40,21 @@ version = "0.1.0"
 edition = "2021"
 [dependencies]
 libm = "0.2"
+nalgebra = { version = "0.33", default-features = false, features = ["libm-force"] }
 [workspace]
 TOML
     # Inject an indexing panic at the start of step.
-    python3 - "$TMP/control/src/lib.rs" <<'PY'
+    python3 - "$TMP/control/src" <<'PY'
 import sys
-p = sys.argv[1]
+src = sys.argv[1]
+p = src + "/controller.rs"
 s = open(p).read()
-needle = "        let fault = self.check(&m, x1_ref);"
-assert needle in s
+needle = "        let fault = st.faults.check("
+assert needle in s, "the injection point moved: update check-panic-free.sh --self-test"
 s = s.replace(needle, "        let arr = [1.0f64, 2.0, 3.0];\n        let _inj = arr[(m.age as usize) % 7];\n" + needle, 1)
+open(p, "w").write(s)
+p = src + "/lib.rs"
+s = open(p).read()
 s = s.replace("#![deny(clippy::unwrap_used", "#![allow(clippy::indexing_slicing)]\n#![deny(clippy::unwrap_used", 1)
 open(p, "w").write(s)
 PY

@@ -56,6 +56,9 @@ pub trait Real:
     fn ln(self) -> Self;
     /// Square root (libm; correctly rounded).
     fn sqrt(self) -> Self;
+    /// x solving a·x = b for a symmetric positive definite 3x3 `a` (rows), by nalgebra's
+    /// Cholesky decomposition; None if `a` is not positive definite.
+    fn cholesky_solve3(a: [[Self; 3]; 3], b: [Self; 3]) -> Option<[Self; 3]>;
     /// |x|.
     fn abs(self) -> Self;
     /// Largest integer ≤ x.
@@ -112,6 +115,12 @@ macro_rules! impl_real {
             #[inline]
             fn sqrt(self) -> Self {
                 $sqrt(self)
+            }
+            fn cholesky_solve3(a: [[Self; 3]; 3], b: [Self; 3]) -> Option<[Self; 3]> {
+                let [r0, r1, r2] = a;
+                let m = nalgebra::Matrix3::from_rows(&[r0.into(), r1.into(), r2.into()]);
+                let x = m.cholesky()?.solve(&nalgebra::Vector3::from(b));
+                Some([x.x, x.y, x.z])
             }
             #[inline]
             fn abs(self) -> Self {

@@ -142,29 +142,12 @@ fn dot<R: Real>(a: &[R; BASIS], b: &[R; BASIS]) -> R {
 }
 
 /// Solve (M + ridge·I)·θ = r for the symmetric 3x3 M (upper triangle 00 01 02 11 12 22) by
-/// Cholesky; None if it is not positive definite (or not finite).
+/// nalgebra's Cholesky decomposition; None if it is not positive definite (or not finite).
 fn solve3<R: Real>(m: &[R; 6], r: &[R; BASIS], ridge: R) -> Option<[R; BASIS]> {
     let [m00, m01, m02, m11, m12, m22] = *m;
-    let [r0, r1, r2] = *r;
-    // A non-positive pivot makes the sqrt NaN, which runs through to the check at the end.
-    let d0 = m00 + ridge;
-    let l00 = d0.sqrt();
-    let l10 = m01 / l00;
-    let l20 = m02 / l00;
-    let d1 = m11 + ridge - l10 * l10;
-    let l11 = d1.sqrt();
-    let l21 = (m12 - l20 * l10) / l11;
-    let d2 = m22 + ridge - l20 * l20 - l21 * l21;
-    let l22 = d2.sqrt();
-    let y0 = r0 / l00;
-    let y1 = (r1 - l10 * y0) / l11;
-    let y2 = (r2 - l20 * y0 - l21 * y1) / l22;
-    let t2 = y2 / l22;
-    let t1 = (y1 - l21 * t2) / l11;
-    let t0 = (y0 - l10 * t1 - l20 * t2) / l00;
-    let t = [t0, t1, t2];
-    let pd = d0 > R::ZERO && d1 > R::ZERO && d2 > R::ZERO;
-    if pd && t.iter().all(|v| v.is_finite()) {
+    let a = [[m00 + ridge, m01, m02], [m01, m11 + ridge, m12], [m02, m12, m22 + ridge]];
+    let t = R::cholesky_solve3(a, *r)?;
+    if t.iter().all(|v| v.is_finite()) {
         Some(t)
     } else {
         None
