@@ -90,12 +90,13 @@ pub struct At<R> {
     pub x: R,
     basis_e: Option<[R; 2]>,
     load_e: Option<R>,
+    segment: Option<(usize, R)>,
 }
 
 impl<R: Real> At<R> {
     /// Nothing computed yet.
     pub fn new(x: R) -> At<R> {
-        At { x, basis_e: None, load_e: None }
+        At { x, basis_e: None, load_e: None, segment: None }
     }
 
     fn basis_e(&mut self, p: &Params<R>) -> [R; 2] {
@@ -123,6 +124,12 @@ impl<R: Real> At<R> {
     pub fn load_e(&mut self, p: &Params<R>) -> R {
         let x = self.x;
         *self.load_e.get_or_insert_with(|| model::exp_load(p, x))
+    }
+
+    /// The knot segment of x ([`segment`]).
+    fn segment(&mut self, p: &Params<R>) -> (usize, R) {
+        let x = self.x;
+        *self.segment.get_or_insert_with(|| segment(p, x))
     }
 
     /// The nominal fl(x) ([`model::fl`]).
@@ -188,7 +195,7 @@ impl<R: Real> LoadEstimate<R> {
 
     /// [`LoadEstimate::correction`] at `at`.
     pub fn correction_at(&self, p: &Params<R>, at: &mut At<R>) -> R {
-        let (i, t) = segment(p, at.x);
+        let (i, t) = at.segment(p);
         let a = self.knot(i);
         let b = self.knot(i + 1);
         self.parametric_at(p, at) + (a + (b - a) * t)
@@ -210,7 +217,7 @@ impl<R: Real> LoadEstimate<R> {
         if !(x > R::ZERO && x < p.stroke) {
             return R::ZERO;
         }
-        let (i, _) = segment(p, x);
+        let (i, _) = at.segment(p);
         dot(&self.theta, &at.basis_slope(p)) + (self.knot(i + 1) - self.knot(i)) / Self::spacing(p)
     }
 
@@ -220,7 +227,7 @@ impl<R: Real> LoadEstimate<R> {
         let h = Self::spacing(p);
         let below = if x < R::ZERO { self.knot(0) * x } else { R::ZERO };
         let beyond = if x > p.stroke { self.knot(KNOTS - 1) * (x - p.stroke) } else { R::ZERO };
-        let (i, t) = segment(p, x);
+        let (i, t) = at.segment(p);
         let mut sum = R::ZERO;
         for (j, pair) in self.c.windows(2).enumerate() {
             if j >= i {
@@ -302,7 +309,7 @@ impl<R: Real> LoadEstimate<R> {
         if !(x >= R::ZERO && x <= p.stroke && force.is_finite() && gain.is_finite()) {
             return R::ZERO;
         }
-        let (i, t) = segment(p, x);
+        let (i, t) = at.segment(p);
         let (hi, hj) = (R::ONE - t, t);
         let e = force - at.fl_nominal(p) - self.correction_at(p, at);
         if !e.is_finite() {
