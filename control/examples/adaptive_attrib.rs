@@ -1,4 +1,4 @@
-//! Attribution of load-estimate updates (issue 8 debugging): which learning path wrote the
+//! Attribution of load-estimate updates (debugging the learning): which learning path wrote the
 //! knots. `--example adaptive_attrib -- KL LL ML seed [t_end]`. Each sample whose step changed
 //! the knots is classified (rest: the rest detector accepted it; stop: upper-stop bound;
 //! moving: steady-motion learning) and the sample's force error against the true load at the

@@ -1,4 +1,4 @@
-//! Issue-8 spread (the cases of tests/adaptive.rs: 8 corners of the ±30 % box and 3 seeded
+//! The adaptive controller's spread (the cases of tests/adaptive.rs: 8 corners of the ±30 % box and 3 seeded
 //! draws, plant seed 11): per case and hold of the second sequence, ss error [mm] and
 //! switches/s, with the holds meeting the target (* = miss, w = switch criterion waived: see
 //! tests/adaptive.rs switch_window_unreachable). `--example adaptive_cases [seed]`.

@@ -1,4 +1,4 @@
-//! Issue-8 comparison table: the paper's laws with each deactivation, the adaptive
+//! Comparison table: the paper's laws with each deactivation, the adaptive
 //! controller and the PWM + PID baseline, on the realistic plant with sensor noise,
 //! nominal and wrong clutch loads. Two clutch sequences: the first learns, the second
 //! is evaluated. `cargo run -p clutch-control --release --example adaptive_table`

@@ -1,4 +1,4 @@
-//! Issue 6: the f32 controller (the firmware's arithmetic) against the f64 one on the
+//! The f32 controller (the firmware's arithmetic) against the f64 one on the
 //! realistic plant, per hold of the second clutch sequence: steady-state error [mm],
 //! settling time [ms] and switches/s, for the default (combined) and adaptive
 //! configurations, nominal load and the 8 corners of the ±30 % box.

@@ -1,5 +1,5 @@
 #![allow(clippy::field_reassign_with_default, clippy::needless_range_loop)]
-//! Issue 8: adaptive load estimate, boundary layer, PWM + PID baseline, on the realistic
+//! The adaptive controller: load estimate, boundary layer, PWM + PID baseline, on the realistic
 //! plant (clutch-plant: orifice flow, 1 ms valve dead time, 10 µm / 1 kPa sensor noise).
 //! Two clutch sequences per case: the first learns, the holds of the second are measured.
 
@@ -326,7 +326,7 @@ fn nominal_load_no_loss_against_combined() {
     }
 }
 
-/// Measured status of the issue-8 target over the case spread (see the report): counts
+/// Measured status of the target over the case spread (see the report): counts
 /// holds of the second sequence that meet |e| < 0.2 mm and < 5 switches/s. The 0.1 s
 /// hold at the start is excluded (it is the end of the previous sequence's 6 mm hold).
 fn score(cfg: &Config) -> (usize, usize, f64) {
@@ -358,8 +358,8 @@ fn adaptive_beats_the_paper_under_load_error() {
     // adapt_move_v_max 0.1: measured 22/44 holds on target and 0.072 mm mean error, against
     // 5/44 and 3.6 mm; 21/44 and 0.138 mm before them, 17/44 and 0.146 mm before the
     // set-point integral action; 28/44 and 0.047 mm with adapt_stop_tol, adapt_param and
-    // ramp_band_scale 0.5): NOT the full issue-8 target (see
-    // issue8_target_over_twelve_plant_seeds).
+    // ramp_band_scale 0.5): NOT the full target (see
+    // target_over_twelve_plant_seeds).
     assert!(err_a < 0.1 * err_c, "mean error {err_a} vs paper {err_c}");
     assert!(ok_a >= 4 * ok_c, "{ok_a}/{n} vs {ok_c}/{n}");
     // With the 16 mm hold's switch criterion waived where the plant cannot meet it
@@ -387,7 +387,7 @@ fn switch_window_unreachable(pp: &clutch_plant::Params, hold: usize) -> bool {
     hold == 2 && valve_open_time(pp, 23.8e-3, 16.2e-3).is_none_or(|t| t > 0.3)
 }
 
-/// The issue-8 target over 12 plant seeds (11-22) x 11 cases, 660 holds of the second
+/// The target over 12 plant seeds (11-22) x 11 cases, 660 holds of the second
 /// sequence: steady-state error below 0.2 mm in every hold, and < 5 switches/s while holding
 /// (`HoldMetric::sw_settled_per_s`, the fmpy suite's `cosim.holding_switch_rate`: from the
 /// piston's arrival, the move's own closing excluded; no waiver) in at least 650 (651
@@ -395,7 +395,7 @@ fn switch_window_unreachable(pp: &clutch_plant::Params, hold: usize) -> bool {
 /// 16 -> 8 mm ramp: the ramp-following pulse that is open or opens there is counted as the
 /// hold's (at that sample x1* has moved by one ramp step, as on every ramp sample before).
 #[test]
-fn issue8_target_over_twelve_plant_seeds() {
+fn target_over_twelve_plant_seeds() {
     let (mut ok, mut n) = (0, 0);
     for seed in 11..=22 {
         for sc in cases() {
@@ -533,12 +533,12 @@ fn reference_preview_state_restores_mid_ramp() {
     assert!((c.state().reference.preview.lead + 10.0 * 8e-6).abs() < 1e-12, "{}", c.state().reference.preview.lead);
 }
 
-/// The issue-8 target with a 30 ms reference preview (Config::ref_preview = 0.03, the
+/// The target with a 30 ms reference preview (Config::ref_preview = 0.03, the
 /// controller also given x1* 30 ms ahead) over the same 12 plant seeds x 11 cases: every hold
 /// below 0.2 mm, < 5 switches/s while holding in at least 657 of 660 (658 measured; without
 /// the preview 651), and none of the misses in the 8 mm hold after the ramp.
 #[test]
-fn issue8_target_with_reference_preview() {
+fn target_with_reference_preview() {
     let cfg = Config { reference: ReferenceConfig { ref_preview: 0.03 }, ..Config::adaptive() };
     let (mut ok, mut n, mut at_8mm) = (0, 0, vec![]);
     for seed in 11..=22 {

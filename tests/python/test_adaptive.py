@@ -1,4 +1,4 @@
-"""Issue 8 measured as the issue states it: the fmpy co-simulation of the two FMUs, orifice flow,
+"""The adaptive controller measured against its target: the fmpy co-simulation of the two FMUs, orifice flow,
 1 ms valve delay, 10 um / 1 kPa RMS sensor noise, the plant's clutch load Kl, Ll, Ml each scaled
 within +/-30 % of the controller's nominal. Two clutch sequences back to back: the first learns
 (the estimate starts at the nominal curve), the holds of the second are measured: steady-state
@@ -17,9 +17,9 @@ What is asserted is what the adaptive controller achieves (measured, see the fig
 of magnitude better than the paper's laws, every hold within 0.2 mm, and no loss at the nominal
 load. The issue's full target (every hold < 0.2 mm and < 5 switches/s) is met with the reference
 preview (`cosim.ADAPTIVE_PREVIEW`: the master also feeds x1* 30 ms ahead, input
-position_ref_preview), `test_issue8_full_target_with_reference_preview`. Without the preview one
+position_ref_preview), `test_full_target_with_reference_preview`. Without the preview one
 hold misses: the 8 mm hold that begins at the ramp's last sample, where a ramp-following pulse is
-counted as the hold's; `test_issue8_full_target` runs that and is marked as an expected failure
+counted as the hold's; `test_full_target` runs that and is marked as an expected failure
 (strict: it fails the suite the day it passes, so the marker cannot outlive a fix).
 """
 
@@ -124,8 +124,8 @@ def test_nominal_load_no_loss(spread, figures):
         assert ra["err"] < cosim.TOL
 
 
-@pytest.mark.xfail(strict=True, reason="issue 8 open: not every hold meets < 0.2 mm and < 5 switches/s yet")
-def test_issue8_full_target(spread):
+@pytest.mark.xfail(strict=True, reason="not every hold meets < 0.2 mm and < 5 switches/s yet")
+def test_full_target(spread):
     misses = [f"{sc} {r['to'] * 1e3:.0f} mm: {r['err'] * 1e3:.3f} mm {r['sw']:.0f}/s while holding"
               for sc, (a, _) in spread.items() for r in a if not _on_target(r)]
     assert not misses, f"{len(misses)} holds miss:\n" + "\n".join(misses)
@@ -137,7 +137,7 @@ def spread_preview():
     return {sc: _holds(_run(sc, cosim.ADAPTIVE_PREVIEW)) for sc in CASES}
 
 
-def test_issue8_full_target_with_reference_preview(spread, spread_preview, figures):
+def test_full_target_with_reference_preview(spread, spread_preview, figures):
     """The issue's full target with the reference preview: every hold of every case < 0.2 mm and
     < 5 switches/s while holding; and with the nominal load it settles as the combined law does."""
     ok, n, mean, worst, sw, fixed, _ = _summary(list(spread_preview.values()))

@@ -3,7 +3,7 @@
 //! Twice: for the product firmware (the controller in f32, the M4F's hardware float) against the
 //! controller FMU with `precision = 1` (single), and for the `f64` feature build against the
 //! FMU's default double precision; then the two builds' step costs side by side, and the f32
-//! build's worst step, flash and RAM against the issue-6 budgets (a failure if over).
+//! build's worst step, flash and RAM against the budgets (a failure if over).
 //!
 //! 1. Package the FMUs (`cargo xtask package`; `cargo xtask test` has done so already).
 //! 2. Record, with fmpy and `tests/python/cosim.py` (only `cosimulate` and `clutch_sequence`),
@@ -235,9 +235,9 @@ const BUILDS: [Build; 2] = [
 ];
 
 /// Step-cost budget [instructions] of the f32 product build: 10 % of a 1 ms period at 100 MHz,
-/// at one instruction per cycle (issue 6). QEMU's -icount makes the count deterministic.
+/// at one instruction per cycle. QEMU's -icount makes the count deterministic.
 const STEP_BUDGET: f64 = 10_000.0;
-/// Flash and static RAM budgets [bytes] of the release image `ecu` (issue 6).
+/// Flash and static RAM budgets [bytes] of the release image `ecu`.
 const FLASH_BUDGET: u64 = 64 * 1024;
 const RAM_BUDGET: u64 = 8 * 1024;
 

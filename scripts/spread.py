@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-# Issue-8 multi-seed spread: adaptive_cases over plant seeds (default 11-16) x 11 cases x 5 holds
+# Multi-seed spread: adaptive_cases over plant seeds (default 11-16) x 11 cases x 5 holds
 # of the second sequence; totals, worst error, misses per hold (error / switch-only), with the
 # issue's fixed switch window (16 mm waiver) and with switches counted while holding (the fmpy
 # suite's metric, the example's "alternative reading" line).

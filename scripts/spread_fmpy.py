@@ -1,11 +1,11 @@
 #!/usr/bin/env python3
-# Issue-8 fmpy spread over several sensor-noise seeds: the 37 load cases of
+# fmpy spread over several sensor-noise seeds: the 37 load cases of
 # tests/python/test_adaptive.py (3x3x3 grid + 10 draws), the adaptive controller (cosim.ADAPTIVE),
 # two clutch sequences each, the 4 holds of the second measured as the suite measures them, with the
 # plant's noise seed varied (the suite itself uses 11). Prints the holds on target (< 0.2 mm and
 # < 5 switches/s while holding) and the same counted from each hold's second sample, per seed and in
 # total. Run after `cargo xtask package --no-win64`, with the repo's venv:
-#   .venv/bin/python scripts/issue8_fmpy_seeds.py 11 12 13 14 15 16
+#   .venv/bin/python scripts/spread_fmpy.py 11 12 13 14 15 16
 # With --preview: the adaptive controller with a 30 ms reference preview (cosim.ADAPTIVE_PREVIEW).
 import sys
 from pathlib import Path

@@ -1,11 +1,11 @@
 #!/usr/bin/env python3
-# Issue 8: how often the adaptive controller opens a valve while it tracks the 16 -> 8 mm ramp, and how
+# How often the adaptive controller opens a valve while it tracks the 16 -> 8 mm ramp, and how
 # often at the 8 mm hold's first sample (the ramp's last step of x1*), in the fmpy co-simulation of
 # tests/python/test_adaptive.py (37 load cases, second sequence: ramp samples 4.300-5.299 s, hold from
 # 5.300 s). An opening at the hold's first sample is counted as the hold's (two switches in its 0.2 s:
 # 10/s), and a causal controller sees that sample as one more ramp sample. Run after
 # `cargo xtask package --no-win64`, with the repo's venv:
-#   .venv/bin/python scripts/issue8_ramp_openings.py 11 12 13 14 15 16
+#   .venv/bin/python scripts/ramp_openings.py 11 12 13 14 15 16
 import sys
 from pathlib import Path
 
