@@ -1,0 +1,106 @@
+//! The complete dynamic state as plain data, and its restore with consistency checks.
+
+use crate::{volume, Contact, Plant, PlantError, Valve, ValveEvent};
+
+/// Everything needed to continue a simulation bit-identically (plain pub fields; the FMI layer
+/// serialises them field by field). `pending` is the queue of valve commands still inside their
+/// dead time, sorted by time.
+#[derive(Clone, Debug, PartialEq)]
+pub struct PlantState {
+    /// Time [s].
+    pub t: f64,
+    pub x1: f64,
+    pub x2: f64,
+    pub x3: f64,
+    /// Integrated net mass flow into the chamber since construction [kg].
+    pub mass_in: f64,
+    /// [`Contact`] as u8 (0 free, 1 lower stop, 2 upper stop, 3 stuck).
+    pub contact: u8,
+    /// Direction of sliding in free mode with friction: −1, 0 or +1.
+    pub slide_dir: i32,
+    pub supply_target: bool,
+    pub supply_frac0: f64,
+    pub supply_t0: f64,
+    pub exhaust_target: bool,
+    pub exhaust_frac0: f64,
+    pub exhaust_t0: f64,
+    /// Last commanded valve pair (to drop repeated identical commands).
+    pub cmd_supply: bool,
+    pub cmd_exhaust: bool,
+    pub pending: Vec<ValveEvent>,
+}
+
+impl Plant {
+    /// Snapshot of the complete dynamic state.
+    pub fn state(&self) -> PlantState {
+        PlantState {
+            t: self.t,
+            x1: self.y[0],
+            x2: self.y[1],
+            x3: self.y[2],
+            mass_in: self.y[3],
+            contact: self.contact as u8,
+            slide_dir: self.dir as i32,
+            supply_target: self.supply.target,
+            supply_frac0: self.supply.frac0,
+            supply_t0: self.supply.t0,
+            exhaust_target: self.exhaust.target,
+            exhaust_frac0: self.exhaust.frac0,
+            exhaust_t0: self.exhaust.t0,
+            cmd_supply: self.cmd.0,
+            cmd_exhaust: self.cmd.1,
+            pending: self.pending.clone(),
+        }
+    }
+
+    /// Restores a snapshot taken by [`state`](Self::state) (possibly from another instance with the
+    /// same parameters); the continuation is bit-identical. Inconsistent snapshots are rejected
+    /// and leave the plant unchanged.
+    pub fn restore(&mut self, s: &PlantState) -> Result<(), PlantError> {
+        let bad = |field, reason| Err(PlantError::InvalidState { field, reason });
+        let finite = [s.t, s.x1, s.x2, s.x3, s.mass_in, s.supply_frac0, s.supply_t0, s.exhaust_frac0, s.exhaust_t0];
+        if !finite.iter().all(|v| v.is_finite()) {
+            return bad("state", "non-finite value");
+        }
+        let contact = match Contact::from_u8(s.contact) {
+            Some(c) => c,
+            None => return bad("contact", "must be 0..=3"),
+        };
+        if !(-1..=1).contains(&s.slide_dir) {
+            return bad("slide_dir", "must be -1, 0 or 1");
+        }
+        if !(0.0..=self.p.stroke).contains(&s.x1) {
+            return bad("x1", "outside [0, stroke]");
+        }
+        if volume(&self.p, s.x1) <= 0.0 {
+            return bad("x1", "non-positive volume");
+        }
+        match contact {
+            Contact::Lower if s.x1 != 0.0 || s.x2 != 0.0 => return bad("contact", "lower stop needs x1 = 0, x2 = 0"),
+            Contact::Upper if s.x1 != self.p.stroke || s.x2 != 0.0 => {
+                return bad("contact", "upper stop needs x1 = stroke, x2 = 0")
+            }
+            Contact::Stuck if s.x2 != 0.0 => return bad("contact", "stuck needs x2 = 0"),
+            _ => {}
+        }
+        if !(0.0..=1.0).contains(&s.supply_frac0) || !(0.0..=1.0).contains(&s.exhaust_frac0) {
+            return bad("frac0", "opening fraction outside [0, 1]");
+        }
+        let mut last = s.t;
+        for e in &s.pending {
+            if !e.time.is_finite() || e.time <= s.t || e.time < last {
+                return bad("pending", "event times must be finite, after t and sorted");
+            }
+            last = e.time;
+        }
+        self.t = s.t;
+        self.y = [s.x1, s.x2, s.x3, s.mass_in];
+        self.contact = contact;
+        self.dir = s.slide_dir as f64;
+        self.supply = Valve { target: s.supply_target, frac0: s.supply_frac0, t0: s.supply_t0 };
+        self.exhaust = Valve { target: s.exhaust_target, frac0: s.exhaust_frac0, t0: s.exhaust_t0 };
+        self.cmd = (s.cmd_supply, s.cmd_exhaust);
+        self.pending = s.pending.clone();
+        Ok(())
+    }
+}
