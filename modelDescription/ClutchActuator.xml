@@ -86,7 +86,7 @@
     <ScalarVariable name="position_noise" valueReference="42" description="Position sensor noise, RMS [m]" causality="parameter" variability="fixed" initial="exact"><Real unit="m" start="0" min="0"/></ScalarVariable>
     <ScalarVariable name="pressure_noise" valueReference="43" description="Pressure sensor noise, RMS [Pa]" causality="parameter" variability="fixed" initial="exact"><Real unit="Pa" start="0" min="0"/></ScalarVariable>
     <ScalarVariable name="sensor_period" valueReference="44" description="Sensor sample period: noise is redrawn once per period [s]" causality="parameter" variability="fixed" initial="exact"><Real unit="s" start="0.001" min="0"/></ScalarVariable>
-    <ScalarVariable name="substep" valueReference="45" description="Integrator sub-step (RK4 with located events) [s]" causality="parameter" variability="fixed" initial="exact"><Real unit="s" start="2e-5" min="0"/></ScalarVariable>
+    <ScalarVariable name="tolerance" valueReference="45" description="Integrator error tolerance per step (adaptive Dormand-Prince 5(4)), relative to the stroke, the stroke per 10 ms and PS*V(stroke); in 1e-12 ... 1e-3" causality="parameter" variability="fixed" initial="exact"><Real unit="1" start="1e-9" min="1e-12" max="1e-3"/></ScalarVariable>
     <ScalarVariable name="flow_model" valueReference="110" description="Valve flow model: 0 ideal (w = +/-Umax, eq. 2), 1 compressible orifice flow" causality="parameter" variability="fixed" initial="exact"><Integer start="1" min="0" max="1"/></ScalarVariable>
     <ScalarVariable name="noise_seed" valueReference="111" description="Seed of the sensor noise (reproducible)" causality="parameter" variability="fixed" initial="exact"><Integer start="0" min="0"/></ScalarVariable>
   </ModelVariables>

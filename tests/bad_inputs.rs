@@ -333,7 +333,7 @@ fn bad_inputs_harness() {
         let range_cases: Vec<(&str, f64)> = if id == CONTROLLER {
             vec![("law", 5.0), ("law", -1.0), ("deactivation", 4.0), ("recovery_samples", 0.0), ("precision", 2.0), ("Ts", 0.0), ("Ts", 2.0), ("k", -1.0)]
         } else {
-            vec![("flow_model", 2.0), ("flow_model", -1.0), ("noise_seed", -1.0), ("A", -0.01), ("substep", -1e-5)]
+            vec![("flow_model", 2.0), ("flow_model", -1.0), ("noise_seed", -1.0), ("A", -0.01), ("tolerance", 0.1), ("tolerance", 1e-13)]
         };
         for (name, x) in range_cases {
             let v = md.var(name).clone();
@@ -345,7 +345,7 @@ fn bad_inputs_harness() {
             });
         }
         // Inside the XML range but refused by the model when it is built (fmi2ExitInitializationMode).
-        let (name, x) = if id == CONTROLLER { ("stroke", 0.0) } else { ("substep", 1.0) };
+        let (name, x) = if id == CONTROLLER { ("stroke", 0.0) } else { ("PS", 1e5) };
         let vr = md.vr(name);
         h.case(&format!("{name} = {x}, then fmi2ExitInitializationMode"), Stage::Init, ERROR, Some("invalid parameter"), |i| {
             i.must("set", i.set_real(&[vr], &[x]));

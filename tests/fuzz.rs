@@ -13,7 +13,7 @@
 //!   and derivative functions), then frees the instance. The choice of the next call leans towards
 //!   the normal life cycle (setup, enter, exit, steps, reset after an error) so that deep states
 //!   are reached. Arguments are bounded so that steps stay short (h < 1 s nearly always; the
-//!   plant's substep/sensor_period never below 1 us).
+//!   plant's sensor_period never below 1 us).
 //! - `fuzz_deserialize`: valid serialized states taken mid-run (moving, holding, in a sensor
 //!   fault, in initialisation mode, terminated, in the Error state) are mutated (bit flips, byte
 //!   changes, field overwrites with interesting values, truncation, extension, chunk deletion/
@@ -548,8 +548,8 @@ impl<'a, 'o> Seq<'a, 'o> {
             (2, _) if self.r.chance(0.15) => f64::from_bits(self.r.u64()),
             _ => *self.r.pick(INTERESTING_REALS),
         };
-        // Bound the work of a step: the plant's integration substep and sensor period.
-        if v.is_some_and(|v| v.name == "substep" || v.name == "sensor_period") && x > 0.0 && x < 1e-6 {
+        // Bound the work of a step: the plant's sensor period.
+        if v.is_some_and(|v| v.name == "sensor_period") && x > 0.0 && x < 1e-6 {
             return 1e-6;
         }
         x
@@ -1495,9 +1495,9 @@ fn in_child(worker: &str, limit: Duration) -> (Option<std::process::ExitStatus>,
 }
 
 /// Found by `fuzz_call_sequences` (seed 0xC1C7F02220240007, ClutchActuator sequence 335):
-/// fmi2DoStep never returns when the start time is so large that the plant's integration substep
-/// (2e-5 s) is below half an ulp of the time (ulp(4.5e15) = 0.5): t + substep == t, the substep
-/// loop makes no progress. Minimal sequence: fmi2SetupExperiment(start 4.5e15), enter, exit,
+/// fmi2DoStep never returned when the start time was so large that the plant's integration substep
+/// (2e-5 s, the fixed-step RK4 of then) was below half an ulp of the time (ulp(4.5e15) = 0.5):
+/// t + substep == t, the substep loop made no progress. Minimal sequence: fmi2SetupExperiment(start 4.5e15), enter, exit,
 /// fmi2DoStep(4.5e15, 0.62). Expected: the call returns (fmi2Error with a message, or a
 /// computed step), never a hang. The controller gets the same sequence. Fixed in c3e2ed7 (both
 /// FMUs refuse a step that cannot advance the time, the plant a sub-step below the resolution).

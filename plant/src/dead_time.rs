@@ -54,56 +54,126 @@ impl Valve {
     }
 }
 
-impl Plant {
+/// Most valve commands that can wait inside the dead time at once. A controller switching every
+/// 1 ms sample through a 1 ms dead time has at most two in flight; 64 allow a master to change the
+/// valves every step with steps down to 1/64 of the dead time. A fixed array, so that commanding a
+/// valve never allocates.
+pub const PENDING_CAPACITY: usize = 64;
 
+/// The commands inside their dead time, oldest first, in a ring of fixed capacity. The
+/// integrator only removes from the front, so a failed step is undone by restoring `head` and
+/// `len` alone.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Pending {
+    buf: [ValveEvent; PENDING_CAPACITY],
+    pub(crate) head: usize,
+    pub(crate) len: usize,
+}
+
+impl Pending {
+    pub(crate) fn new() -> Pending {
+        Pending { buf: [ValveEvent { time: 0.0, supply: false, exhaust: false }; PENDING_CAPACITY], head: 0, len: 0 }
+    }
+    pub(crate) fn len(&self) -> usize {
+        self.len
+    }
+    pub(crate) fn get(&self, i: usize) -> ValveEvent {
+        self.buf[(self.head + i) % PENDING_CAPACITY]
+    }
+    pub(crate) fn first(&self) -> Option<ValveEvent> {
+        (self.len > 0).then(|| self.get(0))
+    }
+    fn last_mut(&mut self) -> Option<&mut ValveEvent> {
+        if self.len == 0 {
+            return None;
+        }
+        Some(&mut self.buf[(self.head + self.len - 1) % PENDING_CAPACITY])
+    }
+    /// False when full (the command is not queued).
+    pub(crate) fn push(&mut self, e: ValveEvent) -> bool {
+        if self.len == PENDING_CAPACITY {
+            return false;
+        }
+        self.buf[(self.head + self.len) % PENDING_CAPACITY] = e;
+        self.len += 1;
+        true
+    }
+    fn pop_back(&mut self) {
+        self.len -= 1;
+    }
+    fn pop_front(&mut self) {
+        self.head = (self.head + 1) % PENDING_CAPACITY;
+        self.len -= 1;
+    }
+    pub(crate) fn iter(&self) -> impl Iterator<Item = ValveEvent> + '_ {
+        (0..self.len).map(|i| self.get(i))
+    }
+    /// None if there are more than [`PENDING_CAPACITY`].
+    pub(crate) fn from_slice(events: &[ValveEvent]) -> Option<Pending> {
+        let mut q = Pending::new();
+        events.iter().all(|&e| q.push(e)).then_some(q)
+    }
+}
+
+impl Plant {
     /// Commands the valve pair at the current [`time`](Self::time); the command takes effect at
     /// time() + valve_delay (immediately if the delay is 0). A command equal to the last one is
     /// ignored, and a second command for the same effective time replaces the first, so the
-    /// pending queue never grows from repeated identical commands.
+    /// pending queue never grows from repeated identical commands. More than
+    /// [`PENDING_CAPACITY`] commands in flight make the next [`advance`](Self::advance) fail
+    /// with [`PlantError::TooManyPendingCommands`](crate::PlantError::TooManyPendingCommands).
     pub fn set_valves(&mut self, supply: bool, exhaust: bool) {
         if (supply, exhaust) == self.cmd {
             return;
         }
-        let te = self.t + self.p.valve_delay;
+        // The integrator's own step from the committed point may reach past the new command's
+        // effect: it is taken again, from the same point, knowing the command (see integrator.rs).
+        self.step = None;
+        self.k1 = None;
+        // From the quantised time, so that masters whose sums of steps differ in the last bits
+        // schedule the command at the same instant.
+        let te = self.tq + self.p.valve_delay;
+        let n = self.pending.len();
         if let Some(last) = self.pending.last_mut() {
             if last.time == te {
                 last.supply = supply;
                 last.exhaust = exhaust;
                 self.cmd = (supply, exhaust);
                 // If that restores the command before it, the event is void.
-                let prev = if self.pending.len() >= 2 {
-                    let e = self.pending[self.pending.len() - 2];
+                let prev = if n >= 2 {
+                    let e = self.pending.get(n - 2);
                     (e.supply, e.exhaust)
                 } else {
                     (self.supply.target, self.exhaust.target)
                 };
                 if prev == (supply, exhaust) {
-                    self.pending.pop();
+                    self.pending.pop_back();
                 }
                 return;
             }
         }
-        self.pending.push(ValveEvent { time: te, supply, exhaust });
+        if !self.pending.push(ValveEvent { time: te, supply, exhaust }) {
+            self.overflow = true;
+        }
         self.cmd = (supply, exhaust);
         self.apply_due_events();
     }
 
-    /// Applies all pending events with time <= current time (right-continuous valve state).
-    pub(crate) fn apply_due_events(&mut self) {
-        let mut n = 0;
-        while n < self.pending.len() && self.pending[n].time <= self.t {
-            let e = self.pending[n];
+    /// Applies all pending events with time <= the integrator's committed time (right-continuous
+    /// valve state). True if any was applied.
+    pub(crate) fn apply_due_events(&mut self) -> bool {
+        let mut any = false;
+        while let Some(e) = self.pending.first().filter(|e| e.time <= self.ts) {
             let (ot, ct) = (self.p.valve_open_time, self.p.valve_close_time);
             self.supply.command(e.time, e.supply, ot, ct);
             self.exhaust.command(e.time, e.exhaust, ot, ct);
-            n += 1;
+            self.pending.pop_front();
+            any = true;
         }
-        if n > 0 {
-            self.pending.drain(..n);
-        }
+        any
     }
 
-    /// Next known switching instant strictly after the current time (or +inf).
+    /// Next known switching instant strictly after the committed time (or +inf).
     pub(crate) fn next_breakpoint(&self) -> f64 {
         let mut tb = f64::INFINITY;
         if let Some(e) = self.pending.first() {
@@ -112,21 +182,36 @@ impl Plant {
         let (ot, ct) = (self.p.valve_open_time, self.p.valve_close_time);
         for v in [&self.supply, &self.exhaust] {
             let te = v.ramp_end(ot, ct);
-            if te > self.t && te < tb {
+            if te > self.ts && te < tb {
                 tb = te;
             }
         }
         tb
     }
 
-
-    /// Opening fractions (supply, exhaust) in [0, 1] at the current time.
+    /// Opening fractions (supply, exhaust) in [0, 1] at the current time, including a command
+    /// that takes effect exactly now (with no dead time) before the integrator has passed it.
     pub fn valve_openings(&self) -> (f64, f64) {
         let (ot, ct) = (self.p.valve_open_time, self.p.valve_close_time);
-        (self.supply.fraction(self.t, ot, ct), self.exhaust.fraction(self.t, ot, ct))
+        let (mut s, mut e) = (self.supply, self.exhaust);
+        for ev in self.pending.iter().take_while(|ev| ev.time <= self.tq) {
+            s.command(ev.time, ev.supply, ot, ct);
+            e.command(ev.time, ev.exhaust, ot, ct);
+        }
+        (s.fraction(self.tq, ot, ct), e.fraction(self.tq, ot, ct))
     }
     /// Number of valve commands still inside their dead time.
     pub fn pending_commands(&self) -> usize {
-        self.pending.len()
+        self.pending.iter().filter(|e| e.time > self.tq).count()
+    }
+
+    /// Both valves closed, and no ramp under way, from the committed time on until the next
+    /// breakpoint: no air moves (x3 and the mass are constant, exactly).
+    pub(crate) fn valves_shut(&self) -> bool {
+        let (ot, ct) = (self.p.valve_open_time, self.p.valve_close_time);
+        !self.supply.target
+            && !self.exhaust.target
+            && self.supply.fraction(self.ts, ot, ct) == 0.0
+            && self.exhaust.fraction(self.ts, ot, ct) == 0.0
     }
 }

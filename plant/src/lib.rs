@@ -59,6 +59,7 @@ mod flow;
 mod integrator;
 mod params;
 mod piston;
+mod reference_rk4;
 mod sensors;
 pub mod sequence;
 mod snapshot;
@@ -66,10 +67,11 @@ mod snapshot;
 pub use contact::Contact;
 use contact::Event;
 pub use dead_time::ValveEvent;
-use dead_time::Valve;
+use dead_time::{Pending, Valve};
+pub use dead_time::PENDING_CAPACITY;
 use flow::{psi, Consts};
 pub use flow::{critical_ratio, orifice_flow_factor, GAMMA, LAMINAR_RATIO};
-pub use integrator::EVENT_TOLERANCE;
+pub use integrator::{EVENT_TOLERANCE, MAX_STEP};
 use params::perr;
 pub use params::{FlowModel, ParamError, Params};
 pub use piston::{fl, static_force, volume, x3_at_rest};
@@ -100,6 +102,8 @@ pub enum PlantError {
     NonFinite,
     /// Event handling did not terminate (Zeno-like chattering); the step was aborted.
     TooManyEvents,
+    /// More valve commands were given within one dead time than the queue holds.
+    TooManyPendingCommands,
 }
 
 impl fmt::Display for PlantError {
@@ -109,6 +113,10 @@ impl fmt::Display for PlantError {
             PlantError::InvalidState { field, reason } => write!(f, "invalid plant state `{field}`: {reason}"),
             PlantError::NonFinite => write!(f, "plant state became non-finite"),
             PlantError::TooManyEvents => write!(f, "too many events in one step"),
+            PlantError::TooManyPendingCommands => write!(
+                f,
+                "more than {PENDING_CAPACITY} valve command changes within one valve_delay (take longer communication steps or change the valves less often)"
+            ),
         }
     }
 }
@@ -120,15 +128,34 @@ impl std::error::Error for PlantError {}
 pub struct Plant {
     p: Params,
     k: Consts,
+    /// Public time: the start time plus the sum of the steps asked for [s].
     t: f64,
-    /// [x1, x2, x3, mass_in]
-    y: [f64; 4],
+    /// The public time on the integrator's clock (see [`integrator::quantize`]): outputs are
+    /// evaluated, and commands given, here.
+    tq: f64,
+    /// The state at `tq`, [x1, x2, x3, mass_in].
+    out: Y,
+    /// The integrator's committed point: its own steps start from here (`ts <= tq`).
+    ts: f64,
+    /// The state at `ts`, [x1, x2, x3, mass_in].
+    y: Y,
+    /// Contact mode and sliding direction from `ts` on (also at `tq`: a mode changes only at
+    /// the end of a step).
     contact: Contact,
     dir: f64,
+    /// Valve states at `ts` (also at `tq`, except a command that takes effect exactly at `tq`).
     supply: Valve,
     exhaust: Valve,
     cmd: (bool, bool),
-    pending: Vec<ValveEvent>,
+    pending: Pending,
+    /// A command did not fit in `pending`: the next advance fails.
+    overflow: bool,
+    /// The error control's proposal for the next step's length [s].
+    h_next: f64,
+    /// The step from `ts` that the integrator has taken but not passed yet (it covers `tq`).
+    step: Option<integrator::Step>,
+    /// The right-hand side at (`ts`, `y`), when known from the last step's final stage.
+    k1: Option<Y>,
 }
 
 type Y = [f64; 4];
@@ -168,17 +195,26 @@ impl Plant {
         let psi_c = psi(rc);
         let k = Consts { rc, psi_c, phi_lam: psi(LAMINAR_RATIO) / psi_c };
         let closed = Valve { target: false, frac0: 0.0, t0 };
+        let tq = integrator::quantize(t0);
+        let y = [x1, x2, x3, 0.0];
         let mut plant = Plant {
             p: params,
             k,
             t: t0,
-            y: [x1, x2, x3, 0.0],
+            tq,
+            out: y,
+            ts: tq,
+            y,
             contact: Contact::Free,
             dir: 0.0,
             supply: closed,
             exhaust: closed,
             cmd: (false, false),
-            pending: Vec::new(),
+            pending: Pending::new(),
+            overflow: false,
+            h_next: integrator::FIRST_STEP,
+            step: None,
+            k1: None,
         };
         plant.classify_initial();
         Ok(plant)
@@ -195,24 +231,24 @@ impl Plant {
     }
     /// Piston position [m].
     pub fn x1(&self) -> f64 {
-        self.y[0]
+        self.out[0]
     }
     /// Piston velocity [m/s].
     pub fn x2(&self) -> f64 {
-        self.y[1]
+        self.out[1]
     }
     /// Accumulated air x3 = p·V [J].
     pub fn x3(&self) -> f64 {
-        self.y[2]
+        self.out[2]
     }
     /// True chamber pressure p = x3/V(x1) [Pa].
     pub fn pressure(&self) -> f64 {
-        self.y[2] / volume(&self.p, self.y[0])
+        self.out[2] / volume(&self.p, self.out[0])
     }
     /// Integral of the net mass flow into the chamber since construction [kg] (integrated by the
-    /// same RK4 stages as the state; equals Δx3/(R·T0) up to rounding).
+    /// same Runge-Kutta stages as the state; equals Δx3/(R·T0) up to rounding).
     pub fn total_mass_in(&self) -> f64 {
-        self.y[3]
+        self.out[3]
     }
     /// Current contact mode.
     pub fn contact(&self) -> Contact {

@@ -83,8 +83,9 @@ pub struct Params {
     pub sensor_period: f64,
     /// Seed of the sensor noise. Default 0.
     pub seed: u64,
-    /// Maximal RK4 sub-step [s]. Default 2e-5. Allowed range 1e-8 ..= 1e-3.
-    pub substep: f64,
+    /// Error tolerance of the integrator per step, relative to the stroke (x1), to the stroke
+    /// per 10 ms (x2) and to PS·V(stroke) (x3). Default 1e-9. Allowed range 1e-12 ..= 1e-3.
+    pub tolerance: f64,
 }
 
 impl Default for Params {
@@ -117,7 +118,7 @@ impl Default for Params {
             pressure_noise: 0.0,
             sensor_period: 1e-3,
             seed: 0,
-            substep: 2e-5,
+            tolerance: 1e-9,
         }
     }
 }
@@ -186,7 +187,7 @@ impl Params {
             ("position_noise", self.position_noise, NonNegative),
             ("pressure_noise", self.pressure_noise, NonNegative),
             ("sensor_period", self.sensor_period, Positive),
-            ("substep", self.substep, Positive),
+            ("tolerance", self.tolerance, Positive),
         ];
         for &(name, v, rule) in fields {
             if !v.is_finite() {
@@ -204,8 +205,8 @@ impl Params {
         if self.static_friction < self.coulomb_friction {
             return Err(perr("static_friction", "must be >= coulomb_friction"));
         }
-        if !(1e-8..=1e-3).contains(&self.substep) {
-            return Err(perr("substep", "must lie in 1e-8 ..= 1e-3 s"));
+        if !(1e-12..=1e-3).contains(&self.tolerance) {
+            return Err(perr("tolerance", "must lie in 1e-12 ..= 1e-3"));
         }
         if self.Ll * self.stroke > 700.0 {
             return Err(perr("Ll", "Ll*stroke too large (exp underflow range)"));

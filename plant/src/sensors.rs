@@ -12,7 +12,7 @@ impl Plant {
     /// Position sensor at time(): x1 + N(0, position_noise²) noise of sample k, then quantised
     /// to a multiple of position_quantum (round to nearest) [m].
     pub fn measured_position(&self) -> f64 {
-        let mut x = self.y[0];
+        let mut x = self.out[0];
         if self.p.position_noise > 0.0 {
             x += self.p.position_noise * gaussian(self.p.seed, self.sensor_index(), 0);
         }

@@ -1,14 +1,20 @@
 //! The complete dynamic state as plain data, and its restore with consistency checks.
 
-use crate::{volume, Contact, Plant, PlantError, Valve, ValveEvent};
+use crate::{volume, Contact, Pending, Plant, PlantError, Valve, ValveEvent};
 
 /// Everything needed to continue a simulation bit-identically (plain pub fields; the FMI layer
 /// serialises them field by field). `pending` is the queue of valve commands still inside their
-/// dead time, sorted by time.
+/// dead time, sorted by time. The state (x1 ... mass_in, contact, slide_dir, valves) is the
+/// integrator's committed point at `t_step`, not the public state at `t`: the public state is
+/// the integrator's step from there, taken again on restore (a pure function of this data).
 #[derive(Clone, Debug, PartialEq)]
 pub struct PlantState {
-    /// Time [s].
+    /// Public time [s].
     pub t: f64,
+    /// The integrator's committed time [s], at most `t` on the integrator's clock.
+    pub t_step: f64,
+    /// The error control's proposal for the next step [s].
+    pub h_next: f64,
     pub x1: f64,
     pub x2: f64,
     pub x3: f64,
@@ -35,6 +41,8 @@ impl Plant {
     pub fn state(&self) -> PlantState {
         PlantState {
             t: self.t,
+            t_step: self.ts,
+            h_next: self.h_next,
             x1: self.y[0],
             x2: self.y[1],
             x3: self.y[2],
@@ -49,7 +57,7 @@ impl Plant {
             exhaust_t0: self.exhaust.t0,
             cmd_supply: self.cmd.0,
             cmd_exhaust: self.cmd.1,
-            pending: self.pending.clone(),
+            pending: self.pending.iter().collect(),
         }
     }
 
@@ -58,7 +66,7 @@ impl Plant {
     /// and leave the plant unchanged.
     pub fn restore(&mut self, s: &PlantState) -> Result<(), PlantError> {
         let bad = |field, reason| Err(PlantError::InvalidState { field, reason });
-        let finite = [s.t, s.x1, s.x2, s.x3, s.mass_in, s.supply_frac0, s.supply_t0, s.exhaust_frac0, s.exhaust_t0];
+        let finite = [s.t, s.t_step, s.h_next, s.x1, s.x2, s.x3, s.mass_in, s.supply_frac0, s.supply_t0, s.exhaust_frac0, s.exhaust_t0];
         if !finite.iter().all(|v| v.is_finite()) {
             return bad("state", "non-finite value");
         }
@@ -86,21 +94,49 @@ impl Plant {
         if !(0.0..=1.0).contains(&s.supply_frac0) || !(0.0..=1.0).contains(&s.exhaust_frac0) {
             return bad("frac0", "opening fraction outside [0, 1]");
         }
-        let mut last = s.t;
+        let tq = crate::integrator::quantize(s.t);
+        if s.t_step > tq {
+            return bad("t_step", "after t");
+        }
+        if s.h_next <= 0.0 {
+            return bad("h_next", "must be > 0");
+        }
+        let mut last = s.t_step;
         for e in &s.pending {
-            if !e.time.is_finite() || e.time <= s.t || e.time < last {
-                return bad("pending", "event times must be finite, after t and sorted");
+            if !e.time.is_finite() || e.time <= s.t_step || e.time < last {
+                return bad("pending", "event times must be finite, after t_step and sorted");
             }
             last = e.time;
         }
+        let Some(pending) = Pending::from_slice(&s.pending) else {
+            return bad("pending", "more commands than the queue holds");
+        };
+        let before = self.clone();
         self.t = s.t;
+        self.tq = tq;
+        self.ts = s.t_step;
+        self.h_next = s.h_next;
+        self.step = None;
+        self.k1 = None;
+        self.overflow = false;
         self.y = [s.x1, s.x2, s.x3, s.mass_in];
         self.contact = contact;
         self.dir = s.slide_dir as f64;
         self.supply = Valve { target: s.supply_target, frac0: s.supply_frac0, t0: s.supply_t0 };
         self.exhaust = Valve { target: s.exhaust_target, frac0: s.exhaust_frac0, t0: s.exhaust_t0 };
         self.cmd = (s.cmd_supply, s.cmd_exhaust);
-        self.pending = s.pending.clone();
+        self.pending = pending;
+        // The public state: the committed point's step, taken again.
+        if let Err(e) = self.integrate_to(tq).and_then(|()| {
+            if self.out.iter().all(|v| v.is_finite()) {
+                Ok(())
+            } else {
+                Err(PlantError::NonFinite)
+            }
+        }) {
+            *self = before;
+            return Err(e);
+        }
         Ok(())
     }
 }

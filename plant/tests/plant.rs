@@ -1,4 +1,4 @@
-//! Behavioural tests of the clutch plant (issue 3).
+//! Behavioural tests of the clutch plant.
 
 use clutch_plant::sequence::{record_bang_bang, reference_with_stops, replay, Pattern};
 use clutch_plant::*;
@@ -131,21 +131,65 @@ fn ideal_filling_rate_and_time_to_stop() {
 
 // ------------------------------------------------------------------ mass conservation
 
+/// Net mass flow into the chamber [kg/s], written here again from the orifice law (not the
+/// plant's code path): supply from PS, exhaust to P0, each `capacity·(p_up/PS)·φ(p_down/p_up)`.
+fn orifice_flow_here(p: &Params, pr: f64, us: f64, ue: f64) -> f64 {
+    let one = |cap: f64, pres: f64| {
+        if pres >= pr {
+            cap * (pres / p.PS) * orifice_flow_factor(pr / pres)
+        } else {
+            -cap * (pr / p.PS) * orifice_flow_factor(pres / pr)
+        }
+    };
+    us * one(p.supply_capacity, p.PS) + ue * one(p.exhaust_capacity, p.P0)
+}
+
+/// Mass balance against what the integrator did not compute: the valve flow, from the recorded
+/// openings and pressures, integrated separately by the trapezoidal rule at 10 us. Every valve
+/// event and ramp kink falls in the middle of a 10 us interval (commands at 5 us + k·10 us, dead
+/// time 1.005 ms), where the trapezoid is exact for a jump. What remains is the trapezoid's own
+/// error: measured 8.2e-6 of the mass moved at 10 us and 2.1e-6 at 5 us (it scales with h²), the
+/// same with the plant's tolerance at 1e-12. And the exact invariant of shut valves: x3 does
+/// not change by a bit.
 #[test]
-fn mass_conservation_orifice() {
-    let p = Params { valve_open_time: 2e-3, valve_close_time: 1e-3, ..Params::default() };
+fn mass_balance_against_separately_integrated_flow() {
+    let p = Params { valve_open_time: 2e-3, valve_close_time: 1e-3, valve_delay: 1.005e-3, ..Params::default() };
+    let rt = rt0(&p);
     let mut pl = Plant::new(p.clone(), Init::AtRest { x1: 0.01 }, 0.0).unwrap();
     let x3_0 = pl.x3();
     let pat = random_pattern(7, 3000);
-    let mut worst = 0.0f64;
-    replay(&mut pl, &pat, 1e-3, |pl| {
-        let dm = (pl.x3() - x3_0) / rt0(pl.params());
-        let err = (pl.total_mass_in() - dm).abs() / (dm.abs().max(1e-6));
-        worst = worst.max(err);
-    })
-    .unwrap();
-    println!("mass conservation worst relative error {worst:e}");
-    assert!(worst < 1e-9);
+    let h = 1e-5;
+    pl.advance(0.5 * h).unwrap();
+    let flow = |pl: &Plant| {
+        let (us, ue) = pl.valve_openings();
+        orifice_flow_here(&p, pl.pressure(), us, ue)
+    };
+    let (mut m, mut f_prev, mut through) = (0.0, flow(&pl), 0.0);
+    let (mut worst, mut worst_rounding, mut shut_samples) = (0.0f64, 0.0f64, 0);
+    for &(s, e) in &pat {
+        pl.set_valves(s, e);
+        let x3_start = pl.x3();
+        let mut shut = true;
+        for _ in 0..100 {
+            pl.advance(h).unwrap();
+            let f = flow(&pl);
+            shut &= f == 0.0 && f_prev == 0.0 && pl.valve_openings() == (0.0, 0.0);
+            m += 0.5 * h * (f + f_prev);
+            through += 0.5 * h * (f.abs() + f_prev.abs());
+            f_prev = f;
+        }
+        if shut {
+            assert_eq!(pl.x3().to_bits(), x3_start.to_bits(), "x3 changed with both valves shut at t = {}", pl.time());
+            shut_samples += 1;
+        }
+        let dm = (pl.x3() - x3_0) / rt;
+        worst = worst.max((m - dm).abs() / through.max(1e-6));
+        worst_rounding = worst_rounding.max((pl.total_mass_in() - dm).abs() / through.max(1e-6));
+    }
+    println!("mass balance: worst |separately integrated flow - dx3/(R T0)| = {worst:e} of the mass moved ({through:e} kg); the integrator's own mass integral {worst_rounding:e}; {shut_samples} ms with shut valves and x3 constant to the bit");
+    assert!(shut_samples > 100, "the pattern must hold the valves shut for a while");
+    assert!(worst < 2e-5, "{worst:e}");
+    assert!(worst_rounding < 1e-9);
 }
 
 // ------------------------------------------------------------------ venting vs filling
@@ -380,42 +424,82 @@ fn run_sequence(p: &Params, pat: &[(bool, bool)], dt: f64) -> (Vec<f64>, Vec<f64
     (xs, x3s)
 }
 
-#[test]
-fn convergence_substep_halving() {
-    for model in [FlowModel::Orifice, FlowModel::Ideal] {
-        let p = Params { flow_model: model, ..Params::default() };
-        let pat = record_bang_bang(&p, 0.006, 1e-3, 3.0, 1e-4, reference_with_stops).unwrap();
-        let (a, a3) = run_sequence(&Params { substep: 2e-5, ..p.clone() }, &pat, 1e-3);
-        let (b, b3) = run_sequence(&Params { substep: 1e-5, ..p.clone() }, &pat, 1e-3);
-        let (c, _) = run_sequence(&Params { substep: 1e-4, ..p.clone() }, &pat, 1e-3);
-        let d = max_abs_diff(&a, &b);
-        let d3 = max_abs_diff(&a3, &b3);
-        let dc = max_abs_diff(&c, &b);
-        let hits = a.iter().filter(|&&x| x == p.stroke || x == 0.0).count();
-        println!("{model:?}: max|dx1| 20us vs 10us = {d:e} m, max|dx3| = {d3:e} J; 100us vs 10us = {dc:e} m; samples on a stop {hits}");
-        assert!(hits > 10, "the sequence must hit an end stop");
-        assert!(d < 1e-7);
+/// The same valve pattern through `advance` with `p`, and through the fixed-step RK4 reference
+/// with a 10 us sub-step (the plant's integrator before the adaptive one; 20 us vs 10 us there
+/// differ by 5e-14 m on this sequence, so it is exact to well below the tolerance here).
+fn run_reference(p: &Params, pat: &[(bool, bool)], dt: f64) -> Vec<f64> {
+    let mut pl = Plant::new(p.clone(), Init::AtRest { x1: 0.006 }, 0.0).unwrap();
+    let mut xs = Vec::new();
+    for &(s, e) in pat {
+        pl.set_valves(s, e);
+        pl.advance_reference_rk4(dt, 1e-5).unwrap();
+        xs.push(pl.x1());
     }
+    xs
 }
 
 #[test]
-fn independent_of_communication_step() {
-    // Valve pattern on a 7 ms grid, replayed with 0.1 ms, 1 ms and 7 ms communication steps.
-    let p = Params::default();
-    let pat7 = record_bang_bang(&p, 0.006, 7e-3, 3.0, 2e-4, reference_with_stops).unwrap();
-    let expand = |m: usize| -> Pattern {
-        // the command is given at the first sub-step of each 7 ms slot, then repeated (no-ops)
-        pat7.iter().flat_map(|&c| std::iter::repeat_n(c, m)).collect()
-    };
-    let (x7, _) = run_sequence(&p, &pat7, 7e-3);
-    let (x1ms, _) = run_sequence(&p, &expand(7), 1e-3);
-    let (x01, _) = run_sequence(&p, &expand(70), 1e-4);
-    let s1: Vec<f64> = x1ms.iter().skip(6).step_by(7).copied().collect();
-    let s01: Vec<f64> = x01.iter().skip(69).step_by(70).copied().collect();
-    let d1 = max_abs_diff(&x7, &s1);
-    let d01 = max_abs_diff(&x7, &s01);
-    println!("7 ms vs 1 ms steps: {d1:e} m; 7 ms vs 0.1 ms: {d01:e} m");
-    assert!(d1 < 1e-9 && d01 < 1e-9);
+fn convergence_against_tight_references() {
+    for model in [FlowModel::Orifice, FlowModel::Ideal] {
+        let p = Params { flow_model: model, ..Params::default() };
+        let pat = record_bang_bang(&p, 0.006, 1e-3, 3.0, 1e-4, reference_with_stops).unwrap();
+        let (a, a3) = run_sequence(&p, &pat, 1e-3);
+        let (tight, tight3) = run_sequence(&Params { tolerance: 1e-12, ..p.clone() }, &pat, 1e-3);
+        let rk4 = run_reference(&p, &pat, 1e-3);
+        let d_tight = max_abs_diff(&a, &tight);
+        let d3 = max_abs_diff(&a3, &tight3);
+        let d_rk4 = max_abs_diff(&a, &rk4);
+        let hits = a.iter().filter(|&&x| x == p.stroke || x == 0.0).count();
+        println!("{model:?}: max|dx1| against tolerance 1e-12 = {d_tight:e} m (x3 {d3:e} J), against RK4 at 10 us = {d_rk4:e} m; samples on a stop {hits}");
+        assert!(hits > 10, "the sequence must hit an end stop");
+        assert!(d_tight < 1e-7 && d_rk4 < 1e-7);
+    }
+}
+
+/// A valve pattern that changes only on a grid of `grid` seconds, replayed with communication
+/// steps of `h` (a divisor of `grid`): the state at every grid point, as bits.
+fn grid_states(p: &Params, pat: &[(bool, bool)], grid: f64, h: f64) -> Vec<[u64; 6]> {
+    let mut pl = Plant::new(p.clone(), Init::AtRest { x1: 0.006 }, 0.0).unwrap();
+    let m = libm::round(grid / h) as usize;
+    let mut out = Vec::new();
+    for &(s, e) in pat {
+        for _ in 0..m {
+            // Repeated at every communication point, as a master does (no-ops in between).
+            pl.set_valves(s, e);
+            pl.advance(h).unwrap();
+        }
+        out.push([pl.x1(), pl.x2(), pl.x3(), pl.total_mass_in(), pl.mass_flow(), pl.measured_pressure()].map(f64::to_bits));
+    }
+    out
+}
+
+#[test]
+fn bit_identical_for_any_communication_step() {
+    for p in [
+        Params::default(),
+        Params::ideal(),
+        Params { coulomb_friction: 40.0, static_friction: 60.0, valve_open_time: 1.5e-3, valve_close_time: 0.7e-3, pressure_noise: 100.0, ..Params::default() },
+    ] {
+        // Inputs on the 10 ms grid: 0.1, 0.5, 1 and 10 ms steps give the same bits there.
+        let pat10 = random_tracking_pattern(&p, 5, 300);
+        let base = grid_states(&p, &pat10, 10e-3, 10e-3);
+        for h in [1e-3, 0.5e-3, 0.1e-3] {
+            let got = grid_states(&p, &pat10, 10e-3, h);
+            let first = got.iter().zip(&base).position(|(a, b)| a != b);
+            assert_eq!(first, None, "{:?}: h = {h} differs from h = 10 ms at grid point {first:?}", p.flow_model);
+        }
+        // Inputs on the 1 ms grid: 0.1, 0.5 and 1 ms steps.
+        let pat1 = random_tracking_pattern(&p, 6, 3000);
+        let base = grid_states(&p, &pat1, 1e-3, 1e-3);
+        for h in [0.5e-3, 0.1e-3] {
+            let got = grid_states(&p, &pat1, 1e-3, h);
+            let first = got.iter().zip(&base).position(|(a, b)| a != b);
+            assert_eq!(first, None, "{:?}: h = {h} differs from h = 1 ms at sample {first:?}", p.flow_model);
+        }
+        let switches = pat1.windows(2).filter(|w| w[0] != w[1]).count();
+        println!("{:?}: bit-identical at 300 + 3000 grid points ({switches} valve changes on the 1 ms grid)", p.flow_model);
+        assert!(switches > 200);
+    }
 }
 
 // ------------------------------------------------------------------ valves
@@ -615,8 +699,8 @@ fn validation_and_errors() {
         (Params { supply_capacity: 0.0, ..Params::default() }, "supply_capacity"),
         (Params { stroke: 0.0, ..Params::default() }, "stroke"),
         (Params { sensor_period: 0.0, ..Params::default() }, "sensor_period"),
-        (Params { substep: 0.0, ..Params::default() }, "substep"),
-        (Params { substep: 0.1, ..Params::default() }, "substep"),
+        (Params { tolerance: 0.0, ..Params::default() }, "tolerance"),
+        (Params { tolerance: 0.1, ..Params::default() }, "tolerance"),
         (Params { PS: 1e5, ..Params::default() }, "PS"),
         (Params { coulomb_friction: 10.0, static_friction: 5.0, ..Params::default() }, "static_friction"),
         (Params { position_noise: -1.0, ..Params::default() }, "position_noise"),
@@ -702,21 +786,36 @@ fn orifice_piston_hitting_lower_stop_with_momentum() {
     assert!((pl.x1() - 0.001).abs() < 1e-6, "x1 = {}", pl.x1());
 }
 
-/// At a time so large that a sub-step is at most an ulp of it, the integrator still progresses
-/// (found in review: t = 1.5e11 s with the 20 us sub-step, and t = 1e8 s with a 10 ns sub-step,
-/// never returned from `advance`).
+/// At a time so large that a step is at most an ulp of it, the integrator still progresses
+/// (found in review of the fixed-step RK4: t = 1.5e11 s with the 20 us sub-step, and t = 1e8 s
+/// with a 10 ns sub-step, never returned from `advance`).
 #[test]
 fn advance_progresses_at_huge_times() {
     // (4.5e15: one ulp is 0.5 s, so the step must be longer than that to move the time at all.)
-    for (t0, substep, h) in [(1.5e11, 2e-5, 1e-3), (1e8, 1e-8, 1e-3), (4.5e15, 2e-5, 1.0)] {
-        let params = Params { substep, ..Params::default() };
+    for (t0, tolerance, h) in [(1.5e11, 1e-9, 1e-3), (1e8, 1e-12, 1e-3)] {
+        let params = Params { tolerance, ..Params::default() };
         let mut plant = Plant::new(params, Init::AtRest { x1: 0.01 }, t0).unwrap();
         plant.set_valves(true, false);
         for _ in 0..3 {
             let before = plant.time();
             plant.advance(h).unwrap();
-            assert!(plant.time() > before, "t0 = {t0}, substep = {substep}");
+            assert!(plant.time() > before, "t0 = {t0}, tolerance = {tolerance}");
         }
         assert!(plant.x1().is_finite() && plant.x3().is_finite());
+    }
+    // At 4.5e15 s one ulp of the time is 0.5 s, longer than the piston's dynamics: no step can
+    // resolve them, and the integrator says so (the state would blow up) instead of hanging or
+    // returning garbage.
+    let mut plant = Plant::new(Params::default(), Init::AtRest { x1: 0.01 }, 4.5e15).unwrap();
+    plant.set_valves(true, false);
+    for _ in 0..3 {
+        let before = plant.state();
+        match plant.advance(1.0) {
+            Ok(()) => assert!(plant.x1().is_finite() && plant.x3().is_finite()),
+            Err(e) => {
+                assert_eq!(e, PlantError::NonFinite);
+                assert_eq!(plant.state(), before, "a failed advance changes nothing");
+            }
+        }
     }
 }

@@ -14,12 +14,13 @@ use clutch_plant as cp;
 
 persist_struct!(cp::ValveEvent { time, supply, exhaust });
 persist_struct!(cp::PlantState {
-    t, x1, x2, x3, mass_in, contact, slide_dir, supply_target, supply_frac0, supply_t0, exhaust_target,
+    t, t_step, h_next, x1, x2, x3, mass_in, contact, slide_dir, supply_target, supply_frac0, supply_t0, exhaust_target,
     exhaust_frac0, exhaust_t0, cmd_supply, cmd_exhaust, pending,
 });
 
-/// Most integrator sub-steps one communication step may take (1e9: ~6 h of plant time at 20 us).
-const MAX_SUBSTEPS_PER_STEP: f64 = 1e9;
+/// Longest communication step [s]: the integrator may need a step of at most
+/// `clutch_plant::MAX_STEP` (2 ms) throughout, so this bounds the work of one call to 5e8 steps.
+const MAX_COMMUNICATION_STEP: f64 = 1e6;
 
 #[derive(Clone, Debug)]
 pub struct Actuator {
@@ -72,7 +73,7 @@ impl Model for Actuator {
         position_start => position_start, coulomb_friction => params.coulomb_friction,
         static_friction => params.static_friction, position_quantum => params.position_quantum,
         position_noise => params.position_noise, pressure_noise => params.pressure_noise,
-        sensor_period => params.sensor_period, substep => params.substep,
+        sensor_period => params.sensor_period, tolerance => params.tolerance,
     });
     crate::settable_fields!(get_integer_in, set_integer, IntegerIn, i32 {
         flow_model => flow_model, noise_seed => noise_seed,
@@ -133,11 +134,9 @@ impl Model for Actuator {
 
     fn do_step(&mut self, _t: f64, h: f64, _log: &Log) -> Result<(), String> {
         let plant = self.plant.as_mut().ok_or("the plant was not initialised")?;
-        // Bounded work: the integrator takes h/substep RK4 steps; refuse a step that would take hours.
-        let substep = plant.params().substep;
-        let substeps = h / substep;
-        if substeps > MAX_SUBSTEPS_PER_STEP {
-            return Err(format!("a step of {h} s is {substeps:e} integrator sub-steps; at most {MAX_SUBSTEPS_PER_STEP:e} per step"));
+        // Bounded work: refuse a step that could take hours.
+        if h > MAX_COMMUNICATION_STEP {
+            return Err(format!("a step of {h} s is longer than {MAX_COMMUNICATION_STEP:e} s"));
         }
         plant.set_valves(self.valve_supply, self.valve_exhaust);
         plant.advance(h).map_err(|e| e.to_string())
