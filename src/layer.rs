@@ -544,9 +544,19 @@ fn in_range(meta: &crate::vars::VarMeta, value: f64) -> bool {
     value.is_finite() && !meta.min.is_some_and(|m| value < m) && !meta.max.is_some_and(|m| value > m)
 }
 
-/// Resolves every value reference before anything is read or written, so a bad call changes nothing.
-fn resolve<M: Model, V: Var>(vrs: &[fmi2ValueReference]) -> Result<Vec<V>, String> {
-    vrs.iter().map(|&vr| V::from_vr(vr).ok_or_else(|| unknown_vr::<M>(V::KIND, vr))).collect()
+/// Resolves every value reference before anything is read or written, so a bad call changes
+/// nothing. Checked in a first pass and resolved again where used (a match on the number), so
+/// that get and set allocate nothing.
+fn check_vrs<M: Model, V: Var>(vrs: &[fmi2ValueReference]) -> Result<(), String> {
+    match vrs.iter().find(|&&vr| V::from_vr(vr).is_none()) {
+        Some(&vr) => Err(unknown_vr::<M>(V::KIND, vr)),
+        None => Ok(()),
+    }
+}
+
+/// A value reference that [`check_vrs`] accepted.
+fn resolved<V: Var>(vr: fmi2ValueReference) -> Result<V, String> {
+    V::from_vr(vr).ok_or_else(|| format!("value reference {vr} changed meaning during the call"))
 }
 
 /// The message for a value reference that is no `kind` variable; it names the variable of another
@@ -600,10 +610,10 @@ unsafe fn get<M: Model, V: Var, T: Copy>(
 ) -> fmi2Status {
     call::<M>(c, func, allowed::GET, |inst| {
         let (vrs, _) = slices(vr, n, values as *const T)?;
-        let vars = resolve::<M, V>(vrs)?;
+        check_vrs::<M, V>(vrs)?;
         prepare_get(inst)?;
-        for (i, v) in vars.into_iter().enumerate() {
-            *values.add(i) = read(&inst.core.model, v);
+        for (i, &vr) in vrs.iter().enumerate() {
+            *values.add(i) = read(&inst.core.model, resolved::<V>(vr)?);
         }
         Ok(fmi2Status::OK)
     })
@@ -627,9 +637,10 @@ unsafe fn set<M: Model, V: Var, T: Copy>(
         // Reported only once every value has passed: a refused call changes and reports nothing else.
         let mut warnings = Vec::new();
         let (vrs, vals) = slices(vr, n, values)?;
-        let vars = resolve::<M, V>(vrs)?;
-        let mut settable = Vec::with_capacity(n);
-        for (&v, &x) in vars.iter().zip(vals) {
+        check_vrs::<M, V>(vrs)?;
+        // First pass: every check; the second pass below writes.
+        for (&vr, &x) in vrs.iter().zip(vals) {
+            let v = resolved::<V>(vr)?;
             let meta = v.meta();
             let Some(s) = v.settable() else {
                 return Err(format!("{} is an output and cannot be set", meta.name));
@@ -643,7 +654,6 @@ unsafe fn set<M: Model, V: Var, T: Copy>(
                 // A measurement the model itself treats as a sensor fault (only when asked to).
                 Err(e) if sensor_fault(&inst.core.model, s) => {
                     warnings.push(format!("{func}: {}: {e}; accepted as a sensor fault", meta.name));
-                    settable.push((s, x));
                     continue;
                 }
                 Err(e) => return Err(format!("{}: {e}", meta.name)),
@@ -657,10 +667,11 @@ unsafe fn set<M: Model, V: Var, T: Copy>(
                     meta.unit
                 ));
             }
-            settable.push((s, x));
         }
-        for (s, x) in settable {
-            write(&mut inst.core.model, s, x);
+        for (&vr, &x) in vrs.iter().zip(vals) {
+            if let Some(s) = resolved::<V>(vr)?.settable() {
+                write(&mut inst.core.model, s, x);
+            }
         }
         for w in &warnings {
             inst.log.warning(w);
