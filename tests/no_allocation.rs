@@ -11,9 +11,10 @@ use clutch_fmu::generated::{actuator, controller};
 use clutch_fmu::layer;
 use clutch_fmu::models::{actuator::Actuator, controller::Controller};
 use clutch_fmu::vars::Var;
+#[path = "support/layer_host.rs"]
+mod layer_host;
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
-use std::ffi::{c_char, c_void};
 
 struct Counting;
 
@@ -44,27 +45,6 @@ fn allocations() -> u64 {
 
 /// The C logger is variadic; the layer always calls it as (env, name, status, category, "%s",
 /// text), which on x86_64 SysV passes like these six fixed arguments (as in tests/common).
-unsafe extern "C" fn quiet_logger(_: *mut c_void, _: *const c_char, _: fmi2Status, _: *const c_char, _: *const c_char, _: *const c_char) {}
-
-unsafe fn instance<M: layer::Model>(guid: &str) -> fmi2Component {
-    type Fixed = unsafe extern "C" fn(*mut c_void, *const c_char, fmi2Status, *const c_char, *const c_char, *const c_char);
-    let logger: fmi2CallbackLogger = Some(std::mem::transmute::<Fixed, _>(quiet_logger));
-    let functions = fmi2CallbackFunctions {
-        logger,
-        allocateMemory: None,
-        freeMemory: None,
-        stepFinished: None,
-        componentEnvironment: std::ptr::null_mut(),
-    };
-    let guid = std::ffi::CString::new(guid).unwrap();
-    let c = layer::instantiate::<M>(c"alloc".as_ptr(), FMI2_CO_SIMULATION, guid.as_ptr(), std::ptr::null(), &functions, 0, 0);
-    assert!(!c.is_null());
-    assert_eq!(layer::setup_experiment::<M>(c, 0, 0.0, 0.0, 0, 0.0), fmi2Status::OK);
-    assert_eq!(layer::enter_initialization_mode::<M>(c), fmi2Status::OK);
-    assert_eq!(layer::exit_initialization_mode::<M>(c), fmi2Status::OK);
-    c
-}
-
 #[test]
 fn do_step_get_and_set_allocate_nothing() {
     let vr = |m: &'static clutch_fmu::vars::VarMeta| m.vr;
@@ -76,8 +56,8 @@ fn do_step_get_and_set_allocate_nothing() {
     let a_out = [vr(actuator::Real::position.meta()), vr(actuator::Real::pressure.meta())];
     let c_outs = [vr(controller::Real::flow_cmd.meta()), vr(controller::Real::V1.meta()), vr(controller::Real::x3_est.meta())];
     unsafe {
-        let ctrl = instance::<Controller>(controller::GUID);
-        let act = instance::<Actuator>(actuator::GUID);
+        let ctrl = layer_host::initialised::<Controller>(controller::GUID);
+        let act = layer_host::initialised::<Actuator>(actuator::GUID);
         let (mut per_call, mut steps, mut switches) = (0u64, 0u64, 0u64);
         let mut last = [0; 2];
         let h = 1e-3;

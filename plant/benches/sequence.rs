@@ -11,8 +11,9 @@ fn main() {
     let duration = 3.0;
     for (name, reference_fn) in [("clutch sequence", reference as fn(f64) -> f64), ("with end stops", reference_with_stops)] {
         for model in [FlowModel::Orifice, FlowModel::Ideal] {
-            for substep in [2e-5, 1e-5] {
-                let p = Params { flow_model: model, substep, ..Params::default() };
+            // None: the adaptive integrator; Some(substep): the fixed-step RK4 reference.
+            for substep in [None, Some(2e-5)] {
+                let p = Params { flow_model: model, ..Params::default() };
                 let pattern = match record_bang_bang(&p, 0.006, dt, duration, 1e-4, reference_fn) {
                     Ok(pat) => pat,
                     Err(e) => {
@@ -32,7 +33,14 @@ fn main() {
                             return;
                         }
                     };
-                    if let Err(e) = replay(&mut plant, &pattern, dt, |_| {}) {
+                    let replayed = match substep {
+                        None => replay(&mut plant, &pattern, dt, |_| {}),
+                        Some(s) => pattern.iter().try_for_each(|&(a, b)| {
+                            plant.set_valves(a, b);
+                            plant.advance_reference_rk4(dt, s)
+                        }),
+                    };
+                    if let Err(e) = replayed {
                         eprintln!("{e}");
                         return;
                     }
@@ -41,9 +49,9 @@ fn main() {
                 let wall = start.elapsed().as_secs_f64();
                 let rate = reps as f64 * duration / wall;
                 println!(
-                    "{name:>16} {:<8} substep {:>3.0} us: {:>7.1} simulated s per wall s ({:.2} ms per 3 s run, {switches} valve switches, x1_end {:.4} mm)",
+                    "{name:>16} {:<8} {:<14}: {:>7.1} simulated s per wall s ({:.2} ms per 3 s run, {switches} valve switches, x1_end {:.4} mm)",
                     format!("{model:?}"),
-                    substep * 1e6,
+                    substep.map_or("adaptive".to_string(), |s| format!("RK4 {:.0} us", s * 1e6)),
                     rate,
                     wall / reps as f64 * 1e3,
                     checksum / reps as f64 * 1e3

@@ -220,11 +220,12 @@ def test_communication_steps(flow_model, figures):
     for h, res in runs.items():
         _assert_physical(res)
         figures(f"h = {h * 1e3:g} ms:\n" + cosim.format_figures(cosim.segment_figures(res)))
-    # 0.5 ms: the controller takes the same samples with the same inputs, the plant integrates
-    # across twice as many communication points: the same run up to the integrator's rounding.
+    # 0.5 ms: the controller takes the same samples with the same inputs, and the plant's
+    # integrator steps on its own grid whatever the communication points: the same run, bit for
+    # bit (test_half_step_bit_identical runs the other scenarios).
     half, one = runs[0.5e-3], runs[1e-3]
     dx = np.max(np.abs(half["position_true"][::2] - one["position_true"]))
-    assert dx < 1e-12, dx
+    assert dx == 0.0, dx
     for k in ("valve_supply", "valve_exhaust"):
         assert np.array_equal(half[k][::2], one[k])
     assert half["switch_count"][-1] == one["switch_count"][-1]
@@ -239,6 +240,32 @@ def test_communication_steps(flow_model, figures):
             settle = cosim.settling_time(coarse, r["t0"], r["t1"], r["to"], tol=0.5e-3)
             assert settle is not None and settle <= 2.0 * max(r["ideal_bound"], r["valve_open_time"])
     figures(f"0.5 ms vs 1 ms: max |dx1| = {dx:.2e} m, switches {one['switch_count'][-1]:.0f} both")
+
+
+# The sliding regimes (the global law with the plain position band, the local law, no
+# deactivation), the adaptive controller with sensor noise, a load error: 0.5 ms and 1 ms steps
+# give the same valve decision in every sample and the same plant outputs to the bit.
+HALF_STEP_SCENARIOS = {
+    "global-position": ({"law": 2, "deactivation": 2}, {}),
+    "local-position": ({"law": 1, "deactivation": 2}, {}),
+    "combined-none-ideal": ({"deactivation": 0}, {"flow_model": 0}),
+    "global-lyapunov-load+30%": ({"law": 2, "deactivation": 1}, "load+0.3"),
+    "adaptive-noise-load-20%": ({"adaptive": True}, "noise-load-0.2"),
+}
+
+
+@pytest.mark.parametrize("name", list(HALF_STEP_SCENARIOS))
+def test_half_step_bit_identical(name, figures):
+    ctrl, plant = HALF_STEP_SCENARIOS[name]
+    if plant == "load+0.3":
+        plant = cosim.scaled_load(0.3)
+    elif plant == "noise-load-0.2":
+        plant = {**cosim.scaled_load(-0.2), "position_noise": 1e-5, "pressure_noise": 1e3, "noise_seed": 3}
+    half = cosim.cosimulate(h=0.5e-3, controller=ctrl, plant=plant)
+    one = cosim.cosimulate(h=1e-3, controller=ctrl, plant=plant)
+    for k in ("valve_supply", "valve_exhaust", "position_true", "position", "pressure"):
+        assert np.array_equal(half[k][::2], one[k]), k
+    figures(f"{name}: 0.5 ms and 1 ms bit-identical over {len(one['valve_supply'])} samples, {one['switch_count'][-1]:.0f} switches")
 
 
 # ------------------------------------------------------------------------------------------------

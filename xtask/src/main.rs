@@ -5,7 +5,9 @@
 //! - `demo`: package, then co-simulate the clutch sequence through fmpy and write `results/`.
 //! - `test`: every test of the project (cargo tests, the packaged FMUs through the `fmi` importer,
 //!   the fmpy suite, the thumbv7em build and its panic-freedom check).
-//! - `bench`: the benchmarks of the control and plant crates.
+//! - `bench`: the benchmarks of the control and plant crates, then what a master pays per FMI
+//!   call (benches/cost.rs: plant doStep with the adaptive integrator against the fixed-step RK4
+//!   reference, controller doStep, fmi2GetReal with one variable against none), as ratios.
 
 mod memcheck;
 mod pil;
@@ -43,7 +45,7 @@ enum Cmd {
     },
     /// Run every test: cargo test, the packaged FMUs through the fmi crate, pytest, the MCU build
     Test,
-    /// Run the benchmarks (ns per controller step; simulated s per wall s of the plant)
+    /// Run the benchmarks (controller step; plant throughput; per-call cost of the FMUs, as ratios)
     Bench,
     /// Processor-in-the-loop: the ECU firmware under QEMU against the controller FMU, sample by sample
     Pil,
@@ -320,7 +322,8 @@ fn test() -> Res {
 }
 
 fn bench() -> Res {
-    run(cargo().args(["bench", "-p", "clutch-control", "-p", "clutch-plant"]))
+    run(cargo().args(["bench", "-p", "clutch-control", "-p", "clutch-plant"]))?;
+    run(cargo().args(["bench", "-p", "clutch-fmu", "--bench", "cost"]))
 }
 
 fn main() {
