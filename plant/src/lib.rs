@@ -22,16 +22,20 @@
 //! the ideal model is eq. 2 exactly).
 //!
 //! # Integration
-//! Classic RK4 with a fixed maximal sub-step ([`Params::substep`], default 10 µs). Known switching
-//! instants (valve commands becoming effective after the dead time, ends of opening/closing ramps,
-//! communication points) split the sub-steps exactly. State events (reaching an end stop,
-//! velocity reversal under Coulomb friction, the net force reversing at a stop or exceeding
-//! stiction) are located by bisection on re-integrated RK4 steps to 1e-12 s and the integration
-//! restarts in the new contact mode. Tolerance: |Δx1| < 1e-7 m when the sub-step is halved over a
-//! 3 s clutch sequence with end-stop contact. Measured (test `convergence_substep_halving`,
-//! sequence `sequence::reference_with_stops`): 20 µs vs 10 µs max |Δx1| = 4.6e-14 m (orifice),
-//! 5.2e-14 m (ideal); even 100 µs vs 10 µs gives 3.4e-13 m / 1.3e-12 m. Chopping the same 3 s
-//! into 7 ms, 1 ms or 0.1 ms communication steps changes x1 by < 3e-14 m.
+//! The Dormand-Prince 5(4) pair with error control ([`Params::tolerance`], default 1e-9) and
+//! Shampine's dense output, on its own step grid: communication points are served from the dense
+//! output, so the plant state at a given time does not depend on the communication steps that led
+//! there, to the last bit (inputs changing only at common points). Known switching instants
+//! (valve commands becoming effective after the dead time, ends of opening/closing ramps) end
+//! steps exactly. State events (reaching an end stop, velocity reversal under Coulomb friction,
+//! the net force reversing at a stop or exceeding stiction) are located by bisection on the dense
+//! output to [`EVENT_TOLERANCE`] and the step is taken again to the event; the integration
+//! restarts in the new contact mode. A held piston with shut valves costs nothing until the next
+//! switching instant. Measured (test `convergence_against_tight_references`, sequence
+//! `sequence::reference_with_stops`): max |Δx1| 9.5e-12 m (orifice) and 1.1e-11 m (ideal)
+//! against tolerance 1e-12 and against the fixed-step RK4 at 10 µs; the requirement is 1e-7 m.
+//! The former integrator, fixed-step RK4, is kept as [`Plant::advance_reference_rk4`] for tests
+//! and benchmarks. Design and reasons: docs/design/plant-integrator.md.
 //!
 //! # End stops
 //! Inelastic: on reaching 0 or `stroke` the position is set to the stop, x2 = 0, and the piston is

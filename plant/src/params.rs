@@ -89,7 +89,8 @@ pub struct Params {
 }
 
 impl Default for Params {
-    /// The paper's appendix values, stroke 25 mm, orifice flow, 1 ms valve dead time, 20 µs RK4.
+    /// The paper's appendix values, stroke 25 mm, orifice flow, 1 ms valve dead time, integrator
+    /// tolerance 1e-9.
     fn default() -> Self {
         Params {
             A: 12.3e-3,
