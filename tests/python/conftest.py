@@ -3,6 +3,7 @@ printed at the end of the session (so they show in `pytest -q` output without -s
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 
 import cosim
@@ -26,7 +27,9 @@ def figures(request):
     return add
 
 
-def pytest_terminal_summary(terminalreporter):
+def pytest_terminal_summary(terminalreporter, config):
+    if config.getoption("--half-step-check", default=False):
+        terminalreporter.write_line(f"half-step check: {len(_HALF_STEP_RUNS)} co-simulations bit-identical at 0.5 ms and 1 ms")
     if not _FIGURES:
         return
     terminalreporter.section("measured figures")
@@ -37,3 +40,60 @@ def pytest_terminal_summary(terminalreporter):
             last = name
         for line in text.splitlines():
             terminalreporter.write_line("    " + line)
+
+
+def pytest_addoption(parser):
+    parser.addoption(
+        "--half-step-check", action="store_true",
+        help="run every completed 1 ms Gauss-Seidel co-simulation of the suite again with 0.5 ms steps and "
+             "require the same valve commands and plant outputs in every 1 ms sample, to the bit (about "
+             "doubles the suite's time; runs without sensor injection or state save/restore only)")
+
+
+def pytest_configure(config):
+    if config.getoption("--half-step-check", default=False):
+        _check_half_steps()
+
+
+HALF_STEP_COMPARED = ["valve_supply", "valve_exhaust", "position", "pressure", "position_true", "x3"]
+
+
+def _check_half_steps():
+    """Wraps CoSimulation so that result() of a plain 1 ms run compares it with a 0.5 ms run."""
+    cls = cosim.CoSimulation
+    init, result = cls.__init__, cls.result
+
+    def wrapped_init(self, *args, **kwargs):
+        init(self, *args, **kwargs)
+        self._half_step_args = (args, kwargs)
+        self._half_step_touched = False
+
+    def touched(method):
+        def wrapper(self, *args, **kwargs):
+            self._half_step_touched = True
+            return method(self, *args, **kwargs)
+        return wrapper
+
+    def wrapped_result(self):
+        res = result(self)
+        if type(self) is cls and self.h == 1e-3 and self.sensor is None and not self._half_step_touched:
+            args, kwargs = self._half_step_args
+            names = ["reference", "t_end", "h", "controller", "plant", "start_position", "sensor"]
+            given = {**dict(zip(names, args)), **kwargs, "h": 0.5e-3}
+            with cls(**given) as half:
+                half._half_step_touched = True  # no recursion
+                half.initialize()
+                half.run()
+                other = result(half)
+            for k in HALF_STEP_COMPARED:
+                assert np.array_equal(other[k][::2], res[k]), f"0.5 ms and 1 ms differ in {k}"
+            _HALF_STEP_RUNS.append(1)
+        return res
+
+    cls.__init__ = wrapped_init
+    cls.result = wrapped_result
+    for name in ("save", "restore", "serialize", "deserialize", "reset"):
+        setattr(cls, name, touched(getattr(cls, name)))
+
+
+_HALF_STEP_RUNS: list[int] = []
