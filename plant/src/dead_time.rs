@@ -153,7 +153,10 @@ impl Plant {
             }
         }
         if !self.pending.push(ValveEvent { time: te, supply, exhaust }) {
+            // Not taken: the state stays that of the commands before (a saved state does not
+            // carry the flag, and a restored one takes the command again).
             self.overflow = true;
+            return;
         }
         self.cmd = (supply, exhaust);
         self.apply_due_events();

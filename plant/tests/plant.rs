@@ -549,6 +549,26 @@ fn repeated_commands_do_not_grow_the_queue() {
     assert_eq!(pl.pending_commands(), 0);
 }
 
+/// The queue of commands in flight is a fixed array: filling it is an error of the next advance,
+/// with the state unchanged, not a reallocation.
+#[test]
+fn too_many_commands_in_flight_is_an_error() {
+    let p = Params::default();
+    let mut pl = Plant::new(p.clone(), Init::AtRest { x1: 0.01 }, 0.0).unwrap();
+    // A change every 10 us through a 1 ms dead time: up to 100 in flight.
+    for i in 0..PENDING_CAPACITY {
+        pl.set_valves(i % 2 == 0, i % 2 == 1);
+        pl.advance(1e-5).unwrap();
+    }
+    assert_eq!(pl.pending_commands(), PENDING_CAPACITY);
+    pl.set_valves(false, false);
+    let before = pl.state();
+    let e = pl.advance(1e-5).unwrap_err();
+    assert_eq!(e, PlantError::TooManyPendingCommands);
+    assert!(e.to_string().contains("valve_delay"), "{e}");
+    assert_eq!(pl.state(), before);
+}
+
 #[test]
 fn opening_and_closing_ramps() {
     let q = Params { flow_model: FlowModel::Ideal, valve_open_time: 2e-3, valve_close_time: 4e-3, ..Params::default() };
