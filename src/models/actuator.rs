@@ -136,7 +136,7 @@ impl Model for Actuator {
         let plant = self.plant.as_mut().ok_or("the plant was not initialised")?;
         // Bounded work: refuse a step that could take hours.
         if h > MAX_COMMUNICATION_STEP {
-            return Err(format!("a step of {h} s is longer than {MAX_COMMUNICATION_STEP:e} s"));
+            return Err(format!("a step of {h:e} s is longer than {MAX_COMMUNICATION_STEP:e} s, the most the plant integrates per step"));
         }
         plant.set_valves(self.valve_supply, self.valve_exhaust);
         plant.advance(h).map_err(|e| e.to_string())
