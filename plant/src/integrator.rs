@@ -26,6 +26,12 @@ pub(crate) const MAX_EVENTS_PER_ADVANCE: usize = 10_000;
 /// needs to touch an end stop and leave it again, which a longer step could step over unseen.
 pub const MAX_STEP: f64 = 2e-3;
 
+/// Steps shorter than this at the integrator's own time resolution (`4·ε·|t|`) would not move
+/// the time: the longest of the two is the shortest step (at start times beyond 2e12 s).
+pub(crate) fn longest_step(t: f64) -> f64 {
+    MAX_STEP.max(4.0 * f64::EPSILON * t.abs())
+}
+
 /// First step's length [s]; the error control corrects it within a few steps.
 pub(crate) const FIRST_STEP: f64 = 1e-5;
 
@@ -39,6 +45,13 @@ const SAFETY: f64 = 0.9;
 /// always progresses (the flow law is continuous, so the estimate falls with the step; this is
 /// a net, not a working point).
 const MIN_STEP: f64 = 1e-11;
+
+/// Work bound of one advance: at most `WORK_BASE` Runge-Kutta steps plus one per `WORK_STEP`
+/// seconds advanced. Normal steps are 0.1-2 ms; parameters whose dynamics need steps below 1 us
+/// on average (a temperature of 1e15 K, a piston of a microgram) get an error in bounded time
+/// instead of a call that does not return. (The fixed-step RK4 of before blew up to NaN there.)
+const WORK_BASE: f64 = 1000.0;
+const WORK_STEP: f64 = 1e-6;
 
 /// Clock resolution of the integrator [1/s]: communication times are rounded to the nanosecond.
 const CLOCK: f64 = 1e9;
@@ -206,6 +219,7 @@ impl Plant {
     /// there.
     pub(crate) fn integrate_to(&mut self, tq: f64) -> Result<(), PlantError> {
         let mut events = 0usize;
+        let mut work = WORK_BASE + (tq - self.ts) / WORK_STEP;
         if self.apply_due_events() {
             self.k1 = None;
         }
@@ -217,7 +231,7 @@ impl Plant {
             let step = match self.step {
                 Some(s) => s,
                 None => {
-                    let s = self.take_step(&mut events)?;
+                    let s = self.take_step(&mut events, &mut work)?;
                     self.step = Some(s);
                     s
                 }
@@ -252,7 +266,7 @@ impl Plant {
 
     /// The step from the committed point: a pure function of the committed point, the step
     /// proposal and the known switching instants, so taking it again gives the same bits.
-    fn take_step(&mut self, events: &mut usize) -> Result<Step, PlantError> {
+    fn take_step(&mut self, events: &mut usize, work: &mut f64) -> Result<Step, PlantError> {
         let tb = self.next_breakpoint();
         // A held piston with both valves shut: nothing moves until the next switching instant.
         if self.contact != Contact::Free && self.valves_shut() {
@@ -269,8 +283,13 @@ impl Plant {
         };
         // Below this a step would not move the time (huge start times).
         let h_res = 4.0 * f64::EPSILON * t0.abs();
+        debug_assert!(longest_step(t0) >= h_res);
         let mut h = self.h_next.min(MAX_STEP).max(h_res);
         loop {
+            *work -= 1.0;
+            if *work < 0.0 {
+                return Err(PlantError::TooManySteps);
+            }
             let truncated = t0 + h >= tb;
             let (hs, t1) = if truncated { (tb - t0, tb) } else { (h, t0 + h) };
             let s = self.dp5(t0, &y0, &k1, hs, t1);

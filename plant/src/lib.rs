@@ -108,6 +108,8 @@ pub enum PlantError {
     TooManyEvents,
     /// More valve commands were given within one dead time than the queue holds.
     TooManyPendingCommands,
+    /// The dynamics needed integrator steps below 1 us on average (extreme parameters).
+    TooManySteps,
 }
 
 impl fmt::Display for PlantError {
@@ -117,6 +119,10 @@ impl fmt::Display for PlantError {
             PlantError::InvalidState { field, reason } => write!(f, "invalid plant state `{field}`: {reason}"),
             PlantError::NonFinite => write!(f, "plant state became non-finite"),
             PlantError::TooManyEvents => write!(f, "too many events in one step"),
+            PlantError::TooManySteps => write!(
+                f,
+                "the integrator needed steps shorter than 1 us on average: the dynamics are too fast for these parameters"
+            ),
             PlantError::TooManyPendingCommands => write!(
                 f,
                 "more than {PENDING_CAPACITY} valve command changes within one valve_delay (take longer communication steps or change the valves less often)"

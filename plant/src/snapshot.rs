@@ -101,6 +101,18 @@ impl Plant {
         if s.h_next <= 0.0 {
             return bad("h_next", "must be > 0");
         }
+        // The committed point is the start of the integrator's step that covers t, so at most
+        // one step before it, unless the piston is held with shut valves (a hold lasts until
+        // the next command). This keeps a restore's own integration to one step.
+        let valves_shut = |target: bool, frac0: f64, t0: f64, close_time: f64| {
+            !target && (close_time <= 0.0 || frac0 - (s.t_step - t0) / close_time <= 0.0)
+        };
+        let held = contact != Contact::Free
+            && valves_shut(s.supply_target, s.supply_frac0, s.supply_t0, self.p.valve_close_time)
+            && valves_shut(s.exhaust_target, s.exhaust_frac0, s.exhaust_t0, self.p.valve_close_time);
+        if tq - s.t_step > crate::integrator::longest_step(s.t_step) && !held {
+            return bad("t_step", "more than one integrator step before t");
+        }
         let mut last = s.t_step;
         for e in &s.pending {
             if !e.time.is_finite() || e.time <= s.t_step || e.time < last {

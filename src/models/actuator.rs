@@ -18,9 +18,9 @@ persist_struct!(cp::PlantState {
     exhaust_frac0, exhaust_t0, cmd_supply, cmd_exhaust, pending,
 });
 
-/// Longest communication step [s]: the integrator may need a step of at most
-/// `clutch_plant::MAX_STEP` (2 ms) throughout, so this bounds the work of one call to 5e8 steps.
-const MAX_COMMUNICATION_STEP: f64 = 1e6;
+/// Longest communication step [s] (5.6 h): at rest the integrator's steps are
+/// `clutch_plant::MAX_STEP` (2 ms), so one call takes at most 1e7 of them (a few seconds).
+const MAX_COMMUNICATION_STEP: f64 = 2e4;
 
 #[derive(Clone, Debug)]
 pub struct Actuator {
