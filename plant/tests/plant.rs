@@ -569,6 +569,38 @@ fn too_many_commands_in_flight_is_an_error() {
     assert_eq!(pl.state(), before);
 }
 
+/// Parameters whose dynamics need steps far below a microsecond (found by the FMI fuzzer: a
+/// temperature of 4.5e15 K) give an error in bounded work, with the state unchanged, rather than
+/// an advance that does not return.
+#[test]
+fn too_fast_dynamics_are_an_error() {
+    let p = Params { T0: 4.5e15, ..Params::default() };
+    let mut pl = Plant::new(p, Init::AtRest { x1: 0.01 }, 0.0).unwrap();
+    pl.advance(1e-3).unwrap();
+    pl.set_valves(false, true);
+    pl.advance(1e-3).unwrap(); // the command is still inside its dead time
+    let before = pl.state();
+    let e = pl.advance(0.05).unwrap_err();
+    assert!(matches!(e, PlantError::TooManySteps | PlantError::NonFinite), "{e}");
+    assert_eq!(pl.state(), before);
+}
+
+/// A restored committed point lies at most one integrator step before the time (otherwise the
+/// restore itself would have to integrate an unbounded stretch).
+#[test]
+fn restore_refuses_a_committed_point_far_before_the_time() {
+    let mut pl = Plant::new(Params::default(), Init::AtRest { x1: 0.01 }, 0.0).unwrap();
+    pl.set_valves(true, false);
+    for _ in 0..20 {
+        pl.advance(1e-3).unwrap();
+    }
+    let mut s = pl.state();
+    assert!(s.t - s.t_step <= MAX_STEP);
+    s.t_step = s.t - 1.0;
+    let e = pl.restore(&s).unwrap_err();
+    assert_eq!(e, PlantError::InvalidState { field: "t_step", reason: "more than one integrator step before t" });
+}
+
 #[test]
 fn opening_and_closing_ramps() {
     let q = Params { flow_model: FlowModel::Ideal, valve_open_time: 2e-3, valve_close_time: 4e-3, ..Params::default() };
