@@ -1,10 +1,15 @@
 //! Reads `modelDescription/*.xml` (the single source of truth for each FMU's variables), checks it
 //! against the FMI 2.0 rules we rely on, derives the GUID from its content and generates:
 //! - `$OUT_DIR/<modelIdentifier>.xml`: the shipped modelDescription.xml (GUID and version filled in);
+//! - `$OUT_DIR/<modelIdentifier>.fmi3.xml`: the FMI 3.0 one, derived from the same text
+//!   (build/fmi3_xml.rs), its instantiationToken derived from its own text as the GUID is;
 //! - `$OUT_DIR/variables.rs`: per FMU, one enum per type (`Real`, `Integer`, `Boolean`) naming every
 //!   variable, one enum of the settable ones (`RealIn`, ...), value-reference lookup, metadata and
 //!   start values. The bindings in `src/models/` match exhaustively on these enums, so a variable in
 //!   the XML without a binding, or a binding for a variable the XML lacks, fails to compile.
+
+#[path = "build/fmi3_xml.rs"]
+mod fmi3_xml;
 
 use quick_xml::events::{BytesStart, Event};
 use quick_xml::Reader;
@@ -236,7 +241,7 @@ fn opt_f64(s: &Option<String>) -> String {
     }
 }
 
-fn generate(module: &str, guid: &str, d: &Description, out: &mut String) {
+fn generate(module: &str, guid: &str, token: &str, d: &Description, out: &mut String) {
     let ident = &d.model_identifier;
     writeln!(out, "/// Generated from modelDescription/{ident}.xml by build.rs.").unwrap();
     writeln!(out, "pub mod {module} {{").unwrap();
@@ -247,6 +252,12 @@ fn generate(module: &str, guid: &str, d: &Description, out: &mut String) {
     writeln!(
         out,
         "    pub const MODEL_DESCRIPTION: &str = include_str!(concat!(env!(\"OUT_DIR\"), \"/{ident}.xml\"));"
+    )
+    .unwrap();
+    writeln!(out, "    pub const INSTANTIATION_TOKEN: &str = {token:?};").unwrap();
+    writeln!(
+        out,
+        "    pub const MODEL_DESCRIPTION_FMI3: &str = include_str!(concat!(env!(\"OUT_DIR\"), \"/{ident}.fmi3.xml\"));"
     )
     .unwrap();
     writeln!(out, "    pub const LOG_CATEGORIES: &[&str] = &{:?};", d.categories).unwrap();
@@ -388,6 +399,7 @@ fn main() {
     let out_dir = PathBuf::from(std::env::var("OUT_DIR").unwrap());
     let version = std::env::var("CARGO_PKG_VERSION").unwrap();
     println!("cargo:rerun-if-changed=modelDescription");
+    println!("cargo:rerun-if-changed=build/fmi3_xml.rs");
     let mut code = String::new();
     for (module, identifier) in MODELS {
         let path = root.join("modelDescription").join(format!("{identifier}.xml"));
@@ -401,7 +413,11 @@ fn main() {
         let guid = format!("{{{}}}", uuid::Uuid::new_v5(&GUID_NAMESPACE, text.as_bytes()));
         let shipped = text.replace("@GUID@", &guid);
         std::fs::write(out_dir.join(format!("{identifier}.xml")), shipped).unwrap();
-        generate(module, &guid, &d, &mut code);
+        // FMI 3.0: the same description in 3.0 spelling; its token is derived as the GUID is.
+        let text3 = fmi3_xml::derive_fmi3(&text).unwrap_or_else(|e| panic!("{}: FMI 3.0 derivation: {e}", path.display()));
+        let token = format!("{{{}}}", uuid::Uuid::new_v5(&GUID_NAMESPACE, text3.as_bytes()));
+        std::fs::write(out_dir.join(format!("{identifier}.fmi3.xml")), text3.replace("@GUID@", &token)).unwrap();
+        generate(module, &guid, &token, &d, &mut code);
     }
     std::fs::write(out_dir.join("variables.rs"), code).unwrap();
 }

@@ -1,7 +1,7 @@
-//! The FMI 2.0 Co-Simulation layer, written once for both FMUs.
+//! The FMI Co-Simulation layer, written once for both FMUs and both versions of the standard.
 //!
-//! Every exported function (see [`crate::export_fmi2!`]) lands in one of the generic functions
-//! here. Each one checks its pointers, checks the standard's state machine (FMI 2.0, section 4.2.4),
+//! Every exported function (see [`crate::export_fmi2!`], and [`crate::fmi3`] for the FMI 3.0
+//! face, which maps its calls onto these) lands in one of the generic functions here. Each one checks its pointers, checks the standard's state machine (FMI 2.0, section 4.2.4),
 //! runs the model under `catch_unwind` and turns every failure into a status and one log line:
 //! - a model or argument error: fmi2Error, the instance enters the Error state (only getters, state
 //!   functions, reset and free are allowed there, as the standard says);
@@ -142,7 +142,7 @@ impl State {
 }
 
 /// Sets of states in which a function may be called.
-mod allowed {
+pub(crate) mod allowed {
     use super::State::*;
     pub const ALL_BUT_FATAL: u16 = Instantiated.bit()
         | InitializationMode.bit()
@@ -163,11 +163,27 @@ mod allowed {
     pub const NEVER: u16 = 0;
 }
 
+/// The host's log callback, in the signature of the standard the instance was created by.
+#[derive(Clone, Copy)]
+pub(crate) enum Sink {
+    /// FMI 2.0: variadic, with a printf format and the instance name.
+    Fmi2(fmi2CallbackLogger),
+    /// FMI 3.0: the finished message, no instance name.
+    Fmi3(crate::fmi3::fmi3LogMessageCallback),
+}
+
+/// Which standard's face created an instance: only the function names in messages differ.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) enum Face {
+    Fmi2,
+    Fmi3,
+}
+
 /// The host's logger, the instance name and the categories switched on.
 #[derive(Clone)]
 pub struct Log {
-    /// Never None for a real instance (fmi2Instantiate refuses a NULL logger).
-    logger: fmi2CallbackLogger,
+    /// Never holds None for a real instance (instantiation refuses a NULL logger).
+    logger: Sink,
     env: fmi2ComponentEnvironment,
     name: CString,
     on: bool,
@@ -199,9 +215,14 @@ impl Log {
         let message = cstring_lossy(message);
         // The text goes in as the argument of "%s", never as the format: a message containing
         // "%s" or "%n" is printed, not interpreted.
-        let Some(logger) = self.logger else { return };
-        unsafe {
-            (logger)(self.env, self.name.as_ptr(), status, category.as_ptr(), c"%s".as_ptr(), message.as_ptr());
+        match self.logger {
+            Sink::Fmi2(Some(logger)) => unsafe {
+                (logger)(self.env, self.name.as_ptr(), status, category.as_ptr(), c"%s".as_ptr(), message.as_ptr());
+            },
+            Sink::Fmi3(Some(logger)) => unsafe {
+                (logger)(self.env, status.into(), category.as_ptr(), message.as_ptr());
+            },
+            Sink::Fmi2(None) | Sink::Fmi3(None) => {}
         }
     }
 
@@ -209,7 +230,7 @@ impl Log {
     #[cfg(test)]
     pub(crate) fn for_tests() -> Log {
         Log {
-            logger: None,
+            logger: Sink::Fmi2(None),
             env: std::ptr::null_mut(),
             name: c"test".into(),
             on: false,
@@ -255,6 +276,7 @@ const INSTANCE_MAGIC: u64 = 0x434c_5554_4348_464d; // "CLUTCHFM"
 
 pub struct Instance<M: Model> {
     magic: u64,
+    face: Face,
     log: Log,
     core: Snapshot<M>,
     /// FMU states handed out by fmi2GetFMUstate/fmi2DeSerializeFMUstate and not yet freed: a
@@ -271,7 +293,7 @@ impl<M: Model> Instance<M> {
 }
 
 /// The one place that turns a call into a status: pointer check, state check, catch_unwind.
-unsafe fn call<M: Model>(
+pub(crate) unsafe fn call<M: Model>(
     c: fmi2Component,
     func: &'static str,
     allowed: u16,
@@ -283,6 +305,10 @@ unsafe fn call<M: Model>(
     if inst.magic != INSTANCE_MAGIC {
         return fmi2Status::Error;
     }
+    let func = match inst.face {
+        Face::Fmi2 => func,
+        Face::Fmi3 => crate::fmi3::name_of(func),
+    };
     if allowed & inst.core.state.bit() == 0 {
         inst.log.error(&format!("{func}: illegal call sequence (the instance is in state {:?})", inst.core.state));
         if inst.core.state != State::Fatal {
@@ -369,28 +395,62 @@ pub unsafe fn instantiate<M: Model>(
 ) -> fmi2Component {
     let Some(functions) = functions.as_ref() else { return std::ptr::null_mut() };
     let logger @ Some(_) = functions.logger else { return std::ptr::null_mut() };
+    let host = Host {
+        face: Face::Fmi2,
+        sink: Sink::Fmi2(logger),
+        env: functions.componentEnvironment,
+        logging_on: logging_on != FMI2_FALSE,
+        token: (M::GUID, "fmuGUID", "GUID"),
+    };
+    let type_ok = if fmu_type == FMI2_CO_SIMULATION {
+        Ok(())
+    } else {
+        Err(format!("{} supports Co-Simulation only (fmuType {fmu_type})", M::MODEL_IDENTIFIER))
+    };
+    instantiate_for::<M>(host, "fmi2Instantiate", name, guid, resource_location, type_ok)
+}
+
+/// What differs between the standards' instantiation calls.
+pub(crate) struct Host {
+    pub face: Face,
+    /// Not holding None (the callers refuse a NULL logger before).
+    pub sink: Sink,
+    pub env: fmi2ComponentEnvironment,
+    pub logging_on: bool,
+    /// The identity the host must pass: (expected value, argument name, what it is called).
+    pub token: (&'static str, &'static str, &'static str),
+}
+
+/// The instantiation both faces share: name and token checks, the logger, a fresh instance.
+/// `precondition` is the caller's own argument check, reported through the new logger.
+pub(crate) unsafe fn instantiate_for<M: Model>(
+    host: Host,
+    func: &str,
+    name: fmi2String,
+    token: fmi2String,
+    resource_location: fmi2String,
+    precondition: Result<(), String>,
+) -> fmi2Component {
     let instance_name = if name.is_null() { String::new() } else { CStr::from_ptr(name).to_string_lossy().into_owned() };
     let log = Log {
-        logger,
-        env: functions.componentEnvironment,
+        logger: host.sink,
+        env: host.env,
         name: cstring_lossy(&instance_name),
-        on: logging_on != FMI2_FALSE,
+        on: host.logging_on,
         categories: M::LOG_CATEGORIES,
-        enabled: vec![logging_on != FMI2_FALSE; M::LOG_CATEGORIES.len()],
+        enabled: vec![host.logging_on; M::LOG_CATEGORIES.len()],
     };
+    let (expected, arg, what) = host.token;
     let result = catch_unwind(AssertUnwindSafe(|| -> Result<Box<Instance<M>>, String> {
         if name.is_null() || instance_name.trim().is_empty() {
             return Err("instanceName must be a non-empty string".into());
         }
-        if fmu_type != FMI2_CO_SIMULATION {
-            return Err(format!("{} supports Co-Simulation only (fmuType {fmu_type})", M::MODEL_IDENTIFIER));
-        }
-        let given = str_arg(guid, "fmuGUID")?;
-        if given != M::GUID {
+        precondition?;
+        let given = str_arg(token, arg)?;
+        if given != expected {
             return Err(format!(
-                "GUID mismatch: the host passed {given}, this binary is {} {}; the modelDescription.xml and the binary do not belong together",
+                "{what} mismatch: the host passed {given}, this binary is {} {expected}; the modelDescription.xml and the binary do not belong together",
                 M::MODEL_IDENTIFIER,
-                M::GUID
             ));
         }
         let resource_dir = if resource_location.is_null() {
@@ -401,13 +461,14 @@ pub unsafe fn instantiate<M: Model>(
                 Ok(p) => Some(p),
                 Err(e) => {
                     // The models need no resources, so a location we cannot read is only a warning.
-                    log.warning(&format!("fmi2Instantiate: {e}"));
+                    log.warning(&format!("{func}: {e}"));
                     None
                 }
             }
         };
         Ok(Box::new(Instance {
             magic: INSTANCE_MAGIC,
+            face: host.face,
             log: log.clone(),
             core: Snapshot { state: State::Instantiated, start_time: 0.0, stop_time: None, time: 0.0, model: M::new() },
             saved: Vec::new(),
@@ -416,15 +477,15 @@ pub unsafe fn instantiate<M: Model>(
     }));
     match result {
         Ok(Ok(inst)) => {
-            inst.log.event(|| format!("fmi2Instantiate: {} {} instantiated", M::MODEL_IDENTIFIER, M::GUID));
+            inst.log.event(|| format!("{func}: {} {expected} instantiated", M::MODEL_IDENTIFIER));
             Box::into_raw(inst) as fmi2Component
         }
         Ok(Err(msg)) => {
-            log.error(&format!("fmi2Instantiate: {msg}"));
+            log.error(&format!("{func}: {msg}"));
             std::ptr::null_mut()
         }
         Err(_) => {
-            log.fatal("fmi2Instantiate: internal error");
+            log.fatal(&format!("{func}: internal error"));
             std::ptr::null_mut()
         }
     }
@@ -487,30 +548,37 @@ pub unsafe fn setup_experiment<M: Model>(
     stop_time: f64,
 ) -> fmi2Status {
     call::<M>(c, "fmi2SetupExperiment", allowed::INSTANTIATED, |inst| {
-        if !start_time.is_finite() {
-            return Err(format!("startTime {start_time} is not finite"));
-        }
-        let stop = if stop_time_defined != FMI2_FALSE {
-            if !stop_time.is_finite() || stop_time < start_time {
-                return Err(format!("stopTime {stop_time} must be finite and not before startTime {start_time}"));
-            }
-            Some(stop_time)
-        } else {
-            None
-        };
-        inst.core.start_time = start_time;
-        inst.core.stop_time = stop;
-        inst.core.time = start_time;
-        Ok(fmi2Status::OK)
+        setup(inst, start_time, stop_time_defined != FMI2_FALSE, stop_time)
     })
 }
 
+/// The experiment's times (fmi2SetupExperiment; part of fmi3EnterInitializationMode).
+pub(crate) fn setup<M: Model>(inst: &mut Instance<M>, start_time: f64, stop_time_defined: bool, stop_time: f64) -> Result<fmi2Status, String> {
+    if !start_time.is_finite() {
+        return Err(format!("startTime {start_time} is not finite"));
+    }
+    let stop = if stop_time_defined {
+        if !stop_time.is_finite() || stop_time < start_time {
+            return Err(format!("stopTime {stop_time} must be finite and not before startTime {start_time}"));
+        }
+        Some(stop_time)
+    } else {
+        None
+    };
+    inst.core.start_time = start_time;
+    inst.core.stop_time = stop;
+    inst.core.time = start_time;
+    Ok(fmi2Status::OK)
+}
+
 pub unsafe fn enter_initialization_mode<M: Model>(c: fmi2Component) -> fmi2Status {
-    call::<M>(c, "fmi2EnterInitializationMode", allowed::INSTANTIATED, |inst| {
-        inst.core.state = State::InitializationMode;
-        inst.core.time = inst.core.start_time;
-        Ok(fmi2Status::OK)
-    })
+    call::<M>(c, "fmi2EnterInitializationMode", allowed::INSTANTIATED, |inst| enter_initialization(inst))
+}
+
+pub(crate) fn enter_initialization<M: Model>(inst: &mut Instance<M>) -> Result<fmi2Status, String> {
+    inst.core.state = State::InitializationMode;
+    inst.core.time = inst.core.start_time;
+    Ok(fmi2Status::OK)
 }
 
 pub unsafe fn exit_initialization_mode<M: Model>(c: fmi2Component) -> fmi2Status {
@@ -551,7 +619,7 @@ fn resolve<M: Model, V: Var>(vrs: &[fmi2ValueReference]) -> Result<Vec<V>, Strin
 
 /// The message for a value reference that is no `kind` variable; it names the variable of another
 /// type the reference belongs to, if any (the usual mistake: the right name, the wrong function).
-fn unknown_vr<M: Model>(kind: &str, vr: fmi2ValueReference) -> String {
+pub(crate) fn unknown_vr<M: Model>(kind: &str, vr: fmi2ValueReference) -> String {
     let other = [
         M::Real::from_vr(vr).map(|v| (M::Real::KIND, v.meta().name)),
         M::Integer::from_vr(vr).map(|v| (M::Integer::KIND, v.meta().name)),
@@ -565,7 +633,7 @@ fn unknown_vr<M: Model>(kind: &str, vr: fmi2ValueReference) -> String {
     }
 }
 
-unsafe fn slices<'a, T>(
+pub(crate) unsafe fn slices<'a, T>(
     vr: *const fmi2ValueReference,
     n: usize,
     values: *const T,
@@ -590,7 +658,7 @@ fn prepare_get<M: Model>(inst: &mut Instance<M>) -> Result<(), String> {
 }
 
 /// Shared body of fmi2GetReal/Integer/Boolean.
-unsafe fn get<M: Model, V: Var, T: Copy>(
+pub(crate) unsafe fn get<M: Model, V: Var, T: Copy>(
     c: fmi2Component,
     func: &'static str,
     vr: *const fmi2ValueReference,
@@ -613,7 +681,7 @@ unsafe fn get<M: Model, V: Var, T: Copy>(
 // The C call's own four arguments and its name, plus the three per-type behaviours (check,
 // sensor-fault rule, write); bundling them in a struct would only rename them.
 #[allow(clippy::too_many_arguments)]
-unsafe fn set<M: Model, V: Var, T: Copy>(
+pub(crate) unsafe fn set<M: Model, V: Var, T: Copy>(
     c: fmi2Component,
     func: &'static str,
     vr: *const fmi2ValueReference,
@@ -713,29 +781,32 @@ pub unsafe fn set_string<M: Model>(c: fmi2Component, vr: *const fmi2ValueReferen
 }
 
 pub unsafe fn do_step<M: Model>(c: fmi2Component, t: f64, h: f64, _no_set_prior: fmi2Boolean) -> fmi2Status {
-    call::<M>(c, "fmi2DoStep", allowed::STEP_COMPLETE, |inst| {
-        if !(h.is_finite() && h > 0.0) {
-            return Err(format!("communicationStepSize {h} must be positive and finite"));
+    call::<M>(c, "fmi2DoStep", allowed::STEP_COMPLETE, |inst| step(inst, t, h))
+}
+
+/// One communication step from `t` (checked against the FMU's time) to `t + h`.
+pub(crate) fn step<M: Model>(inst: &mut Instance<M>, t: f64, h: f64) -> Result<fmi2Status, String> {
+    if !(h.is_finite() && h > 0.0) {
+        return Err(format!("communicationStepSize {h} must be positive and finite"));
+    }
+    // The master's time may differ from ours by rounding of its own sums, not by more.
+    let tol = 1e-9 * (1.0 + inst.core.time.abs()) + 1e-6 * h;
+    if t + h == t {
+        return Err(format!("communicationStepSize {h} does not advance the time {t} (below its resolution)"));
+    }
+    if !t.is_finite() || (t - inst.core.time).abs() > tol {
+        return Err(format!("currentCommunicationPoint {t} is not the FMU's time {}", inst.core.time));
+    }
+    if let Some(stop) = inst.core.stop_time {
+        if t + h > stop + tol {
+            return Err(format!("the step to {} goes past the stop time {stop}", t + h));
         }
-        // The master's time may differ from ours by rounding of its own sums, not by more.
-        let tol = 1e-9 * (1.0 + inst.core.time.abs()) + 1e-6 * h;
-        if t + h == t {
-            return Err(format!("communicationStepSize {h} does not advance the time {t} (below its resolution)"));
-        }
-        if !t.is_finite() || (t - inst.core.time).abs() > tol {
-            return Err(format!("currentCommunicationPoint {t} is not the FMU's time {}", inst.core.time));
-        }
-        if let Some(stop) = inst.core.stop_time {
-            if t + h > stop + tol {
-                return Err(format!("the step to {} goes past the stop time {stop}", t + h));
-            }
-        }
-        if let Err(e) = inst.core.model.do_step(t, h, &inst.log) {
-            return Err(format!("step from t = {t} failed: {e}"));
-        }
-        inst.core.time = t + h;
-        Ok(fmi2Status::OK)
-    })
+    }
+    if let Err(e) = inst.core.model.do_step(t, h, &inst.log) {
+        return Err(format!("step from t = {t} failed: {e}"));
+    }
+    inst.core.time = t + h;
+    Ok(fmi2Status::OK)
 }
 
 pub unsafe fn cancel_step<M: Model>(c: fmi2Component) -> fmi2Status {
@@ -780,7 +851,7 @@ pub unsafe fn get_directional_derivative<M: Model>(
     })
 }
 
-fn out_ptr<T>(p: *mut T, what: &str) -> Result<*mut T, String> {
+pub(crate) fn out_ptr<T>(p: *mut T, what: &str) -> Result<*mut T, String> {
     if p.is_null() {
         Err(format!("{what} is NULL"))
     } else {

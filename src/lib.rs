@@ -1,13 +1,16 @@
-//! clutch-fmu: the FMI 2.0 Co-Simulation layer shared by the ClutchController and ClutchActuator
-//! FMUs.
+//! clutch-fmu: the FMI Co-Simulation layer (2.0, and 3.0 beside it) shared by the
+//! ClutchController and ClutchActuator FMUs.
 //!
 //! - [`layer`]: the state machine, argument checks, logging, FMU-state handling; generic over a
 //!   [`layer::Model`].
 //! - [`models`]: the two bindings, each tying one model crate to its generated variable table.
 //! - [`generated`]: produced by build.rs from `modelDescription/*.xml`.
 //! - [`export_fmi2!`]: emits the `fmi2*` C symbols for one model; each FMU crate (fmus/) calls it once.
+//! - [`fmi3`] and [`export_fmi3!`]: the FMI 3.0 face over the same layer; each FMU crate exports
+//!   both, so one binary serves the 2.0 and the 3.0 archive.
 
 pub mod fmi2;
+pub mod fmi3;
 pub mod layer;
 pub mod models;
 pub mod state_bytes;

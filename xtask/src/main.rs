@@ -1,7 +1,8 @@
 //! Project tasks: `cargo xtask package | demo | test | bench`.
 //!
 //! - `package`: release build of both FMU crates, one deterministic `.fmu` archive each in
-//!   `target/fmu/`, checked with `ldd` (C runtime only) and fmpy's `validate_fmu`.
+//!   `target/fmu/` (FMI 2.0) and in `target/fmu/fmi3/` (FMI 3.0, the same binary, which exports
+//!   both APIs), checked with `ldd` (C runtime only) and fmpy's `validate_fmu`.
 //! - `demo`: package, then co-simulate the clutch sequence through fmpy and write `results/`.
 //! - `test`: every test of the project (cargo tests, the packaged FMUs through the `fmi` importer,
 //!   the fmpy suite, the thumbv7em build and its panic-freedom check).
@@ -63,6 +64,8 @@ struct Fmu {
     package: &'static str,
     identifier: &'static str,
     xml: &'static str,
+    /// The FMI 3.0 modelDescription.xml build.rs derived from the same source.
+    xml3: &'static str,
     generated_doc: fn() -> String,
 }
 
@@ -81,12 +84,14 @@ const FMUS: &[Fmu] = &[
         package: "fmu-controller",
         identifier: "ClutchController",
         xml: clutch_fmu::generated::controller::MODEL_DESCRIPTION,
+        xml3: clutch_fmu::generated::controller::MODEL_DESCRIPTION_FMI3,
         generated_doc: fault_code_table,
     },
     Fmu {
         package: "fmu-actuator",
         identifier: "ClutchActuator",
         xml: clutch_fmu::generated::actuator::MODEL_DESCRIPTION,
+        xml3: clutch_fmu::generated::actuator::MODEL_DESCRIPTION_FMI3,
         generated_doc: String::new,
     },
 ];
@@ -249,7 +254,15 @@ fn package(validate: bool, want_win64: bool) -> Res {
     }
     let out_dir = target.join("fmu");
     std::fs::create_dir_all(&out_dir).map_err(|e| e.to_string())?;
+    let out_dir3 = out_dir.join("fmi3");
+    std::fs::create_dir_all(&out_dir3).map_err(|e| e.to_string())?;
     let py = if validate { Some(python()?) } else { None };
+    let validate_fmu = |fmu_path: &Path| -> Res {
+        let Some(py) = &py else { return Ok(()) };
+        let script = "import sys\nfrom fmpy.validation import validate_fmu\nproblems = validate_fmu(sys.argv[1])\nfor p in problems: print('  problem:', p)\nsys.exit(1 if problems else 0)\n";
+        run(Command::new(py).args(["-c", script]).arg(fmu_path))
+            .map_err(|_| format!("fmpy's validate_fmu reported problems in {}", fmu_path.display()))
+    };
     for f in FMUS {
         let so = target.join("release").join(format!("lib{}.so", f.identifier));
         check_ldd(&so)?;
@@ -267,12 +280,21 @@ fn package(validate: bool, want_win64: bool) -> Res {
         entries.push(("documentation/index.html".to_string(), documentation(f)?.into_bytes(), 0o644));
         let fmu_path = out_dir.join(format!("{}.fmu", f.identifier));
         zip_fmu(&fmu_path, &entries)?;
-        if let Some(py) = &py {
-            let script = "import sys\nfrom fmpy.validation import validate_fmu\nproblems = validate_fmu(sys.argv[1])\nfor p in problems: print('  problem:', p)\nsys.exit(1 if problems else 0)\n";
-            run(Command::new(py).args(["-c", script]).arg(&fmu_path))
-                .map_err(|_| format!("fmpy's validate_fmu reported problems in {}", fmu_path.display()))?;
+        validate_fmu(&fmu_path)?;
+        // FMI 3.0: the same binary and documentation under the 3.0 platform tuples.
+        let mut entries3 = vec![("modelDescription.xml".to_string(), f.xml3.as_bytes().to_vec(), 0o644)];
+        for (name, data, mode) in entries.into_iter().skip(1) {
+            let name = name
+                .replace("binaries/linux64/", "binaries/x86_64-linux/")
+                .replace("binaries/win64/", "binaries/x86_64-windows/");
+            entries3.push((name, data, mode));
         }
-        println!("wrote {} ({} bytes){}", fmu_path.display(), std::fs::metadata(&fmu_path).map(|m| m.len()).unwrap_or(0), if validate { ", validated by fmpy" } else { "" });
+        let fmu3_path = out_dir3.join(format!("{}.fmu", f.identifier));
+        zip_fmu(&fmu3_path, &entries3)?;
+        validate_fmu(&fmu3_path)?;
+        for p in [&fmu_path, &fmu3_path] {
+            println!("wrote {} ({} bytes){}", p.display(), std::fs::metadata(p).map(|m| m.len()).unwrap_or(0), if validate { ", validated by fmpy" } else { "" });
+        }
     }
     // The closed loop as an SSP 1.0 system, for tools that import systems rather than FMUs.
     let ssp_path = out_dir.join("ClutchSystem.ssp");
