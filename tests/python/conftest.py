@@ -11,7 +11,7 @@ _FIGURES: list[tuple[str, str]] = []
 
 
 def pytest_sessionstart(session):
-    missing = [p for p in (cosim.CONTROLLER_FMU, cosim.ACTUATOR_FMU) if not p.exists()]
+    missing = [p for p in (cosim.CONTROLLER_FMU, cosim.ACTUATOR_FMU, *cosim.FMI3_PAIR) if not p.exists()]
     if missing:
         raise pytest.UsageError(f"missing {', '.join(map(str, missing))}: run `cargo xtask package` first")
 

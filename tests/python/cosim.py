@@ -1,4 +1,5 @@
-"""A fixed-step co-simulation master for the ClutchController + ClutchActuator pair (fmpy's FMU2Slave).
+"""A fixed-step co-simulation master for the ClutchController + ClutchActuator pair (fmpy's FMU2Slave,
+or FMU3Slave for the FMI 3.0 archives behind the same calls: CoSimulation(..., fmus=FMI3_PAIR)).
 
 Gauss-Seidel order in each communication step: the controller reads the plant outputs at t and
 steps first (its outputs have no direct feedthrough), then the plant receives the valve commands
@@ -20,11 +21,16 @@ from pathlib import Path
 import numpy as np
 from fmpy import extract, read_model_description, simulate_fmu
 from fmpy.fmi2 import FMU2Slave
+from fmpy.fmi3 import FMU3Slave
 
 ROOT = Path(__file__).resolve().parents[2]
 FMU_DIR = Path(os.environ.get("CARGO_TARGET_DIR", ROOT / "target")) / "fmu"
 CONTROLLER_FMU = FMU_DIR / "ClutchController.fmu"
 ACTUATOR_FMU = FMU_DIR / "ClutchActuator.fmu"
+# The FMI 3.0 archives of the same binaries (cargo xtask package writes both).
+CONTROLLER_FMU3 = FMU_DIR / "fmi3" / "ClutchController.fmu"
+ACTUATOR_FMU3 = FMU_DIR / "fmi3" / "ClutchActuator.fmu"
+FMI3_PAIR = (CONTROLLER_FMU3, ACTUATOR_FMU3)
 
 # The paper's appendix clutch load (eq. 17): what the controller assumes by default.
 NOMINAL_LOAD = {"Kl": 4000.0, "Ll": 500.0, "Ml": 20000.0}
@@ -89,8 +95,45 @@ SEQUENCE_SEGMENTS = [  # (start, end, set point or None for the ramp) for the su
 ]
 
 
+class Slave3:
+    """An FMU3Slave behind the FMU2Slave calls this module makes: the experiment given in
+    setupExperiment is passed on by enterInitializationMode, as FMI 3.0 takes it there."""
+
+    def __init__(self, slave: FMU3Slave):
+        self.s = slave
+        self._experiment = {}
+
+    def setupExperiment(self, tolerance=None, startTime=0.0, stopTime=None):
+        self._experiment = dict(tolerance=tolerance, startTime=startTime, stopTime=stopTime)
+
+    def enterInitializationMode(self):
+        return self.s.enterInitializationMode(**self._experiment)
+
+    def getFMUstate(self):
+        return self.s.getFMUState()
+
+    def setFMUstate(self, state):
+        return self.s.setFMUState(state)
+
+    def freeFMUstate(self, state):
+        return self.s.freeFMUState(state)
+
+    def serializeFMUstate(self, state):
+        return self.s.serializeFMUState(state)
+
+    def deSerializeFMUstate(self, blob):
+        return self.s.deserializeFMUState(blob)
+
+    def __getattr__(self, name):
+        # same name in both versions: instantiate, exitInitializationMode, doStep, setBoolean,
+        # getBoolean, terminate, reset, freeInstance; the typed accessors by their 3.0 names
+        renamed = {"setReal": "setFloat64", "getReal": "getFloat64", "setInteger": "setInt32",
+                   "getInteger": "getInt32"}
+        return getattr(self.s, renamed.get(name, name))
+
+
 class Fmu:
-    """One FMU instance with name-based access."""
+    """One FMU instance with name-based access (FMI 2.0 or 3.0, by the archive's description)."""
 
     def __init__(self, path: Path, name: str, unzipdir: str | None = None):
         self.path = Path(path)
@@ -99,21 +142,23 @@ class Fmu:
         self._own_dir = unzipdir is None
         self.vrs = {v.name: v.valueReference for v in self.md.modelVariables}
         self.types = {v.name: v.type for v in self.md.modelVariables}
-        self.slave = FMU2Slave(
+        kind = Slave3 if self.md.fmiVersion == "3.0" else (lambda s: s)
+        cls = FMU3Slave if self.md.fmiVersion == "3.0" else FMU2Slave
+        self.slave = kind(cls(
             guid=self.md.guid,
             unzipDirectory=self.unzipdir,
             modelIdentifier=self.md.coSimulation.modelIdentifier,
             instanceName=name,
-        )
+        ))
         self.slave.instantiate()
 
     def set(self, **values):
         for name, value in values.items():
             vr = [self.vrs[name]]
             t = self.types[name]
-            if t == "Real":
+            if t in ("Real", "Float64"):
                 self.slave.setReal(vr, [float(value)])
-            elif t == "Integer":
+            elif t in ("Integer", "Int32"):
                 self.slave.setInteger(vr, [int(value)])
             else:
                 self.slave.setBoolean(vr, [bool(value)])
@@ -166,7 +211,7 @@ class CoSimulation:
 
     def __init__(self, reference=clutch_sequence, t_end: float = 3.0, h: float = 1e-3,
                  controller: dict | None = None, plant: dict | None = None,
-                 start_position: float | None = None, sensor=None):
+                 start_position: float | None = None, sensor=None, fmus=None):
         self.reference = reference
         self.sensor = sensor
         self.h = h
@@ -181,8 +226,9 @@ class CoSimulation:
         # gets x1* that far ahead (input position_ref_preview).
         self.preview = float(self.controller.get("ref_preview", 0.0))
         self.ref_ahead = np.array([reference(t + self.preview) for t in self.t]) if self.preview > 0 else None
-        self.ctrl = Fmu(CONTROLLER_FMU, "controller")
-        self.act = Fmu(ACTUATOR_FMU, "actuator")
+        controller_fmu, actuator_fmu = fmus or (CONTROLLER_FMU, ACTUATOR_FMU)
+        self.ctrl = Fmu(controller_fmu, "controller")
+        self.act = Fmu(actuator_fmu, "actuator")
         self.i = 0  # the next communication step to take
         self.cols = {k: np.empty(self.n + 1) for k in ALL_SIGNALS}
 
@@ -524,10 +570,12 @@ def valve_input(rows) -> np.ndarray:
     return np.array([tuple(r) for r in rows], dtype=dtype)
 
 
-def simulate_actuator(valve_rows, stop_time: float, parameters: dict | None = None, step: float = 1e-3):
-    """Runs ClutchActuator alone through fmpy.simulate_fmu; returns fmpy's structured result."""
+def simulate_actuator(valve_rows, stop_time: float, parameters: dict | None = None, step: float = 1e-3,
+                      fmu: Path | None = None):
+    """Runs ClutchActuator (by default the FMI 2.0 archive) alone through fmpy.simulate_fmu;
+    returns fmpy's structured result."""
     return simulate_fmu(
-        str(ACTUATOR_FMU),
+        str(fmu or ACTUATOR_FMU),
         start_values=dict(parameters or {}),
         input=valve_input(valve_rows),
         output=PLANT_SIGNALS,

@@ -1,4 +1,4 @@
-"""fmpy's validator finds no problem in either packaged FMU."""
+"""fmpy's validator finds no problem in any packaged archive (FMI 2.0 and FMI 3.0)."""
 
 import pytest
 from fmpy.validation import validate_fmu
@@ -6,6 +6,7 @@ from fmpy.validation import validate_fmu
 import cosim
 
 
-@pytest.mark.parametrize("fmu", [cosim.CONTROLLER_FMU, cosim.ACTUATOR_FMU], ids=lambda p: p.stem)
+@pytest.mark.parametrize("fmu", [cosim.CONTROLLER_FMU, cosim.ACTUATOR_FMU, *cosim.FMI3_PAIR],
+                         ids=lambda p: f"{p.parent.name}-{p.stem}")
 def test_validate_fmu(fmu):
     assert validate_fmu(str(fmu)) == []
