@@ -20,6 +20,8 @@ command -v x86_64-w64-mingw32-gcc >/dev/null 2>&1 || packages+=(gcc-mingw-w64-x8
 command -v wine64 >/dev/null 2>&1 || command -v wine >/dev/null 2>&1 || packages+=(wine64)
 # valgrind: memcheck of the bad-input harness and of an fmpy co-simulation.
 command -v valgrind >/dev/null 2>&1 || packages+=(valgrind)
+# libtbb12: the Ecos engine of the ecospy wheel (an SSP master of tests/python/test_ssp.py) links it.
+dpkg -s libtbb12 >/dev/null 2>&1 || packages+=(libtbb12)
 # python3-venv: the test venv.
 python3 -c "import ensurepip" >/dev/null 2>&1 || packages+=(python3-venv)
 

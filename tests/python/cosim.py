@@ -345,15 +345,19 @@ class JacobiCoSimulation(CoSimulation):
 
     fmpy_ssp=True also reproduces simulate_ssp's other choices: every connection holds 0 (0.0/False)
     before the first step instead of the initial outputs, no input is set in initialisation mode,
-    setupExperiment gets no stop time, the system input reaches the controller one step late (its
-    connection is copied after the steps too), and time is accumulated (t += h) rather than i*h.
+    setupExperiment gets no stop time, and time is accumulated (t += h) rather than i*h. The set
+    point reaches the controller directly (in ClutchSystem.ssp it is an unconnected input that the
+    master sets).
     ns_time=True passes the communication points as libcosim does: t_i = (integer nanoseconds) / 1e9
     and the step size t_{i+1} - t_i in double (both differ from i*h and h in the last bit at some
-    steps).
+    steps). sum_time=True accumulates time as fmpy and Ecos do, without fmpy's other choices.
+    closed_start=True: the plant's first step sees both valves closed, as in Ecos (it fills the
+    connections before the controller's initialisation has decided its first sample).
     Row i of the recorded signals: the plant at t_i and the command the controller decided in step i.
     """
 
-    def __init__(self, *args, fmpy_ssp: bool = False, ns_time: bool = False, **kwargs):
+    def __init__(self, *args, fmpy_ssp: bool = False, ns_time: bool = False, sum_time: bool = False,
+                 closed_start: bool = False, **kwargs):
         super().__init__(*args, **kwargs)
         if self.ref_ahead is not None:
             # Its step() and the SSP's connections feed x1* only; a preview left at its start
@@ -361,12 +365,14 @@ class JacobiCoSimulation(CoSimulation):
             raise ValueError("JacobiCoSimulation does not feed position_ref_preview; use CoSimulation")
         self.fmpy_ssp = fmpy_ssp
         self.ns_time = ns_time
+        self.sum_time = sum_time or fmpy_ssp
+        self.closed_start = closed_start
         self._time = 0.0
 
     def initialize(self):
         if not self.fmpy_ssp:
             super().initialize()
-            self._valves = tuple(self.ctrl.boolean("valve_supply", "valve_exhaust"))
+            self._valves = (False, False) if self.closed_start else tuple(self.ctrl.boolean("valve_supply", "valve_exhaust"))
         else:
             for f in (self.ctrl, self.act):
                 f.slave.setupExperiment(startTime=0.0)
@@ -376,19 +382,20 @@ class JacobiCoSimulation(CoSimulation):
                 f.slave.enterInitializationMode()
                 f.slave.exitInitializationMode()
             self._valves = (False, False)
-            self._ctrl_in = (0.0, 0.0, 0.0)  # position, pressure, position_ref
+            self._ctrl_in = (0.0, 0.0)  # position, pressure
             self.i = 0
         self._time = 0.0
         return self
 
     def step(self):
         i, h = self.i, self.h
-        t = self._time if self.fmpy_ssp else (i * round(h * 1e9)) / 1e9 if self.ns_time else i * h
+        t = self._time if self.sum_time else (i * round(h * 1e9)) / 1e9 if self.ns_time else i * h
         dt = ((i + 1) * round(h * 1e9)) / 1e9 - t if self.ns_time else h
         if self.fmpy_ssp:
-            pos, pres, ref = self._ctrl_in
+            pos, pres = self._ctrl_in
         else:
-            (pos, pres), ref = self.act.real("position", "pressure"), self.ref[i]
+            pos, pres = self.act.real("position", "pressure")
+        ref = self.ref[i]
         self.ctrl.set(position=pos, pressure=pres, position_ref=ref)
         self.act.set(valve_supply=self._valves[0], valve_exhaust=self._valves[1])
         if self.fmpy_ssp:
@@ -403,7 +410,7 @@ class JacobiCoSimulation(CoSimulation):
             for names, get in ((CONTROLLER_INTS, self.ctrl.integer), (CONTROLLER_BOOLS, self.ctrl.boolean)):
                 for k, v in zip(names, get(*names)):
                     self.cols[k][i] = v
-            self._ctrl_in = (*self.act.real("position", "pressure"), self.reference(t))
+            self._ctrl_in = tuple(self.act.real("position", "pressure"))
         self._valves = tuple(self.ctrl.boolean("valve_supply", "valve_exhaust"))
         self._time = t + h
         self.i = i + 1
@@ -412,10 +419,10 @@ class JacobiCoSimulation(CoSimulation):
 def cosimulate_jacobi(reference=clutch_sequence, t_end: float = 3.0, h: float = 1e-3,
                       controller: dict | None = None, plant: dict | None = None,
                       start_position: float | None = None, fmpy_ssp: bool = False,
-                      ns_time: bool = False) -> Result:
+                      ns_time: bool = False, sum_time: bool = False, closed_start: bool = False) -> Result:
     """cosimulate() in Jacobi order (see JacobiCoSimulation)."""
     with JacobiCoSimulation(reference, t_end, h, controller, plant, start_position, fmpy_ssp=fmpy_ssp,
-                            ns_time=ns_time) as sim:
+                            ns_time=ns_time, sum_time=sum_time, closed_start=closed_start) as sim:
         sim.initialize()
         sim.run()
         return sim.result()
