@@ -110,6 +110,19 @@ pub(crate) fn name_of(fmi2_name: &'static str) -> &'static str {
     }
 }
 
+/// A layer message in FMI 3.0 type names: the value-reference messages name the variable types
+/// (crate::layer::unknown_vr), and a 3.0 host knows them as Float64 and Int32.
+pub(crate) fn spell_types(message: String) -> String {
+    if !message.contains(" value reference ") {
+        return message;
+    }
+    message
+        .replace("unknown Real ", "unknown Float64 ")
+        .replace("unknown Integer ", "unknown Int32 ")
+        .replace("is the Real variable", "is the Float64 variable")
+        .replace("is the Integer variable", "is the Int32 variable")
+}
+
 fn st(s: fmi2Status) -> fmi3Status {
     s.into()
 }

@@ -320,6 +320,10 @@ pub(crate) unsafe fn call<M: Model>(
     match catch_unwind(AssertUnwindSafe(|| body(&mut *inst))) {
         Ok(Ok(status)) => status,
         Ok(Err(message)) => {
+            let message = match inst.face {
+                Face::Fmi2 => message,
+                Face::Fmi3 => crate::fmi3::spell_types(message),
+            };
             inst.log.error(&format!("{func}: {message}"));
             inst.core.state = State::Error;
             fmi2Status::Error

@@ -238,8 +238,8 @@ fn corrupted_truncated_foreign_and_garbage_bytes_are_refused() {
 /// survives. Each case runs in a child process (this test binary, running `payload_worker`), so
 /// a case that hangs or crashes is observed and reported instead of taking the test run down.
 ///
-/// Findings that are not standard violations (a step that never returns, fmi2Fatal from a caught
-/// panic) are printed as FINDING lines, not failures; a crash (signal) or an invalid status fails.
+/// A case that hangs (a call not returning within 2 s), returns fmi2Fatal (a caught panic) or
+/// crashes fails the test; all hangs and fatal cases are listed before it fails.
 #[test]
 fn payload_corruption_behind_a_valid_checksum_never_crashes() {
     let (c, p) = (Loaded::new(CONTROLLER), Loaded::new(ACTUATOR));
@@ -333,9 +333,7 @@ fn payload_corruption_behind_a_valid_checksum_never_crashes() {
         ));
     }
     println!("{}", rows.join("\n"));
-    for f in &findings {
-        println!("FINDING: {f}");
-    }
+    assert!(findings.is_empty(), "corrupted states that hung or were fatal:\n{}", findings.join("\n"));
 }
 
 /// (byte position, new value) of the payload corruption cases, in a fixed order: the new value

@@ -1,0 +1,318 @@
+//! The FMI 3.0 entry points of the packaged 3.0 archives under a hostile host, through the raw C
+//! symbols: NULL pointers, calls in the wrong state, unknown and mistyped value references,
+//! mismatched counts, functions of the parts of the standard these FMUs do not offer, and
+//! corrupted or forged FMU states. Every call must return a status (Error where the standard says
+//! the call failed) with a message through the 3.0 logger, never fmi3Fatal, never a crash; and a
+//! state serialised by the 2.0 face must restore through the 3.0 face (one byte format).
+
+#![allow(non_snake_case)] // the fields and locals are the C symbols' names
+
+mod common;
+
+use common::{fix_crc, fmu_path, payload_offset, Loaded, ACTUATOR, CONTROLLER};
+use std::ffi::{c_char, c_void, CStr, CString};
+use std::path::PathBuf;
+use std::sync::Mutex;
+
+type Inst = *mut c_void;
+type St = i32;
+const OK: St = 0;
+const ERROR: St = 3;
+const FATAL: St = 4;
+type Logger = unsafe extern "C" fn(*mut c_void, St, *const c_char, *const c_char);
+
+/// The log lines of one instance: (status, category, message).
+#[derive(Default)]
+struct Sink(Mutex<Vec<(St, String, String)>>);
+
+unsafe extern "C" fn record(env: *mut c_void, status: St, category: *const c_char, message: *const c_char) {
+    let s = |p: *const c_char| if p.is_null() { "<NULL>".into() } else { CStr::from_ptr(p).to_string_lossy().into_owned() };
+    (*(env as *const Sink)).0.lock().unwrap().push((status, s(category), s(message)));
+}
+
+macro_rules! api3 {
+    ($($name:ident : fn($($arg:ty),*) $(-> $ret:ty)?;)*) => {
+        #[allow(non_snake_case)]
+        struct Api {
+            _lib: libloading::Library,
+            $($name: unsafe extern "C" fn($($arg),*) $(-> $ret)?,)*
+        }
+        impl Api {
+            fn load(path: &std::path::Path) -> Api {
+                unsafe {
+                    let lib = libloading::Library::new(path).unwrap();
+                    $(let $name = *lib.get::<unsafe extern "C" fn($($arg),*) $(-> $ret)?>(concat!(stringify!($name), "\0").as_bytes())
+                        .unwrap_or_else(|e| panic!("{} does not export {}: {e}", path.display(), stringify!($name)));)*
+                    Api { _lib: lib, $($name,)* }
+                }
+            }
+        }
+    };
+}
+
+api3! {
+    fmi3InstantiateCoSimulation: fn(*const c_char, *const c_char, *const c_char, u8, u8, u8, u8, *const u32, usize, *mut c_void, Option<Logger>, *const c_void) -> Inst;
+    fmi3InstantiateModelExchange: fn(*const c_char, *const c_char, *const c_char, u8, u8, *mut c_void, Option<Logger>) -> Inst;
+    fmi3FreeInstance: fn(Inst);
+    fmi3EnterInitializationMode: fn(Inst, u8, f64, f64, u8, f64) -> St;
+    fmi3ExitInitializationMode: fn(Inst) -> St;
+    fmi3EnterEventMode: fn(Inst) -> St;
+    fmi3Reset: fn(Inst) -> St;
+    fmi3GetFloat64: fn(Inst, *const u32, usize, *mut f64, usize) -> St;
+    fmi3SetFloat64: fn(Inst, *const u32, usize, *const f64, usize) -> St;
+    fmi3SetBoolean: fn(Inst, *const u32, usize, *const u8, usize) -> St;
+    fmi3GetBoolean: fn(Inst, *const u32, usize, *mut u8, usize) -> St;
+    fmi3GetInt8: fn(Inst, *const u32, usize, *mut i8, usize) -> St;
+    fmi3DoStep: fn(Inst, f64, f64, u8, *mut u8, *mut u8, *mut u8, *mut f64) -> St;
+    fmi3GetFMUState: fn(Inst, *mut *mut c_void) -> St;
+    fmi3SetFMUState: fn(Inst, *mut c_void) -> St;
+    fmi3FreeFMUState: fn(Inst, *mut *mut c_void) -> St;
+    fmi3SerializedFMUStateSize: fn(Inst, *mut c_void, *mut usize) -> St;
+    fmi3SerializeFMUState: fn(Inst, *mut c_void, *mut u8, usize) -> St;
+    fmi3DeserializeFMUState: fn(Inst, *const u8, usize, *mut *mut c_void) -> St;
+    fmi3SetDebugLogging: fn(Inst, u8, usize, *const *const c_char) -> St;
+}
+
+struct Fmu {
+    api: Api,
+    token: String,
+    _dir: tempfile::TempDir,
+}
+
+fn load(id: &str) -> Fmu {
+    let path: PathBuf = fmu_path(&format!("fmi3/{id}"));
+    let dir = tempfile::tempdir().unwrap();
+    zip::ZipArchive::new(std::fs::File::open(&path).unwrap()).unwrap().extract(dir.path()).unwrap();
+    let xml = std::fs::read_to_string(dir.path().join("modelDescription.xml")).unwrap();
+    let key = "instantiationToken=\"";
+    let at = xml.find(key).unwrap() + key.len();
+    let token = xml[at..at + xml[at..].find('"').unwrap()].to_string();
+    let api = Api::load(&dir.path().join("binaries/x86_64-linux").join(format!("{id}.so")));
+    Fmu { api, token, _dir: dir }
+}
+
+/// One instance with its log; freed on drop.
+struct I<'a> {
+    f: &'a Fmu,
+    c: Inst,
+    log: Box<Sink>,
+}
+
+impl Drop for I<'_> {
+    fn drop(&mut self) {
+        unsafe { (self.f.api.fmi3FreeInstance)(self.c) }
+    }
+}
+
+impl<'a> I<'a> {
+    fn new(f: &'a Fmu) -> I<'a> {
+        let log = Box::new(Sink::default());
+        let (name, token) = (CString::new("hostile").unwrap(), CString::new(f.token.as_str()).unwrap());
+        let env = &*log as *const Sink as *mut c_void;
+        let c = unsafe {
+            (f.api.fmi3InstantiateCoSimulation)(name.as_ptr(), token.as_ptr(), std::ptr::null(), 0, 1, 0, 0, std::ptr::null(), 0, env, Some(record), std::ptr::null())
+        };
+        assert!(!c.is_null());
+        I { f, c, log }
+    }
+    fn init(&self) {
+        unsafe {
+            assert_eq!((self.f.api.fmi3EnterInitializationMode)(self.c, 0, 0.0, 0.0, 0, 0.0), OK);
+            assert_eq!((self.f.api.fmi3ExitInitializationMode)(self.c), OK);
+        }
+    }
+    fn step(&self, t: f64, h: f64) -> St {
+        let (mut a, mut b, mut c, mut last) = (7u8, 7u8, 7u8, -1.0);
+        let st = unsafe { (self.f.api.fmi3DoStep)(self.c, t, h, 1, &mut a, &mut b, &mut c, &mut last) };
+        if st == OK {
+            assert_eq!((a, b, c, last), (0, 0, 0, t + h));
+        }
+        st
+    }
+    fn get(&self, vrs: &[u32]) -> (St, Vec<f64>) {
+        let mut v = vec![f64::NAN; vrs.len()];
+        let st = unsafe { (self.f.api.fmi3GetFloat64)(self.c, vrs.as_ptr(), vrs.len(), v.as_mut_ptr(), v.len()) };
+        (st, v)
+    }
+    /// The last message, which must be an error naming `func` and containing `what`.
+    fn refused(&self, st: St, func: &str, what: &str) {
+        assert_eq!(st, ERROR, "{func}: {what}");
+        let log = self.log.0.lock().unwrap();
+        let (s, cat, msg) = log.last().cloned().unwrap_or_default();
+        assert_eq!((s, cat.as_str()), (ERROR, "logStatusError"), "{msg}");
+        assert!(msg.starts_with(func) && msg.contains(what), "expected {func}: ...{what}..., got {msg}");
+    }
+    fn state_bytes(&self) -> Vec<u8> {
+        let api = &self.f.api;
+        let mut s = std::ptr::null_mut();
+        let mut n = 0;
+        unsafe {
+            assert_eq!((api.fmi3GetFMUState)(self.c, &mut s), OK);
+            assert_eq!((api.fmi3SerializedFMUStateSize)(self.c, s, &mut n), OK);
+            let mut b = vec![0u8; n];
+            assert_eq!((api.fmi3SerializeFMUState)(self.c, s, b.as_mut_ptr(), n), OK);
+            assert_eq!((api.fmi3FreeFMUState)(self.c, &mut s), OK);
+            b
+        }
+    }
+}
+
+#[test]
+fn instantiation_refuses_what_it_cannot_serve() {
+    let f = load(ACTUATOR);
+    let log = Box::new(Sink::default());
+    let env = &*log as *const Sink as *mut c_void;
+    let name = CString::new("x").unwrap();
+    let good = CString::new(f.token.as_str()).unwrap();
+    let wrong = CString::new("{00000000-0000-0000-0000-000000000000}").unwrap();
+    let empty = CString::new("  ").unwrap();
+    let api = &f.api;
+    let cs = |name: *const c_char, token: *const c_char, event_mode: u8, logger: Option<Logger>| unsafe {
+        (api.fmi3InstantiateCoSimulation)(name, token, std::ptr::null(), 0, 0, event_mode, 0, std::ptr::null(), 0, env, logger, std::ptr::null())
+    };
+    for (what, c) in [
+        ("NULL name", cs(std::ptr::null(), good.as_ptr(), 0, Some(record))),
+        ("blank name", cs(empty.as_ptr(), good.as_ptr(), 0, Some(record))),
+        ("NULL token", cs(name.as_ptr(), std::ptr::null(), 0, Some(record))),
+        ("wrong token", cs(name.as_ptr(), wrong.as_ptr(), 0, Some(record))),
+        ("event mode", cs(name.as_ptr(), good.as_ptr(), 1, Some(record))),
+        ("NULL logger", cs(name.as_ptr(), good.as_ptr(), 0, None)),
+        ("Model Exchange", unsafe { (api.fmi3InstantiateModelExchange)(name.as_ptr(), good.as_ptr(), std::ptr::null(), 0, 0, env, Some(record)) }),
+    ] {
+        assert!(c.is_null(), "{what}: instantiated");
+    }
+    let log = log.0.lock().unwrap();
+    let msgs: Vec<&str> = log.iter().map(|(_, _, m)| m.as_str()).collect();
+    assert_eq!(log.len(), 6, "one error line per refusal with a logger: {msgs:?}");
+    assert!(log.iter().all(|(s, _, _)| *s == ERROR));
+    for part in ["instanceName", "instantiationToken", "instantiationToken mismatch", "hasEventMode", "Co-Simulation only"] {
+        assert!(msgs.iter().any(|m| m.contains(part)), "no message about {part}: {msgs:?}");
+    }
+    assert!(msgs.iter().all(|m| m.starts_with("fmi3Instantiate")), "{msgs:?}");
+}
+
+#[test]
+fn wrong_states_null_pointers_and_bad_references_are_errors() {
+    let f = load(CONTROLLER);
+    let api = &f.api;
+    unsafe {
+        // No instance at all: a status, nothing to log to.
+        assert_eq!((api.fmi3DoStep)(std::ptr::null_mut(), 0.0, 1e-3, 0, std::ptr::null_mut(), std::ptr::null_mut(), std::ptr::null_mut(), std::ptr::null_mut()), ERROR);
+        (api.fmi3FreeInstance)(std::ptr::null_mut());
+    }
+    let i = I::new(&f);
+    // Wrong state: a getter and a step before initialisation.
+    i.refused(i.get(&[1]).0, "fmi3GetFloat64", "illegal call sequence");
+    unsafe { assert_eq!((api.fmi3Reset)(i.c), OK) };
+    i.refused(i.step(0.0, 1e-3), "fmi3DoStep", "illegal call sequence");
+    unsafe { assert_eq!((api.fmi3Reset)(i.c), OK) };
+    i.init();
+    let (vr_ref, vr_valve) = (1u32, 200u32); // position_ref (Float64), valve_supply (Boolean)
+    let v = std::cell::RefCell::new([0.0f64; 2]);
+    let b = std::cell::RefCell::new([9u8; 1]);
+    type Call<'x> = Box<dyn Fn() -> St + 'x>;
+    let cases: Vec<(&str, Call, &str)> = vec![
+        ("fmi3GetFloat64", Box::new(|| unsafe { (api.fmi3GetFloat64)(i.c, std::ptr::null(), 1, v.borrow_mut().as_mut_ptr(), 1) }), "NULL"),
+        ("fmi3GetFloat64", Box::new(|| unsafe { (api.fmi3GetFloat64)(i.c, &vr_ref, 1, std::ptr::null_mut(), 1) }), "NULL"),
+        ("fmi3GetFloat64", Box::new(|| unsafe { (api.fmi3GetFloat64)(i.c, &vr_ref, 1, v.borrow_mut().as_mut_ptr(), 2) }), "nValues = 2"),
+        ("fmi3GetFloat64", Box::new(|| unsafe { (api.fmi3GetFloat64)(i.c, &9999, 1, v.borrow_mut().as_mut_ptr(), 1) }), "unknown Float64 value reference 9999"),
+        ("fmi3GetFloat64", Box::new(|| unsafe { (api.fmi3GetFloat64)(i.c, &vr_valve, 1, v.borrow_mut().as_mut_ptr(), 1) }), "Boolean variable valve_supply"),
+        ("fmi3SetBoolean", Box::new(|| unsafe { (api.fmi3SetBoolean)(i.c, &vr_valve, 1, b.borrow().as_ptr(), 1) }), "output"),
+        ("fmi3SetFloat64", Box::new(|| unsafe { (api.fmi3SetFloat64)(i.c, &vr_ref, 1, &f64::NAN, 1) }), "NaN"),
+        ("fmi3GetInt8", Box::new(|| unsafe { (api.fmi3GetInt8)(i.c, &vr_ref, 1, b.borrow_mut().as_mut_ptr().cast(), 1) }), "unknown Int8 value reference 1"),
+        ("fmi3DoStep", Box::new(|| unsafe { (api.fmi3DoStep)(i.c, 0.0, 1e-3, 0, std::ptr::null_mut(), std::ptr::null_mut(), std::ptr::null_mut(), std::ptr::null_mut()) }), "NULL"),
+        ("fmi3GetFMUState", Box::new(|| unsafe { (api.fmi3GetFMUState)(i.c, std::ptr::null_mut()) }), "NULL"),
+        ("fmi3SetFMUState", Box::new(|| unsafe { (api.fmi3SetFMUState)(i.c, std::ptr::null_mut()) }), "not a state of this instance"),
+        ("fmi3SetDebugLogging", Box::new(|| unsafe { (api.fmi3SetDebugLogging)(i.c, 1, 2, std::ptr::null()) }), "NULL"),
+        ("fmi3EnterEventMode", Box::new(|| unsafe { (api.fmi3EnterEventMode)(i.c) }), "no event mode"),
+    ];
+    for (func, call, what) in cases {
+        i.refused(call(), func, what);
+        // An error leaves the instance in the Error state: reset, initialise again, continue.
+        unsafe { assert_eq!((api.fmi3Reset)(i.c), OK) };
+        i.init();
+    }
+    // Zero values of an absent type is a valid empty call; a Boolean byte other than 0/1 is true.
+    unsafe {
+        assert_eq!((api.fmi3GetInt8)(i.c, std::ptr::null(), 0, std::ptr::null_mut(), 0), OK);
+        let mut out = [7u8];
+        assert_eq!((api.fmi3GetBoolean)(i.c, &vr_valve, 1, out.as_mut_ptr(), 1), OK);
+        assert!(out[0] <= 1);
+    }
+    assert_eq!(i.step(0.0, 1e-3), OK);
+    assert!(i.log.0.lock().unwrap().iter().all(|(s, _, _)| *s != FATAL));
+}
+
+#[test]
+fn corrupted_and_foreign_states_never_fatal_and_2_0_states_restore() {
+    // outputs to compare: controller flow_cmd, velocity_est; actuator position, velocity, pressure
+    for (id, outputs) in [(CONTROLLER, &[10u32, 13][..]), (ACTUATOR, &[1, 2, 3][..])] {
+        let f = load(id);
+        let api = &f.api;
+        let i = I::new(&f);
+        i.init();
+        let set_point = 0.02f64;
+        if id == CONTROLLER {
+            unsafe { assert_eq!((api.fmi3SetFloat64)(i.c, &1, 1, &set_point, 1), OK) };
+        }
+        for k in 0..20 {
+            assert_eq!(i.step(k as f64 * 1e-3, 1e-3), OK);
+        }
+        let good = i.state_bytes();
+        let after = |inst: &I| {
+            assert_eq!(inst.step(0.02, 1e-3), OK);
+            inst.get(outputs).1.iter().map(|x| x.to_bits()).collect::<Vec<_>>()
+        };
+        // The reference continuation.
+        let expected = after(&i);
+        // Every deserialisation below is into a fresh instance and must end with a status.
+        let try_bytes = |b: &[u8]| -> St {
+            let fresh = I::new(&f);
+            let mut s = std::ptr::null_mut();
+            let st = unsafe { (api.fmi3DeserializeFMUState)(fresh.c, b.as_ptr(), b.len(), &mut s) };
+            assert_ne!(st, FATAL, "{id}: deserialise returned fatal: {:?}", fresh.log.0.lock().unwrap().last());
+            if st == OK {
+                unsafe { assert_eq!((api.fmi3SetFMUState)(fresh.c, s), OK) };
+                let st2 = fresh.step(0.02, 1e-3);
+                assert_ne!(st2, FATAL, "{id}: a step after a forged state returned fatal");
+            }
+            st
+        };
+        // Truncated, envelope bytes flipped (CRC catches them), garbage.
+        assert_eq!(try_bytes(&good[..good.len() - 1]), ERROR);
+        assert_eq!(try_bytes(&[0u8; 64]), ERROR);
+        for pos in (0..good.len()).step_by(good.len() / 16 + 1) {
+            let mut b = good.clone();
+            b[pos] ^= 0x5a;
+            assert_eq!(try_bytes(&b), ERROR, "{id}: byte {pos} flipped");
+        }
+        // Payload bytes changed behind a recomputed CRC: refused or accepted, never fatal.
+        let off = payload_offset(&good);
+        for pos in (off..good.len() - 4).step_by((good.len() - off) / 24 + 1) {
+            let mut b = good.clone();
+            b[pos] = 0xff;
+            fix_crc(&mut b);
+            try_bytes(&b);
+        }
+        // The same run through the FMI 2.0 face (the 2.0 archive): its state bytes are the 3.0
+        // face's, byte for byte, and continue identically here.
+        let l2 = Loaded::new(id);
+        let i2 = l2.inst("fmi2");
+        i2.must("setup", i2.setup(0.0, None));
+        i2.must("enter", i2.enter_init());
+        i2.must("exit", i2.exit_init());
+        if id == CONTROLLER {
+            i2.must("set", i2.set_real(&[1], &[set_point]));
+        }
+        for k in 0..20 {
+            i2.must("step", i2.do_step(k as f64 * 1e-3, 1e-3));
+        }
+        let bytes2 = i2.serialize(i2.get_state());
+        assert_eq!(bytes2, good, "{id}: the 2.0 and 3.0 faces serialise the same state differently");
+        let fresh = I::new(&f);
+        let mut s = std::ptr::null_mut();
+        assert_eq!(unsafe { (api.fmi3DeserializeFMUState)(fresh.c, bytes2.as_ptr(), bytes2.len(), &mut s) }, OK);
+        unsafe { assert_eq!((api.fmi3SetFMUState)(fresh.c, s), OK) };
+        assert_eq!(after(&fresh), expected, "{id}: a 2.0 state continued differently in 3.0");
+    }
+}
