@@ -17,6 +17,8 @@ The set point controller.position_ref is an unconnected input (a connection from
 connector stops libcosim and Ecos; see xtask/src/ssp.rs). Each master drives it its own way:
 fmpy only as a constant (parameter_set, before initialisation); libcosim with its override
 manipulator, Ecos with set_real, both between steps (docs/ssp.md).
+
+Last, Ecos runs the FMU pairs themselves, FMI 2.0 and FMI 3.0 (Ecos loads both versions).
 """
 
 from __future__ import annotations
@@ -268,3 +270,46 @@ def test_the_bound_sets_reach_the_fmus(ssp, tmp_path):
     assert sim.get_integer("controller::law") == 1
     sim.terminate()
     sim.free()
+
+
+# ------------------------------------------------------------------------------------------------
+# Ecos on the FMUs themselves (no SSP): the FMI 2.0 pair and the FMI 3.0 pair
+
+
+def run_ecos_pair(fmus, reference=REFERENCE, t_end=T_END) -> dict:
+    from ecospy import EcosLib, EcosSimulation, EcosSimulationStructure
+
+    EcosLib.set_log_level("warn")
+    ss = EcosSimulationStructure()
+    ss.add_model("controller", str(fmus[0]))
+    ss.add_model("actuator", str(fmus[1]))
+    for s in ("position", "pressure"):
+        ss.make_real_connection(f"actuator::{s}", f"controller::{s}")
+    for s in ("valve_supply", "valve_exhaust"):
+        ss.make_bool_connection(f"controller::{s}", f"actuator::{s}")
+    sim = EcosSimulation(structure=ss, step_size=H)
+    sim.init()
+    n = int(round(t_end / H))
+    out = {k: np.empty(n) for k in (*PLANT_OUT, "valve_supply", "valve_exhaust")}
+    for k in range(n):
+        sim.set_real("controller::position_ref", reference(k * H))
+        sim.step()
+        for s in PLANT_OUT:
+            out[s][k] = sim.get_real(f"actuator::{s}")
+        for s in ("valve_supply", "valve_exhaust"):
+            out[s][k] = sim.get_bool(f"controller::{s}")
+    sim.terminate()
+    sim.free()
+    return out
+
+
+def test_ecos_runs_the_fmi2_and_the_fmi3_pair(figures):
+    n = int(round(T_END / H))
+    jac = cosim.cosimulate_jacobi(REFERENCE, T_END, H, sum_time=True, closed_start=True)
+    r2 = run_ecos_pair((cosim.CONTROLLER_FMU, cosim.ACTUATOR_FMU))
+    assert_equals_jacobi(r2, jac, n)
+    r3 = run_ecos_pair(cosim.FMI3_PAIR)
+    for k in r2:
+        assert r3[k].tobytes() == r2[k].tobytes(), k
+    figures(f"Ecos, FMI 2.0 pair and FMI 3.0 pair, 10 -> 18 mm at 50 ms: {n} steps, bit for bit the Jacobi loop "
+            f"and each other")
