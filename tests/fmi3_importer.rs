@@ -1,0 +1,169 @@
+//! The FMI 3.0 archives through the independent `fmi` importer (its fmi3 feature): it parses the
+//! shipped 3.0 modelDescription.xml with its own schema types, loads the binary from
+//! binaries/x86_64-linux and calls it as an FMI 3.0 master would. The closed loop it runs must
+//! equal, bit for bit, the same loop through its FMI 2.0 importer on the 2.0 archives.
+//!
+//! fmi-schema 0.8 (the importer's parser) refuses two things of the FMI 3.0 schema that our
+//! descriptions use: it spells the BaseUnit attribute `K` in lower case, and it knows no `unit`
+//! attribute on Float64. The test checks that these are the reasons it refuses the packaged
+//! archive, and runs a copy with `K` lowered and the units dropped (metadata only: the binary,
+//! the token and every value reference stay as packaged).
+
+mod common;
+
+use common::{ModelDescription, ACTUATOR, CONTROLLER};
+use fmi::fmi2::import::Fmi2Import;
+use fmi::fmi2::instance::{CoSimulation as _, Common as _};
+use fmi::fmi3::import::Fmi3Import;
+use fmi::fmi3::{CoSimulation as _, Common as _, Fmi3Model, GetSet as _};
+use fmi::traits::FmiImport;
+
+const H: f64 = 1e-3;
+const N: u32 = 400;
+
+fn reference(t: f64) -> f64 {
+    if t < 0.05 - 1e-9 {
+        0.010
+    } else {
+        0.016
+    }
+}
+
+/// Value references by name, from the 2.0 description (the same in both versions: test_fmi3.py).
+fn vr(md: &ModelDescription, name: &str) -> u32 {
+    md.vr(name)
+}
+
+fn md2(imp: &Fmi2Import) -> ModelDescription {
+    ModelDescription::parse(&std::fs::read_to_string(imp.archive_path().join("modelDescription.xml")).unwrap())
+}
+
+/// (plant position_true, controller flow_cmd) per step, as bits.
+type Trace = Vec<(u64, u64)>;
+
+fn loop_fmi2() -> Trace {
+    let ci = fmi::import::from_path::<Fmi2Import>(&common::fmu_path(CONTROLLER)).unwrap();
+    let pi = fmi::import::from_path::<Fmi2Import>(&common::fmu_path(ACTUATOR)).unwrap();
+    let (cmd, pmd) = (md2(&ci), md2(&pi));
+    let mut c = ci.instantiate_cs("controller", false, true).unwrap();
+    let mut p = pi.instantiate_cs("actuator", false, true).unwrap();
+    let (c_ref, c_pos, c_pres, c_sup, c_exh, c_flow) = (vr(&cmd, "position_ref"), vr(&cmd, "position"), vr(&cmd, "pressure"), vr(&cmd, "valve_supply"), vr(&cmd, "valve_exhaust"), vr(&cmd, "flow_cmd"));
+    let (p_pos, p_pres, p_true, p_sup, p_exh) = (vr(&pmd, "position"), vr(&pmd, "pressure"), vr(&pmd, "position_true"), vr(&pmd, "valve_supply"), vr(&pmd, "valve_exhaust"));
+    c.setup_experiment(None, 0.0, None).unwrap();
+    p.setup_experiment(None, 0.0, None).unwrap();
+    c.enter_initialization_mode().unwrap();
+    p.enter_initialization_mode().unwrap();
+    c.exit_initialization_mode().unwrap();
+    p.exit_initialization_mode().unwrap();
+    let mut trace = vec![];
+    for i in 0..N {
+        let t = f64::from(i) * H;
+        let mut y = [0.0; 3];
+        p.get_real(&[p_pos, p_pres, p_true], &mut y).unwrap();
+        c.set_real(&[c_pos, c_pres, c_ref], &[y[0], y[1], reference(t)]).unwrap();
+        c.do_step(t, H, true).unwrap();
+        let mut v = [0; 2];
+        c.get_boolean(&[c_sup, c_exh], &mut v).unwrap();
+        let mut w = [0.0];
+        c.get_real(&[c_flow], &mut w).unwrap();
+        p.set_boolean(&[p_sup, p_exh], &v).unwrap();
+        p.do_step(t, H, true).unwrap();
+        trace.push((y[2].to_bits(), w[0].to_bits()));
+    }
+    trace
+}
+
+/// The 3.0 archive of `id` as the importer reads it: as packaged if it can, else a copy with
+/// the BaseUnit exponent attribute K lowered (and nothing else changed).
+fn import3(id: &str, dir: &std::path::Path) -> Fmi3Import {
+    use std::io::{Read, Write};
+    let path = common::fmu_path(&format!("fmi3/{id}"));
+    let err = match fmi::import::from_path::<Fmi3Import>(&path) {
+        Ok(imp) => return imp,
+        Err(e) => format!("{e:?}"),
+    };
+    let known = [("BaseUnit", "K"), ("FmiFloat64", "unit")];
+    assert!(known.iter().any(|(e, a)| err.contains(&format!("UnknownField {{ name: \"{e}\", field: \"{a}\" }}"))), "{id}: {err}");
+    let mut zin = zip::ZipArchive::new(std::fs::File::open(&path).unwrap()).unwrap();
+    let copy = dir.join(format!("{id}.fmu"));
+    let mut zout = zip::ZipWriter::new(std::fs::File::create(&copy).unwrap());
+    for i in 0..zin.len() {
+        let mut f = zin.by_index(i).unwrap();
+        let name = f.name().to_string();
+        let mut data = vec![];
+        f.read_to_end(&mut data).unwrap();
+        if name == "modelDescription.xml" {
+            let xml = String::from_utf8(data).unwrap().replace(" K=\"", " k=\"");
+            data = drop_float64_units(&xml).into_bytes();
+        }
+        zout.start_file(name, zip::write::SimpleFileOptions::default()).unwrap();
+        zout.write_all(&data).unwrap();
+    }
+    zout.finish().unwrap();
+    fmi::import::from_path::<Fmi3Import>(&copy).unwrap_or_else(|e| panic!("{id}: {e:?}"))
+}
+
+/// `xml` without the unit attributes of its Float64 elements.
+fn drop_float64_units(xml: &str) -> String {
+    xml.lines()
+        .map(|l| {
+            if !l.trim_start().starts_with("<Float64 ") {
+                return l.to_string();
+            }
+            let Some(at) = l.find(" unit=\"") else { return l.to_string() };
+            let end = at + 7 + l[at + 7..].find('"').unwrap() + 1;
+            format!("{}{}", &l[..at], &l[end..])
+        })
+        .collect::<Vec<_>>()
+        .join("\n")
+}
+
+fn loop_fmi3() -> Trace {
+    let dir = tempfile::tempdir().unwrap();
+    let ci = import3(CONTROLLER, dir.path());
+    let pi = import3(ACTUATOR, dir.path());
+    // the importer's own parse of the 3.0 description
+    assert_eq!(ci.model_description().fmi_version, "3.0");
+    let token = &ci.model_description().instantiation_token;
+    assert!(token.starts_with('{') && token.len() == 38, "{token}");
+    let cmd = md2(&fmi::import::from_path::<Fmi2Import>(&common::fmu_path(CONTROLLER)).unwrap());
+    let pmd = md2(&fmi::import::from_path::<Fmi2Import>(&common::fmu_path(ACTUATOR)).unwrap());
+    let mut c = ci.instantiate_cs("controller", false, true, false, false, &[]).unwrap();
+    let mut p = pi.instantiate_cs("actuator", false, true, false, false, &[]).unwrap();
+    let (c_ref, c_pos, c_pres, c_sup, c_exh, c_flow) = (vr(&cmd, "position_ref"), vr(&cmd, "position"), vr(&cmd, "pressure"), vr(&cmd, "valve_supply"), vr(&cmd, "valve_exhaust"), vr(&cmd, "flow_cmd"));
+    let (p_pos, p_pres, p_true, p_sup, p_exh) = (vr(&pmd, "position"), vr(&pmd, "pressure"), vr(&pmd, "position_true"), vr(&pmd, "valve_supply"), vr(&pmd, "valve_exhaust"));
+    c.enter_initialization_mode(None, 0.0, None).unwrap();
+    p.enter_initialization_mode(None, 0.0, None).unwrap();
+    c.exit_initialization_mode().unwrap();
+    p.exit_initialization_mode().unwrap();
+    let mut trace = vec![];
+    for i in 0..N {
+        let t = f64::from(i) * H;
+        let mut y = [0.0; 3];
+        p.get_float64(&[p_pos, p_pres, p_true], &mut y).unwrap();
+        c.set_float64(&[c_pos, c_pres, c_ref], &[y[0], y[1], reference(t)]).unwrap();
+        let (mut ev, mut term, mut early, mut last) = (true, true, true, 0.0);
+        c.do_step(t, H, true, &mut ev, &mut term, &mut early, &mut last).unwrap();
+        assert!(!ev && !term && !early && last == t + H);
+        let mut v = [false; 2];
+        c.get_boolean(&[c_sup, c_exh], &mut v).unwrap();
+        let mut w = [0.0];
+        c.get_float64(&[c_flow], &mut w).unwrap();
+        p.set_boolean(&[p_sup, p_exh], &v).unwrap();
+        p.do_step(t, H, true, &mut ev, &mut term, &mut early, &mut last).unwrap();
+        trace.push((y[2].to_bits(), w[0].to_bits()));
+    }
+    c.terminate().unwrap();
+    p.terminate().unwrap();
+    trace
+}
+
+#[test]
+fn closed_loop_through_the_fmi3_importer_equals_fmi2() {
+    let t3 = loop_fmi3();
+    let t2 = loop_fmi2();
+    assert_eq!(t3, t2);
+    let x_end = f64::from_bits(t3.last().unwrap().0);
+    assert!((x_end - 0.016).abs() < 0.2e-3, "the loop reached the set point: {x_end}");
+    println!("fmi crate: {N} steps of the FMI 3.0 pair equal the FMI 2.0 pair bit for bit; x1 = {x_end}");
+}
