@@ -1,16 +1,18 @@
 //! `cargo xtask memcheck`: the FMU libraries under valgrind's memcheck.
 //!
-//! Two runs against the packaged FMUs (target/fmu, or $CARGO_TARGET_DIR/fmu):
+//! Three runs against the packaged FMUs (target/fmu, or $CARGO_TARGET_DIR/fmu):
 //! 1. the bad-input harness (tests/bad_inputs.rs, its table test `bad_inputs_harness`: every misuse
 //!    of the C API through the raw symbols), built with `cargo test --release --no-run`;
-//! 2. a short fmpy co-simulation of the closed loop (tests/python/cosim.py, 0.3 s) with the venv's
+//! 2. the FMI 3.0 hostile-host tests (tests/fmi3_hostile.rs: the fmi3 entry points misused, and
+//!    corrupted states) against the 3.0 archives, built the same way;
+//! 3. a short fmpy co-simulation of the closed loop (tests/python/cosim.py, 0.3 s) with the venv's
 //!    Python, PYTHONMALLOC=malloc so that valgrind sees Python's allocations.
 //!
 //! Both under `valgrind --tool=memcheck --leak-check=full --errors-for-leak-kinds=definite`. The
 //! log is parsed rather than trusting the exit code: Python, numpy and the dynamic loader have
 //! their own definite leaks and a few errors that are not ours. A record is attributed to us when
 //! its stack mentions one of our libraries or crates (ClutchController, ClutchActuator, clutch_*,
-//! an fmi2* symbol). For the harness, whose every frame is our code or Rust's std, every error and
+//! an fmi2* or fmi3* symbol). For the test binaries, whose every frame is our code or Rust's std, every error and
 //! every definitely lost block counts. The check: zero errors and zero definitely lost bytes that
 //! are ours. Valgrind options `--keep-debuginfo=yes` keeps the symbols of the libraries the
 //! importers unload (dlclose) before the leak check runs.
@@ -22,7 +24,7 @@ use std::process::Command;
 use std::time::Instant;
 
 /// Stack text that makes a valgrind record ours.
-const OURS: &[&str] = &["ClutchController", "ClutchActuator", "clutch_", "fmi2"];
+const OURS: &[&str] = &["ClutchController", "ClutchActuator", "clutch_", "fmi2", "fmi3"];
 
 const VALGRIND_ARGS: &[&str] = &[
     "--tool=memcheck",
@@ -161,19 +163,19 @@ fn valgrind(dir: &Path, prefix: &str, cmd: Command, done: &str) -> Result<(), St
     Ok(())
 }
 
-/// Builds the bad_inputs test binary and returns its path (from cargo's JSON messages).
-fn harness_executable(root: &Path) -> Result<PathBuf, String> {
+/// Builds the test binary of tests/`name`.rs and returns its path (from cargo's JSON messages).
+fn test_executable(root: &Path, name: &str) -> Result<PathBuf, String> {
     let out = super::cargo()
         .current_dir(root)
-        .args(["test", "--release", "--no-run", "--test", "bad_inputs", "--message-format=json"])
+        .args(["test", "--release", "--no-run", "--test", name, "--message-format=json"])
         .output()
         .map_err(|e| format!("cannot run cargo: {e}"))?;
     if !out.status.success() {
-        return Err(format!("building tests/bad_inputs.rs failed:\n{}", String::from_utf8_lossy(&out.stderr)));
+        return Err(format!("building tests/{name}.rs failed:\n{}", String::from_utf8_lossy(&out.stderr)));
     }
     let text = String::from_utf8_lossy(&out.stdout);
     for line in text.lines() {
-        if line.contains("\"reason\":\"compiler-artifact\"") && line.contains("\"name\":\"bad_inputs\"") {
+        if line.contains("\"reason\":\"compiler-artifact\"") && line.contains(&format!("\"name\":\"{name}\"")) {
             if let Some(rest) = line.split("\"executable\":\"").nth(1) {
                 let exe = rest.split('"').next().unwrap_or("");
                 if !exe.is_empty() {
@@ -182,7 +184,7 @@ fn harness_executable(root: &Path) -> Result<PathBuf, String> {
             }
         }
     }
-    Err("cargo did not report the bad_inputs test executable".into())
+    Err(format!("cargo did not report the {name} test executable"))
 }
 
 /// Both FMU libraries were loaded under valgrind (else "nothing of ours" means nothing).
@@ -224,7 +226,7 @@ pub fn memcheck(root: &Path) -> Result<(), String> {
     let mut lines = Vec::new();
 
     // 1. The bad-input harness (the table test only: about a minute under valgrind).
-    let exe = harness_executable(root)?;
+    let exe = test_executable(root, "bad_inputs")?;
     let t0 = Instant::now();
     let mut cmd = Command::new(&exe);
     cmd.current_dir(root).args(["--exact", "bad_inputs_harness", "--test-threads=1"]);
@@ -234,7 +236,18 @@ pub fn memcheck(root: &Path) -> Result<(), String> {
     let r = parse(&log, true);
     lines.push(judge("bad-input harness (tests/bad_inputs.rs, bad_inputs_harness)", &r, t0.elapsed().as_secs_f64(), &mut failures));
 
-    // 2. An fmpy co-simulation of the closed loop.
+    // 2. The FMI 3.0 face misused (all three tests of the file).
+    let exe = test_executable(root, "fmi3_hostile")?;
+    let t0 = Instant::now();
+    let mut cmd = Command::new(&exe);
+    cmd.current_dir(root).args(["--test-threads=1"]);
+    valgrind(&dir, "fmi3_hostile", cmd, "test result: ok. 3 passed")?;
+    let log = logs(&dir, "fmi3_hostile")?;
+    loaded_both(&log, "the FMI 3.0 hostile-host tests")?;
+    let r = parse(&log, true);
+    lines.push(judge("FMI 3.0 hostile host (tests/fmi3_hostile.rs)", &r, t0.elapsed().as_secs_f64(), &mut failures));
+
+    // 3. An fmpy co-simulation of the closed loop.
     let py = super::python()?;
     let script = "import cosim; res = cosim.cosimulate(t_end=0.3); assert len(res.t) == 301; print('cosimulate ok')";
     let t0 = Instant::now();
