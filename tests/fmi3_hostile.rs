@@ -4,6 +4,9 @@
 //! corrupted or forged FMU states. Every call must return a status (Error where the standard says
 //! the call failed) with a message through the 3.0 logger, never fmi3Fatal, never a crash; and a
 //! state serialised by the 2.0 face must restore through the 3.0 face (one byte format).
+//! Last, a seeded fuzzer of random fmi3 call sequences with the same oracles (tests/fuzz.rs is
+//! the deeper one, on the 2.0 face of the same layer; `CLUTCH_FUZZ_SEED` and `CLUTCH_FUZZ_ITERS`
+//! apply to both).
 
 #![allow(non_snake_case)] // the fields and locals are the C symbols' names
 
@@ -63,6 +66,10 @@ api3! {
     fmi3SetBoolean: fn(Inst, *const u32, usize, *const u8, usize) -> St;
     fmi3GetBoolean: fn(Inst, *const u32, usize, *mut u8, usize) -> St;
     fmi3GetInt8: fn(Inst, *const u32, usize, *mut i8, usize) -> St;
+    fmi3GetInt32: fn(Inst, *const u32, usize, *mut i32, usize) -> St;
+    fmi3SetInt32: fn(Inst, *const u32, usize, *const i32, usize) -> St;
+    fmi3Terminate: fn(Inst) -> St;
+    fmi3UpdateDiscreteStates: fn(Inst, *mut u8, *mut u8, *mut u8, *mut u8, *mut u8, *mut f64) -> St;
     fmi3DoStep: fn(Inst, f64, f64, u8, *mut u8, *mut u8, *mut u8, *mut f64) -> St;
     fmi3GetFMUState: fn(Inst, *mut *mut c_void) -> St;
     fmi3SetFMUState: fn(Inst, *mut c_void) -> St;
@@ -315,4 +322,237 @@ fn corrupted_and_foreign_states_never_fatal_and_2_0_states_restore() {
         unsafe { assert_eq!((api.fmi3SetFMUState)(fresh.c, s), OK) };
         assert_eq!(after(&fresh), expected, "{id}: a 2.0 state continued differently in 3.0");
     }
+}
+
+struct Rng(u64);
+
+impl Rng {
+    fn next(&mut self) -> u64 {
+        self.0 = self.0.wrapping_add(0x9e37_79b9_7f4a_7c15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+        z ^ (z >> 31)
+    }
+    fn below(&mut self, n: u64) -> u64 {
+        self.next() % n
+    }
+    fn pick<T: Copy>(&mut self, xs: &[T]) -> T {
+        xs[self.below(xs.len() as u64) as usize]
+    }
+}
+
+fn env_u64(name: &str, default: u64) -> u64 {
+    std::env::var(name).ok().and_then(|v| match v.strip_prefix("0x") {
+        Some(h) => u64::from_str_radix(h, 16).ok(),
+        None => v.parse().ok(),
+    }).unwrap_or(default)
+}
+
+/// The value references of one type in the shipped 3.0 description.
+fn vrs_of(f: &Fmu, ty: &str) -> Vec<u32> {
+    let xml = std::fs::read_to_string(f._dir.path().join("modelDescription.xml")).unwrap();
+    xml.lines()
+        .filter(|l| l.trim_start().starts_with(&format!("<{ty} ")) && !l.contains("causality=\"independent\""))
+        .map(|l| {
+            let at = l.find("valueReference=\"").unwrap() + 16;
+            l[at..at + l[at..].find('"').unwrap()].parse().unwrap()
+        })
+        .collect()
+}
+
+/// Random call sequences over the fmi3 API. Oracles: every status is OK, Warning, Discard or
+/// Error (never Fatal, never anything else); every Error comes with an error line in the log; a
+/// getter that returns OK wrote every value (Booleans 0 or 1); the process survives.
+#[test]
+fn fuzz_fmi3_call_sequences() {
+    let seed = env_u64("CLUTCH_FUZZ_SEED", 0x0f3f_3c17);
+    let sequences = env_u64("CLUTCH_FUZZ_ITERS", 40);
+    let mut calls = 0u64;
+    let mut errors = 0u64;
+    let mut steps = 0u64;
+    for (k, id) in [CONTROLLER, ACTUATOR].into_iter().enumerate() {
+        let f = load(id);
+        let api = &f.api;
+        let (fl, int, bo) = (vrs_of(&f, "Float64"), vrs_of(&f, "Int32"), vrs_of(&f, "Boolean"));
+        let all: Vec<u32> = fl.iter().chain(&int).chain(&bo).copied().chain([0, 9999, u32::MAX]).collect();
+        for seq in 0..sequences * if id == ACTUATOR { 4 } else { 1 } {
+            let mut r = Rng(seed ^ ((k as u64) << 56) ^ seq.wrapping_mul(0x1000_0001));
+            let i = I::new(&f);
+            let mut t = 0.0f64;
+            let mut states: Vec<*mut c_void> = vec![];
+            let mut blobs: Vec<Vec<u8>> = vec![];
+            let n_calls = 20 + r.below(100);
+            // The life cycle the choice leans towards, so that Step Mode is reached: 0
+            // instantiated, 1 initialisation, 2 step mode, 3 error or terminated (reset next).
+            let mut phase = 0;
+            for call in 0..n_calls {
+                let logged = i.log.0.lock().unwrap().len();
+                let vr = [r.pick(&all), r.pick(&all)];
+                let n = r.pick(&[0usize, 1, 1, 1, 2]);
+                let nv = if r.below(10) == 0 { n + 1 } else { n };
+                let null = r.below(12) == 0;
+                let vp = |p: *const u32| if null { std::ptr::null() } else { p };
+                let choice = if r.below(2) == 0 { [0, 1, 2, 14][phase] } else { r.below(16) };
+                let valid = choice == [0, 1, 2, 14][phase] && r.below(4) != 0;
+                let (what, st): (&str, St) = unsafe {
+                    match choice {
+                        0 if valid => ("EnterInitializationMode", (api.fmi3EnterInitializationMode)(i.c, 0, 0.0, 0.0, 0, 0.0)),
+                        2 if valid => ("DoStep", i.step(t, 1e-3)),
+                        14 if valid => ("Reset", (api.fmi3Reset)(i.c)),
+                        0 => {
+                            let start = r.pick(&[0.0, 0.0, 1e-3, -1.0, f64::NAN, 1e9]);
+                            let st = (api.fmi3EnterInitializationMode)(i.c, r.pick(&[0, 1]), 1e-6, start, r.pick(&[0, 1]), start + r.pick(&[1.0, 0.0, -1.0]));
+                            if st == OK {
+                                t = start;
+                            }
+                            ("EnterInitializationMode", st)
+                        }
+                        1 => ("ExitInitializationMode", (api.fmi3ExitInitializationMode)(i.c)),
+                        2 | 3 | 4 => {
+                            let h = r.pick(&[1e-3, 1e-3, 5e-4, 2e-3, 0.01, 0.0, -1e-3, f64::NAN, f64::INFINITY, 1e-300]);
+                            let at = if r.below(8) == 0 { r.pick(&[t + 1.0, -t, f64::NAN]) } else { t };
+                            let (mut a, mut b, mut c, mut last) = (0u8, 0u8, 0u8, 0.0);
+                            let st = if null {
+                                (api.fmi3DoStep)(i.c, at, h, 1, std::ptr::null_mut(), &mut b, &mut c, &mut last)
+                            } else {
+                                (api.fmi3DoStep)(i.c, at, h, 1, &mut a, &mut b, &mut c, &mut last)
+                            };
+                            if st == OK {
+                                t = at + h;
+                                steps += 1;
+                            }
+                            ("DoStep", st)
+                        }
+                        5 => {
+                            const UNWRITTEN: u64 = 0x7ff8_dead_beef_0000;
+                            let mut v = [f64::from_bits(UNWRITTEN); 3];
+                            let st = (api.fmi3GetFloat64)(i.c, vp(vr.as_ptr()), n, v.as_mut_ptr(), nv);
+                            if st == OK {
+                                assert!(v[..n].iter().all(|x| x.to_bits() != UNWRITTEN), "{id}: GetFloat64 OK left a value unwritten");
+                            }
+                            ("GetFloat64", st)
+                        }
+                        6 => {
+                            let x = r.pick(&[0.01, 0.02, 1e5, 0.0, -1.0, f64::NAN, f64::INFINITY, 1e300, 1e-300]);
+                            ("SetFloat64", (api.fmi3SetFloat64)(i.c, vp(vr.as_ptr()), n, [x, x].as_ptr(), nv))
+                        }
+                        7 => {
+                            let mut v = [7u8; 3];
+                            let st = (api.fmi3GetBoolean)(i.c, vp(vr.as_ptr()), n, v.as_mut_ptr(), nv);
+                            if st == OK {
+                                assert!(v[..n].iter().all(|b| *b <= 1), "{id}: GetBoolean gave {v:?}");
+                            }
+                            ("GetBoolean", st)
+                        }
+                        8 => {
+                            let b = [r.pick(&[0u8, 1, 2, 255]); 2];
+                            ("SetBoolean", (api.fmi3SetBoolean)(i.c, vp(vr.as_ptr()), n, b.as_ptr(), nv))
+                        }
+                        9 => {
+                            let x = r.pick(&[0, 1, 3, -1, i32::MAX, i32::MIN]);
+                            if r.below(2) == 0 {
+                                ("SetInt32", (api.fmi3SetInt32)(i.c, vp(vr.as_ptr()), n, [x, x].as_ptr(), nv))
+                            } else {
+                                let mut v = [0i32; 3];
+                                ("GetInt32", (api.fmi3GetInt32)(i.c, vp(vr.as_ptr()), n, v.as_mut_ptr(), nv))
+                            }
+                        }
+                        10 => {
+                            let mut s = if !states.is_empty() && r.below(3) == 0 { r.pick(&states) } else { std::ptr::null_mut() };
+                            let fresh = s.is_null();
+                            let st = (api.fmi3GetFMUState)(i.c, &mut s);
+                            if st == OK && fresh {
+                                states.push(s);
+                            }
+                            ("GetFMUState", st)
+                        }
+                        11 => {
+                            let mut junk = [0u64; 8];
+                            let s = match r.below(4) {
+                                0 => std::ptr::null_mut(),
+                                1 => junk.as_mut_ptr().cast(),
+                                _ if !states.is_empty() => r.pick(&states),
+                                _ => std::ptr::null_mut(),
+                            };
+                            ("SetFMUState", (api.fmi3SetFMUState)(i.c, s))
+                        }
+                        12 if !states.is_empty() => {
+                            let s = r.pick(&states);
+                            let mut size = 0;
+                            let st = (api.fmi3SerializedFMUStateSize)(i.c, s, &mut size);
+                            assert_eq!(st, OK, "{id}: size of a live state");
+                            let mut b = vec![0u8; size];
+                            let st = (api.fmi3SerializeFMUState)(i.c, s, b.as_mut_ptr(), size);
+                            if st == OK {
+                                blobs.push(b);
+                            }
+                            ("SerializeFMUState", st)
+                        }
+                        12 | 13 => {
+                            let mut b = if blobs.is_empty() { vec![0u8; 40] } else { blobs[r.below(blobs.len() as u64) as usize].clone() };
+                            if !b.is_empty() && r.below(3) != 0 {
+                                let pos = r.below(b.len() as u64) as usize;
+                                b[pos] = r.next() as u8;
+                                if r.below(2) == 0 && b.len() > 4 {
+                                    fix_crc(&mut b);
+                                }
+                            }
+                            let mut s = std::ptr::null_mut();
+                            let st = (api.fmi3DeserializeFMUState)(i.c, b.as_ptr(), b.len(), &mut s);
+                            if st == OK {
+                                states.push(s);
+                            }
+                            ("DeserializeFMUState", st)
+                        }
+                        14 => match r.below(4) {
+                            0 => ("Reset", (api.fmi3Reset)(i.c)),
+                            1 => ("Terminate", (api.fmi3Terminate)(i.c)),
+                            2 => {
+                                let cats = [CString::new(r.pick(&["logEvents", "logAll", "nonsense"])).unwrap()];
+                                let ptrs = [cats[0].as_ptr()];
+                                ("SetDebugLogging", (api.fmi3SetDebugLogging)(i.c, r.pick(&[0, 1]), n.min(1), if null { std::ptr::null() } else { ptrs.as_ptr() }))
+                            }
+                            _ => ("EnterEventMode", (api.fmi3EnterEventMode)(i.c)),
+                        },
+                        _ => {
+                            let mut flags = [0u8; 5];
+                            let mut next = 0.0;
+                            let [a, b, c, d, e] = &mut flags;
+                            ("UpdateDiscreteStates", (api.fmi3UpdateDiscreteStates)(i.c, a, b, c, d, e, &mut next))
+                        }
+                    }
+                };
+                calls += 1;
+                phase = match (what, st) {
+                    (_, ERROR) | ("Terminate", OK) => 3,
+                    ("EnterInitializationMode", OK) => 1,
+                    ("ExitInitializationMode", OK) => 2,
+                    ("Reset", OK) => 0,
+                    ("DoStep", OK) => {
+                        if valid {
+                            t += 1e-3;
+                            steps += 1;
+                        }
+                        2
+                    }
+                    _ => phase,
+                };
+                if what == "EnterInitializationMode" && st == OK && valid {
+                    t = 0.0;
+                }
+                assert!((OK..=ERROR).contains(&st), "{id}: sequence {seq} call {call} ({what}): status {st}");
+                if st == ERROR {
+                    errors += 1;
+                    let log = i.log.0.lock().unwrap();
+                    assert!(log[logged..].iter().any(|(s, _, _)| *s == ERROR), "{id}: sequence {seq} call {call} ({what}): fmi3Error without an error message");
+                }
+            }
+            for mut s in states {
+                unsafe { assert_eq!((api.fmi3FreeFMUState)(i.c, &mut s), OK) };
+            }
+        }
+    }
+    println!("fmi3 fuzz (seed {seed:#x}): {calls} calls ({steps} successful steps), {errors} refused with a message, none fatal");
+    assert!(steps > calls / 50, "the sequences hardly reach Step Mode: {steps} steps in {calls} calls");
 }

@@ -236,11 +236,11 @@ pub fn memcheck(root: &Path) -> Result<(), String> {
     let r = parse(&log, true);
     lines.push(judge("bad-input harness (tests/bad_inputs.rs, bad_inputs_harness)", &r, t0.elapsed().as_secs_f64(), &mut failures));
 
-    // 2. The FMI 3.0 face misused (all three tests of the file).
+    // 2. The FMI 3.0 face misused (the file's tests but its fuzzer, which the plain run covers).
     let exe = test_executable(root, "fmi3_hostile")?;
     let t0 = Instant::now();
     let mut cmd = Command::new(&exe);
-    cmd.current_dir(root).args(["--test-threads=1"]);
+    cmd.current_dir(root).args(["--test-threads=1", "--skip", "fuzz"]);
     valgrind(&dir, "fmi3_hostile", cmd, "test result: ok. 3 passed")?;
     let log = logs(&dir, "fmi3_hostile")?;
     loaded_both(&log, "the FMI 3.0 hostile-host tests")?;
