@@ -12,7 +12,7 @@
 //! log is parsed rather than trusting the exit code: Python, numpy and the dynamic loader have
 //! their own definite leaks and a few errors that are not ours. A record is attributed to us when
 //! its stack mentions one of our libraries or crates (ClutchController, ClutchActuator, clutch_*,
-//! an fmi2* or fmi3* symbol). For the test binaries, whose every frame is our code or Rust's std, every error and
+//! an fmi2* symbol). For the test binaries, whose every frame is our code or Rust's std, every error and
 //! every definitely lost block counts. The check: zero errors and zero definitely lost bytes that
 //! are ours. Valgrind options `--keep-debuginfo=yes` keeps the symbols of the libraries the
 //! importers unload (dlclose) before the leak check runs.
@@ -24,7 +24,9 @@ use std::process::Command;
 use std::time::Instant;
 
 /// Stack text that makes a valgrind record ours.
-const OURS: &[&str] = &["ClutchController", "ClutchActuator", "clutch_", "fmi2", "fmi3"];
+/// (Not "fmi3": it would match any path under a folder named after the standard, and the fmi3*
+/// symbols are ours only inside the two libraries, which the first two entries already match.)
+const OURS: &[&str] = &["ClutchController", "ClutchActuator", "clutch_", "fmi2"];
 
 const VALGRIND_ARGS: &[&str] = &[
     "--tool=memcheck",
