@@ -127,6 +127,8 @@ fn st(s: fmi2Status) -> fmi3Status {
     s.into()
 }
 
+// The C call's own twelve arguments; bundling them would only rename them.
+#[allow(clippy::too_many_arguments)]
 pub unsafe fn instantiate_co_simulation<M: Fmi3Model>(
     name: fmi3String,
     token: fmi3String,

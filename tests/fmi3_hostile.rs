@@ -409,7 +409,7 @@ fn fuzz_fmi3_call_sequences() {
                             ("EnterInitializationMode", st)
                         }
                         1 => ("ExitInitializationMode", (api.fmi3ExitInitializationMode)(i.c)),
-                        2 | 3 | 4 => {
+                        2..=4 => {
                             let h = r.pick(&[1e-3, 1e-3, 5e-4, 2e-3, 0.01, 0.0, -1e-3, f64::NAN, f64::INFINITY, 1e-300]);
                             let at = if r.below(8) == 0 { r.pick(&[t + 1.0, -t, f64::NAN]) } else { t };
                             let (mut a, mut b, mut c, mut last) = (0u8, 0u8, 0u8, 0.0);

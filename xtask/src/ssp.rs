@@ -137,9 +137,12 @@ fn type_element(prefix: &str, ty: &str, value: Option<&str>) -> Result<String, S
     })
 }
 
-/// The system structure and each component's parameter set (component, SSV text), checked
-/// against both modelDescriptions.
-fn documents(controller_xml: &str, actuator_xml: &str) -> Result<(String, Vec<(&'static str, String)>), String> {
+/// (component, SSV text) of each component's parameter set.
+type ParameterSets = Vec<(&'static str, String)>;
+
+/// The system structure and each component's parameter set, checked against both
+/// modelDescriptions.
+fn documents(controller_xml: &str, actuator_xml: &str) -> Result<(String, ParameterSets), String> {
     let models = [(CONTROLLER, parse(controller_xml)?), (ACTUATOR, parse(actuator_xml)?)];
     let model = |component: &str| {
         models.iter().find(|((c, _), _)| *c == component).map(|(_, m)| m).ok_or(format!("no component {component}"))
@@ -168,7 +171,8 @@ fn documents(controller_xml: &str, actuator_xml: &str) -> Result<(String, Vec<(&
         let mut parameters = String::new();
         for &(_, name) in BOUND.iter().filter(|(c, _)| c == component) {
             let v = m.get(name).ok_or(format!("{component} has no variable {name}"))?;
-            if v.causality != "parameter" && !(v.causality == "input" && !connected(name)) {
+            let bindable = v.causality == "parameter" || (v.causality == "input" && !connected(name));
+            if !bindable {
                 return Err(format!("{component}.{name} is neither a parameter nor an unconnected input"));
             }
             let start = v.start.as_deref().ok_or(format!("{component}.{name} has no start value"))?;
