@@ -85,8 +85,11 @@ def _check_half_steps():
                 half.initialize()
                 half.run()
                 other = result(half)
+            # Every 1 ms row both runs have, but the last of each (its command repeats the one
+            # before): a t_end off the 1 ms grid ends the two runs at different rows.
+            m = min(len(other.t[::2]), len(res.t)) - 1
             for k in HALF_STEP_COMPARED:
-                assert np.array_equal(other[k][::2], res[k]), f"0.5 ms and 1 ms differ in {k}"
+                assert np.array_equal(other[k][::2][:m], res[k][:m]), f"0.5 ms and 1 ms differ in {k}"
             _HALF_STEP_RUNS.append(1)
         return res
 
