@@ -65,7 +65,7 @@ impl FaultCode {
             FaultCode::PressureInvalid => "pressure is NaN/Inf",
             FaultCode::PositionOutOfRange => "position outside physical range",
             FaultCode::PressureOutOfRange => "pressure outside physical range",
-            FaultCode::Stale => "measurement stale (age > max_age)",
+            FaultCode::Stale => "measurement stale (the firmware's ADC sample older than its max_age; the FMU's samples are always fresh)",
             FaultCode::PressureStuck => "pressure stuck while a valve is open",
             FaultCode::ReferenceInvalid => "reference is NaN/Inf",
             FaultCode::InvalidState => "restored state had an unknown fault code",
