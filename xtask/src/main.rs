@@ -317,6 +317,10 @@ fn demo(args: &[String]) -> Res {
 }
 
 fn test() -> Res {
+    // Every tool the tests need is required: a missing one fails the run instead of skipping a check.
+    win64::available()
+        .and_then(|()| win64::wine().map(drop))
+        .map_err(|e| format!("cargo xtask test needs the win64 toolchain and wine (scripts/setup.sh installs them): {e}"))?;
     // Unit and integration tests of every crate; the integration tests in tests/ load the packaged
     // FMUs, so package first.
     package(true, true)?;
@@ -324,13 +328,12 @@ fn test() -> Res {
     // No memory errors or leaks of ours: the bad-input harness and an fmpy run under valgrind.
     memcheck::memcheck(&root())?;
     // The win64 DLLs under wine against the linux64 .so files, to the last bit.
-    match win64::available().and_then(|()| win64::wine().map(drop)) {
-        Err(e) => eprintln!("skipping the win64 comparison: {e}"),
-        Ok(()) => println!("{}", win64::compare_under_wine(&root(), &target_dir())?),
-    }
+    println!("{}", win64::compare_under_wine(&root(), &target_dir())?);
     // The controller crate as it is built for the ECU: no_std on a Cortex-M4F, no panic path.
     run(cargo().args(["build", "-p", "clutch-control", "--target", "thumbv7em-none-eabihf", "--release"]))?;
     run(Command::new("bash").current_dir(root()).arg("control/check-panic-free.sh"))?;
+    // ... and the checker catches a panic injected into the step.
+    run(Command::new("bash").current_dir(root()).args(["control/check-panic-free.sh", "--self-test"]))?;
     // The firmware's hardware-independent part (task, presets, calibration, trace format) on the host.
     run(pil::ecu_cargo(&root(), &root().join("ecu/target/host")).args(["test", "--lib", "--target", "x86_64-unknown-linux-gnu"]))?;
     // The ECU demo image under QEMU (its runner): 200 periods with a stub ADC, a shorted pressure
