@@ -26,9 +26,10 @@ pub struct Z<R = f64> {
     pub z3: R,
 }
 
-/// The bracket g = fl(x1) − D·k·z1 + A·P0 − M·k·z2 [N] of eqs. 5 and 9.
-fn bracket<R: Real>(c: &Consts<R>, fl_x1: R, z1: R, z2: R) -> R {
-    fl_x1 - c.dk * z1 + c.ap0 - c.mk * z2
+/// The bracket g = fl(x1) − D·k·z1 + A·P0 − M·k·z2 [N] of eqs. 5 and 9, with the products
+/// D·k, A·P0 and M·k given.
+fn bracket<R: Real>(dk: R, ap0: R, mk: R, fl_x1: R, z1: R, z2: R) -> R {
+    fl_x1 - dk * z1 + ap0 - mk * z2
 }
 
 /// z(x) of eq. 5 for the absolute state (x1, x2, x3) and reference x1*.
@@ -48,7 +49,7 @@ pub fn z_fl<R: Real>(p: &Params<R>, x1: R, x2: R, x3: R, x1_ref: R, fl_x1: R) ->
 pub fn z_with<R: Real>(p: &Params<R>, c: &Consts<R>, x1: R, x2: R, x3: R, x1_ref: R, v: R, fl_x1: R) -> Z<R> {
     let z1 = x1 - x1_ref;
     let z2 = x2 + p.k * z1;
-    let z3 = x3 - v / p.A * bracket(c, fl_x1, z1, z2);
+    let z3 = x3 - v / p.A * bracket(c.dk, c.ap0, c.mk, fl_x1, z1, z2);
     Z { z1, z2, z3 }
 }
 
@@ -71,7 +72,8 @@ pub fn a<R: Real>(p: &Params<R>, x1_ref: R, z: &Z<R>) -> R {
         return R::INFINITY;
     }
     let x2 = z2 - p.k * z1;
-    let g = bracket(&Consts::new(p), fl(p, x1), z1, z2);
+    // The three products only: building the eps table evaluates a() some 3·10⁵ times.
+    let g = bracket(p.D * p.k, p.A * p.P0, p.M * p.k, fl(p, x1), z1, z2);
     // z2' = A·z3/(M·V) − k²·z1 − (D/M)·z2 (reading I8).
     let z2dot = p.A * z3 / (p.M * v) - p.k * p.k * z1 - p.D / p.M * z2;
     -p.b * z3 - p.beta1 * p.A * z2 / (p.lambda1 * p.M * v)
