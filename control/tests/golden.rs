@@ -187,23 +187,24 @@ fn configs() -> Vec<(&'static str, Config)> {
 /// controller (it no longer acts with `adaptive` off); the four adaptive runs when
 /// reverse_via_closed and landing_pulse were pruned (docs/experiments/adaptive-mechanisms.md);
 /// `adaptive` when the parametric fit's 3x3 solve became nalgebra's Cholesky (its rounding
-/// differs; the other runs keep their bits).
+/// differs; the other runs keep their bits), and the four adaptive runs again when it became
+/// nalgebra's U·D·Uᵀ (no square roots on the M4F).
 const EXPECTED: &[u64] = &[
-    0xaedcd061c8e23fb9, 0x9aad85cfbc1965f7, 0xa6401043220fa227, 0x974b0c8cf90cd238, 0x270ac671871d197e,
+    0xaedcd061c8e23fb9, 0x21959b7a4e736f13, 0xa6401043220fa227, 0x974b0c8cf90cd238, 0x270ac671871d197e,
     0xda21129233556c40, 0xd4315195a510a8c3, 0xc7c95f24becbbc42, 0x1b8b15b9175661e0, 0x9abf357531c09b45,
     0x991de162b9573bf8, 0x76cf63fea0f2310e, 0x78b3dba56556fd5a, 0xe3138515ec930f40, 0xaedcd061c8e23fb9,
-    0x02072040a4d5558a, 0x6feabcb7e3223539, 0x39e5864769d88d84,
+    0xade698afd78aa990, 0xc840b3f7d988d717, 0x63d1d9fdfce15474,
 ];
 
 /// The f32 controller (the firmware's arithmetic), recorded when the controller became
 /// generic over the float type: later changes to the step must keep these bits too (or say why).
 /// The three Config::adaptive() runs re-recorded with the f64 ones (see above); the four
-/// adaptive runs with nalgebra's Cholesky.
+/// adaptive runs with nalgebra's Cholesky, and again with its U·D·Uᵀ.
 const EXPECTED_F32: &[u64] = &[
-    0x8b9a2817d750672d, 0x2a9aade4e35640c2, 0xa53addbf81c3e823, 0xbbe7c30069143482, 0xf00e0a126b03480d,
+    0x8b9a2817d750672d, 0x0bf7d2c03d3c6b12, 0xa53addbf81c3e823, 0xbbe7c30069143482, 0xf00e0a126b03480d,
     0xffd245c979ca05a5, 0xa55ab96d026ff8cf, 0x4aa763061b8e1d22, 0x1a79d2ad6868f10c, 0xf36296650f6422b4,
     0x471583f5b9cda099, 0xab8f8215cd577cb9, 0x3541f748d8e2fc20, 0x7f2df5b82c9f4b0e, 0x8b9a2817d750672d,
-    0x59d459b97642a754, 0x346d7545e99f8c31, 0x2d0bbc088a36f171,
+    0x6d1e7393f163e075, 0xc63e9a2931ca07f6, 0x60ff6c806c29f557,
 ];
 
 #[test]

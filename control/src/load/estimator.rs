@@ -149,11 +149,11 @@ fn dot<R: Real>(a: &[R; BASIS], b: &[R; BASIS]) -> R {
 }
 
 /// Solve (M + ridge·I)·θ = r for the symmetric 3x3 M (upper triangle 00 01 02 11 12 22) by
-/// nalgebra's Cholesky decomposition; None if it is not positive definite (or not finite).
+/// nalgebra's U·D·Uᵀ factorisation ([`Real::spd_solve3`]); None if it is not positive definite (or not finite).
 fn solve3<R: Real>(m: &[R; 6], r: &[R; BASIS], ridge: R) -> Option<[R; BASIS]> {
     let [m00, m01, m02, m11, m12, m22] = *m;
     let a = [[m00 + ridge, m01, m02], [m01, m11 + ridge, m12], [m02, m12, m22 + ridge]];
-    let t = R::cholesky_solve3(a, *r)?;
+    let t = R::spd_solve3(a, *r)?;
     if t.iter().all(|v| v.is_finite()) {
         Some(t)
     } else {
