@@ -199,12 +199,13 @@ const EXPECTED: &[u64] = &[
 /// The f32 controller (the firmware's arithmetic), recorded when the controller became
 /// generic over the float type: later changes to the step must keep these bits too (or say why).
 /// The three Config::adaptive() runs re-recorded with the f64 ones (see above); the four
-/// adaptive runs with nalgebra's Cholesky, and again with its U·D·Uᵀ.
+/// adaptive runs with nalgebra's Cholesky, and again with its U·D·Uᵀ; `adaptive` and
+/// one more when the basis exponentials came from the load curve's (f64 kept its bits).
 const EXPECTED_F32: &[u64] = &[
-    0x8b9a2817d750672d, 0x0bf7d2c03d3c6b12, 0xa53addbf81c3e823, 0xbbe7c30069143482, 0xf00e0a126b03480d,
+    0x8b9a2817d750672d, 0x43de8a0c0affb59c, 0xa53addbf81c3e823, 0xbbe7c30069143482, 0xf00e0a126b03480d,
     0xffd245c979ca05a5, 0xa55ab96d026ff8cf, 0x4aa763061b8e1d22, 0x1a79d2ad6868f10c, 0xf36296650f6422b4,
     0x471583f5b9cda099, 0xab8f8215cd577cb9, 0x3541f748d8e2fc20, 0x7f2df5b82c9f4b0e, 0x8b9a2817d750672d,
-    0x6d1e7393f163e075, 0xc63e9a2931ca07f6, 0x60ff6c806c29f557,
+    0x930854e1527f2a91, 0xc63e9a2931ca07f6, 0x60ff6c806c29f557,
 ];
 
 #[test]

@@ -34,8 +34,12 @@ pub const KNOTS: usize = 13;
 /// Number of basis functions of the parametric correction.
 pub const BASIS: usize = 3;
 
+/// The two exponential basis functions' rates lie this far either side of the nominal Ll
+/// (relative): the ±30 % load-model error the adaptive controller is built for.
+const BASIS_SPREAD: f64 = 0.3;
+
 /// Rates of the two exponential basis functions, relative to the nominal Ll.
-const BASIS_RATES: [f64; 2] = [0.7, 1.3];
+const BASIS_RATES: [f64; 2] = [1.0 - BASIS_SPREAD, 1.0 + BASIS_SPREAD];
 
 /// Ridge of the parametric fit [samples]: the prior weight toward θ = 0 (the nominal
 /// curve) in every direction. Keeps the 3x3 system solvable from data at a single position
@@ -100,11 +104,18 @@ impl<R: Real> At<R> {
     }
 
     fn basis_e(&mut self, p: &Params<R>) -> [R; 2] {
-        let x = self.x;
-        *self.basis_e.get_or_insert_with(|| {
-            let xc = clamp_stroke(p, x);
-            BASIS_RATES.map(|k| (-(R::of(k) * p.Ll) * xc).exp())
-        })
+        if let Some(e) = self.basis_e {
+            return e;
+        }
+        // e^(−(1 ∓ spread)·Ll·xc) = e^(−Ll·xc)·e^(±spread·Ll·xc): one exponential more than
+        // the load curve's (which the step needs at the same position anyway; one software
+        // exp less per position on the M4F).
+        let xc = clamp_stroke(p, self.x);
+        let e = if xc == self.x { self.load_e(p) } else { model::exp_load(p, xc) };
+        let q = (-(R::of(BASIS_SPREAD) * p.Ll) * xc).exp();
+        let v = [e / q, e * q];
+        self.basis_e = Some(v);
+        v
     }
 
     /// [`basis`] at x.
