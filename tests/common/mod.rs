@@ -121,14 +121,7 @@ pub fn unpack(id: &str) -> Unpacked {
 // ---------------------------------------------------------------------------------------------
 // modelDescription.xml
 
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
-pub enum Ty {
-    Real,
-    Integer,
-    Boolean,
-    String,
-    Enumeration,
-}
+pub use model_description::Type as Ty;
 
 #[derive(Clone, Debug)]
 pub struct VarInfo {
@@ -160,94 +153,40 @@ pub struct ModelDescription {
 }
 
 impl ModelDescription {
+    /// The tests' view of the shared reader's [`model_description::ModelDescription`].
     pub fn parse(xml: &str) -> ModelDescription {
-        use quick_xml::events::Event;
-        let mut md = ModelDescription::default();
-        let mut r = quick_xml::Reader::from_str(xml);
-        let mut section = String::new();
-        let mut pending: Option<Vec<(String, String)>> = None;
-        loop {
-            let ev = r.read_event().expect("modelDescription.xml is well-formed XML");
-            let (e, empty) = match &ev {
-                Event::Start(e) => (e.clone(), false),
-                Event::Empty(e) => (e.clone(), true),
-                Event::End(e) => {
-                    let n = String::from_utf8_lossy(e.name().as_ref()).into_owned();
-                    if n == "ScalarVariable" {
-                        assert!(pending.is_none(), "ScalarVariable without a type element");
-                    }
-                    if ["Outputs", "InitialUnknowns", "Derivatives", "ModelVariables", "LogCategories"].contains(&n.as_str()) {
-                        section.clear();
-                    }
-                    continue;
-                }
-                Event::Eof => break,
-                _ => continue,
-            };
-            let name = String::from_utf8_lossy(e.name().as_ref()).into_owned();
-            let attrs: Vec<(String, String)> = e
-                .attributes()
-                .map(|a| {
-                    let a = a.expect("attribute");
-                    (
-                        String::from_utf8_lossy(a.key.as_ref()).into_owned(),
-                        a.unescape_value().expect("attribute value").into_owned(),
-                    )
+        let md = model_description::ModelDescription::parse(xml).expect("a readable modelDescription.xml");
+        let cs = md.co_simulation.as_ref().expect("a CoSimulation element");
+        let unknowns = |l: &[model_description::Unknown]| l.iter().map(|u| (u.index, u.dependencies.clone())).collect();
+        let number = |v: &model_description::Variable, k: &str| {
+            v.type_attr(k).map(|x| x.parse().unwrap_or_else(|_| panic!("{}: {k} {x:?} is not a number", v.name)))
+        };
+        ModelDescription {
+            guid: md.guid.clone().expect("guid"),
+            model_identifier: cs.model_identifier.clone(),
+            fmi_version: md.fmi_version.clone(),
+            cs_attrs: cs.element.attrs.clone(),
+            log_categories: md.log_categories.clone(),
+            vars: md
+                .variables
+                .iter()
+                .map(|v| VarInfo {
+                    index: v.index,
+                    name: v.name.clone(),
+                    vr: v.value_reference,
+                    ty: v.ty,
+                    causality: v.causality.clone(),
+                    variability: v.variability.clone(),
+                    initial: v.initial.clone(),
+                    start: v.start().map(str::to_string),
+                    min: number(v, "min"),
+                    max: number(v, "max"),
                 })
-                .collect();
-            let get = |k: &str| attrs.iter().find(|(a, _)| a == k).map(|(_, v)| v.clone());
-            match name.as_str() {
-                "fmiModelDescription" => {
-                    md.guid = get("guid").expect("guid");
-                    md.fmi_version = get("fmiVersion").unwrap_or_default();
-                }
-                "CoSimulation" => {
-                    md.model_identifier = get("modelIdentifier").expect("modelIdentifier");
-                    md.cs_attrs = attrs.clone();
-                }
-                "ModelExchange" => panic!("the FMUs are Co-Simulation only"),
-                "LogCategories" | "Outputs" | "InitialUnknowns" | "Derivatives" | "ModelVariables" if !empty => {
-                    section = name.clone()
-                }
-                "Category" if section == "LogCategories" => md.log_categories.push(get("name").expect("name")),
-                "ScalarVariable" => pending = Some(attrs.clone()),
-                "Real" | "Integer" | "Boolean" | "String" | "Enumeration" if pending.is_some() => {
-                    let sv = pending.take().unwrap();
-                    let sget = |k: &str| sv.iter().find(|(a, _)| a == k).map(|(_, v)| v.clone());
-                    let ty = match name.as_str() {
-                        "Real" => Ty::Real,
-                        "Integer" => Ty::Integer,
-                        "Boolean" => Ty::Boolean,
-                        "String" => Ty::String,
-                        _ => Ty::Enumeration,
-                    };
-                    md.vars.push(VarInfo {
-                        index: md.vars.len() + 1,
-                        name: sget("name").expect("name"),
-                        vr: sget("valueReference").expect("valueReference").parse().expect("vr is an integer"),
-                        ty,
-                        causality: sget("causality").unwrap_or_else(|| "local".into()),
-                        variability: sget("variability").unwrap_or_else(|| "continuous".into()),
-                        initial: sget("initial"),
-                        start: get("start"),
-                        min: get("min").map(|v| v.parse().expect("min")),
-                        max: get("max").map(|v| v.parse().expect("max")),
-                    });
-                }
-                "Unknown" => {
-                    let idx: usize = get("index").expect("index").parse().expect("index");
-                    let deps = get("dependencies");
-                    match section.as_str() {
-                        "Outputs" => md.outputs.push((idx, deps)),
-                        "InitialUnknowns" => md.initial_unknowns.push((idx, deps)),
-                        "Derivatives" => md.derivatives += 1,
-                        s => panic!("Unknown element outside a ModelStructure list ({s:?})"),
-                    }
-                }
-                _ => {}
-            }
+                .collect(),
+            outputs: unknowns(&md.outputs),
+            initial_unknowns: unknowns(&md.initial_unknowns),
+            derivatives: md.derivatives.len(),
         }
-        md
     }
 
     pub fn var(&self, name: &str) -> &VarInfo {

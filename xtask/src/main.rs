@@ -142,37 +142,22 @@ fn python() -> Res<PathBuf> {
 fn documentation(fmu: &Fmu) -> Res<String> {
     let prose_path = root().join("modelDescription").join(format!("{}.html", fmu.identifier));
     let prose = std::fs::read_to_string(&prose_path).map_err(|e| format!("{}: {e}", prose_path.display()))?;
+    let md = model_description::ModelDescription::parse(fmu.xml).map_err(|e| format!("{}: {e}", fmu.identifier))?;
     let mut rows = String::new();
-    let mut reader = quick_xml::Reader::from_str(fmu.xml);
-    let mut current: Vec<(String, String)> = vec![];
-    loop {
-        match reader.read_event().map_err(|e| e.to_string())? {
-            quick_xml::events::Event::Start(e) | quick_xml::events::Event::Empty(e) => {
-                let name = String::from_utf8_lossy(e.name().as_ref()).into_owned();
-                let attrs = xml_attrs(&e);
-                if name == "ScalarVariable" {
-                    current = attrs;
-                } else if ["Real", "Integer", "Boolean"].contains(&name.as_str()) && !current.is_empty() {
-                    let get = |list: &[(String, String)], k: &str| {
-                        list.iter().find(|(a, _)| a == k).map(|(_, v)| xml_escape(v)).unwrap_or_default()
-                    };
-                    rows.push_str(&format!(
-                        "<tr><td><code>{}</code></td><td>{}</td><td>{}</td><td>{name}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td></tr>\n",
-                        get(&current, "name"),
-                        get(&current, "valueReference"),
-                        get(&current, "causality"),
-                        get(&attrs, "unit"),
-                        get(&attrs, "start"),
-                        get(&attrs, "min"),
-                        get(&attrs, "max"),
-                        get(&current, "description"),
-                    ));
-                    current.clear();
-                }
-            }
-            quick_xml::events::Event::Eof => break,
-            _ => {}
-        }
+    for v in &md.variables {
+        let t = |k: &str| xml_escape(v.type_attr(k).unwrap_or_default());
+        rows.push_str(&format!(
+            "<tr><td><code>{}</code></td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td></tr>\n",
+            xml_escape(&v.name),
+            v.value_reference,
+            xml_escape(v.element.attr("causality").unwrap_or_default()),
+            v.ty.name(),
+            t("unit"),
+            t("start"),
+            t("min"),
+            t("max"),
+            xml_escape(&v.description),
+        ));
     }
     Ok(format!(
         "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\"><title>{id}</title>\n<style>body{{font-family:sans-serif;max-width:70em;margin:2em auto;line-height:1.4}}table{{border-collapse:collapse}}td,th{{border:1px solid #bbb;padding:2px 6px;font-size:90%;vertical-align:top}}</style></head><body>\n<h1>{id}</h1>\n{prose}\n{generated}<h2>Variables</h2>\n<table><tr><th>name</th><th>vr</th><th>causality</th><th>type</th><th>unit</th><th>start</th><th>min</th><th>max</th><th>meaning</th></tr>\n{rows}</table>\n</body></html>\n",
@@ -181,17 +166,6 @@ fn documentation(fmu: &Fmu) -> Res<String> {
     ))
 }
 
-/// The attributes of an XML element as (name, unescaped value) pairs.
-fn xml_attrs(e: &quick_xml::events::BytesStart) -> Vec<(String, String)> {
-    e.attributes()
-        .filter_map(|a| a.ok())
-        .map(|a| {
-            let k = String::from_utf8_lossy(a.key.as_ref()).into_owned();
-            let v = a.unescape_value().map(|v| v.into_owned()).unwrap_or_default();
-            (k, v)
-        })
-        .collect()
-}
 
 /// Text escaped for an XML or HTML attribute or element.
 fn xml_escape(s: &str) -> String {
@@ -403,16 +377,10 @@ mod tests {
     fn readme_tables_name_every_variable() {
         let readme = std::fs::read_to_string(root().join("README.md")).unwrap();
         for f in FMUS {
-            let mut reader = quick_xml::Reader::from_str(f.xml);
-            loop {
-                match reader.read_event().unwrap() {
-                    quick_xml::events::Event::Start(e) if e.name().as_ref() == b"ScalarVariable" => {
-                        let name = e.try_get_attribute("name").unwrap().unwrap().unescape_value().unwrap().into_owned();
-                        assert!(readme.contains(&format!("| `{name}` |")), "README lacks {} variable {name}", f.identifier);
-                    }
-                    quick_xml::events::Event::Eof => break,
-                    _ => {}
-                }
+            let md = model_description::ModelDescription::parse(f.xml).unwrap();
+            for v in &md.variables {
+                let name = &v.name;
+                assert!(readme.contains(&format!("| `{name}` |")), "README lacks {} variable {name}", f.identifier);
             }
         }
     }

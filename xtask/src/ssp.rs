@@ -25,7 +25,7 @@
 //! interface change that breaks the system fails the packaging instead of the importer.
 
 use std::path::Path;
-use super::{xml_attrs, xml_escape};
+use super::xml_escape;
 
 /// (component name in the SSD, modelIdentifier, which modelDescription).
 const CONTROLLER: (&str, &str) = ("controller", "ClutchController");
@@ -80,50 +80,17 @@ impl Model {
     }
 }
 
-fn get(list: &[(String, String)], k: &str) -> Option<String> {
-    list.iter().find(|(a, _)| a == k).map(|(_, v)| v.clone())
-}
-
 fn parse(xml: &str) -> Result<Model, String> {
-    let mut reader = quick_xml::Reader::from_str(xml);
-    let mut model = Model { vars: vec![], start_time: "0".into(), stop_time: "3".into(), step_size: "0.001".into() };
-    let mut current: Option<Vec<(String, String)>> = None;
-    loop {
-        match reader.read_event().map_err(|e| e.to_string())? {
-            quick_xml::events::Event::Start(e) | quick_xml::events::Event::Empty(e) => {
-                let name = String::from_utf8_lossy(e.name().as_ref()).into_owned();
-                let a = xml_attrs(&e);
-                match name.as_str() {
-                    "ScalarVariable" => current = Some(a),
-                    "Real" | "Integer" | "Boolean" | "String" | "Enumeration" => {
-                        if let Some(sv) = current.take() {
-                            model.vars.push(Var {
-                                name: get(&sv, "name").ok_or("ScalarVariable without name")?,
-                                causality: get(&sv, "causality").unwrap_or_else(|| "local".into()),
-                                ty: name,
-                                start: get(&a, "start"),
-                            });
-                        }
-                    }
-                    "DefaultExperiment" => {
-                        if let Some(v) = get(&a, "startTime") {
-                            model.start_time = v;
-                        }
-                        if let Some(v) = get(&a, "stopTime") {
-                            model.stop_time = v;
-                        }
-                        if let Some(v) = get(&a, "stepSize") {
-                            model.step_size = v;
-                        }
-                    }
-                    _ => {}
-                }
-            }
-            quick_xml::events::Event::Eof => break,
-            _ => {}
-        }
-    }
-    Ok(model)
+    let md = model_description::ModelDescription::parse(xml)?;
+    let vars = md
+        .variables
+        .iter()
+        .map(|v| Var { name: v.name.clone(), causality: v.causality.clone(), ty: v.ty.name().to_string(), start: v.start().map(str::to_string) })
+        .collect();
+    let experiment = |k: &str, default: &str| {
+        md.default_experiment.as_ref().and_then(|e| e.attr(k)).unwrap_or(default).to_string()
+    };
+    Ok(Model { vars, start_time: experiment("startTime", "0"), stop_time: experiment("stopTime", "3"), step_size: experiment("stepSize", "0.001") })
 }
 
 /// ssc/ssv type element for a connector or a parameter value.

@@ -87,73 +87,34 @@ enum Ty {
     Other,
 }
 
-/// What the host needs from a modelDescription.xml, found by plain string search.
+/// What the host needs from a modelDescription.xml.
 struct Description {
     guid: String,
     model_identifier: String,
     vars: HashMap<String, (c_uint, Ty)>,
 }
 
-/// The value of `attr="..."` inside `tag` (the text of one start tag), XML entities left as they are.
-fn attribute<'a>(tag: &'a str, attr: &str) -> Option<&'a str> {
-    let mut rest = tag;
-    let key = format!("{attr}=\"");
-    loop {
-        let i = rest.find(&key)?;
-        // a whole attribute name: preceded by white space
-        let before_ok = rest[..i].chars().last().is_some_and(char::is_whitespace);
-        let after = &rest[i + key.len()..];
-        if before_ok {
-            return after.find('"').map(|j| &after[..j]);
-        }
-        rest = after;
-    }
-}
-
-/// The text of the first start tag `<name ...>` (or `<name .../>`) at or after `from`.
-fn start_tag<'a>(xml: &'a str, name: &str, from: usize) -> Option<(usize, &'a str)> {
-    let pat = format!("<{name}");
-    let mut at = from;
-    loop {
-        let i = at + xml[at..].find(&pat)?;
-        let next = xml[i + pat.len()..].chars().next()?;
-        if next.is_whitespace() || next == '>' || next == '/' {
-            let end = i + xml[i..].find('>')?;
-            return Some((end + 1, &xml[i..end]));
-        }
-        at = i + pat.len();
-    }
-}
-
 fn read_description(dir: &Path) -> Res<Description> {
+    use model_description::Type;
     let path = dir.join("modelDescription.xml");
     let xml = std::fs::read_to_string(&path).map_err(|e| format!("{}: {e}", path.display()))?;
-    let (_, root) = start_tag(&xml, "fmiModelDescription", 0).ok_or(format!("{}: no fmiModelDescription", path.display()))?;
-    let guid = attribute(root, "guid").ok_or(format!("{}: no guid", path.display()))?.to_string();
-    let (_, cs) = start_tag(&xml, "CoSimulation", 0).ok_or(format!("{}: not a Co-Simulation FMU", path.display()))?;
-    let model_identifier = attribute(cs, "modelIdentifier").ok_or(format!("{}: no modelIdentifier", path.display()))?.to_string();
-    let mut vars = HashMap::new();
-    let mut at = 0;
-    while let Some((end, tag)) = start_tag(&xml, "ScalarVariable", at) {
-        let name = attribute(tag, "name").ok_or(format!("{}: a ScalarVariable without name", path.display()))?;
-        let vr: c_uint = attribute(tag, "valueReference")
-            .and_then(|v| v.parse().ok())
-            .ok_or(format!("{}: {name} has no valid valueReference", path.display()))?;
-        // the type element follows the start tag
-        let after = xml[end..].trim_start();
-        let ty = if after.starts_with("<Real") {
-            Ty::Real
-        } else if after.starts_with("<Integer") || after.starts_with("<Enumeration") {
-            Ty::Integer
-        } else if after.starts_with("<Boolean") {
-            Ty::Boolean
-        } else {
-            Ty::Other
-        };
-        vars.insert(name.to_string(), (vr, ty));
-        at = end;
-    }
-    Ok(Description { guid, model_identifier, vars })
+    let md = model_description::ModelDescription::parse(&xml).map_err(|e| format!("{}: {e}", path.display()))?;
+    let guid = md.guid.clone().ok_or(format!("{}: no guid", path.display()))?;
+    let cs = md.co_simulation.as_ref().ok_or(format!("{}: not a Co-Simulation FMU", path.display()))?;
+    let vars = md
+        .variables
+        .iter()
+        .map(|v| {
+            let ty = match v.ty {
+                Type::Real => Ty::Real,
+                Type::Integer | Type::Enumeration => Ty::Integer,
+                Type::Boolean => Ty::Boolean,
+                Type::String => Ty::Other,
+            };
+            (v.name.clone(), (v.value_reference, ty))
+        })
+        .collect();
+    Ok(Description { guid, model_identifier: cs.model_identifier.clone(), vars })
 }
 
 /// The FMI 2.0 functions the host calls, resolved by name.
