@@ -1,4 +1,4 @@
-//! Bad-input harness (issue 7): every way a host can call the FMUs wrongly, through the raw C
+//! Bad-input harness: every way a host can call the FMUs wrongly, through the raw C
 //! symbols. Each case runs on a fresh instance, and its status, the expected status and the
 //! logged message are tabulated (run with `--nocapture` to see the table). A case passes when the
 //! status is the one expected (fmi2Error for every misuse), the message names the problem, every

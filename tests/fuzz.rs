@@ -1,4 +1,4 @@
-//! Fuzzing of the FMI API (issue 7), on stable Rust: a seeded random generator of FMI call
+//! Fuzzing of the FMI API, on stable Rust: a seeded random generator of FMI call
 //! sequences and arguments against the packaged FMUs, through the raw C symbols (tests/common).
 //!
 //! Two fuzzers, each run for both FMUs in a child process (this test binary again, the hidden

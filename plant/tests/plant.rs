@@ -189,7 +189,7 @@ fn mass_balance_against_separately_integrated_flow() {
     println!("mass balance: worst |separately integrated flow - dx3/(R T0)| = {worst:e} of the mass moved ({through:e} kg); the integrator's own mass integral {worst_rounding:e}; {shut_samples} ms with shut valves and x3 constant to the bit");
     assert!(shut_samples > 100, "the pattern must hold the valves shut for a while");
     assert!(worst < 2e-5, "{worst:e}");
-    assert!(worst_rounding < 1e-9);
+    assert!(worst_rounding < 1e-12, "{worst_rounding:e}"); // measured 1.4e-13: the mass integral rides along to rounding
 }
 
 // ------------------------------------------------------------------ venting vs filling
@@ -452,7 +452,10 @@ fn convergence_against_tight_references() {
         let hits = a.iter().filter(|&&x| x == p.stroke || x == 0.0).count();
         println!("{model:?}: max|dx1| against tolerance 1e-12 = {d_tight:e} m (x3 {d3:e} J), against RK4 at 10 us = {d_rk4:e} m; samples on a stop {hits}");
         assert!(hits > 10, "the sequence must hit an end stop");
-        assert!(d_tight < 1e-7 && d_rk4 < 1e-7);
+        // Measured 9.5e-12 m (orifice) and 1.1e-11 m (ideal) against both references; the bound
+        // keeps a margin of about 9x over that, so an accuracy loss shows here long before it
+        // reaches the 1e-7 m the controller could notice.
+        assert!(d_tight < 1e-10 && d_rk4 < 1e-10, "{d_tight:e} {d_rk4:e}");
     }
 }
 
@@ -645,7 +648,8 @@ fn sensor_noise_reproducible_and_quantised() {
         }
         let _ = b.measured_pressure(); // extra calls must not change anything
         c.advance(1e-3).unwrap();
-        assert_eq!(a.measured_pressure(), a.measured_pressure());
+        // The same instant reached by other steps, and read once more, gives the same measurement.
+        assert_eq!(a.measured_pressure().to_bits(), b.measured_pressure().to_bits(), "t = {}", a.time());
         let na = a.measured_pressure() - a.pressure();
         let nb = b.measured_pressure() - b.pressure();
         assert!((na - nb).abs() < 1e-9, "noise must depend only on (seed, k)");
