@@ -19,6 +19,9 @@ FLOW_IDS = {0: "ideal", 1: "orifice"}
 # design (section II of the paper); its figures are printed, not asserted.
 FAST_LAWS = (0, 2)
 SPEED_MARGIN = 1.2
+# Full strokes and the clutch sequence's moves, by flow law: measured at most 1.04x the bound with
+# the ideal valves and 1.02x with the orifice valves (docs/results.md); asserted with 2 % over that.
+MOVE_MARGIN = {0: 1.06, 1: 1.04}
 
 
 def _bound(x_from, x_to, flow_model, load=cosim.NOMINAL_LOAD):
@@ -78,8 +81,8 @@ FULL_STROKE = [(1.0, 24.0), (24.0, 1.0), (0.5, 24.5), (24.5, 0.5)]
 @pytest.mark.parametrize("deact", [2, 3], ids=DEACT_IDS.get)
 @pytest.mark.parametrize("x_from, x_to", FULL_STROKE, ids=lambda v: f"{v:g}mm")
 def test_full_stroke(x_from, x_to, law, deact, flow_model, figures):
-    # Ideal law: within 1.2x |x3*(end) - x3*(start)|/(R*T0*Umax). Orifice law: within 1.2x the time
-    # the plant needs with the right valve held open (retracting takes ~2.4x longer than extending).
+    # Ideal law: against |x3*(end) - x3*(start)|/(R*T0*Umax). Orifice law: against the time the plant
+    # needs with the right valve held open (retracting takes ~2.4x longer than extending).
     x0, x1 = x_from * 1e-3, x_to * 1e-3
     res = cosim.cosimulate(reference=cosim.step_reference(x0, x1, 0.05), t_end=1.0 if flow_model == 0 else 1.8,
                            controller={"law": law, "deactivation": deact}, plant={"flow_model": flow_model})
@@ -89,7 +92,7 @@ def test_full_stroke(x_from, x_to, law, deact, flow_model, figures):
     figures(f"settle {'never' if settle is None else f'{settle * 1e3:.0f} ms ({settle / bound:.2f}x)'}, "
             f"bound {bound * 1e3:.0f} ms")
     if law in FAST_LAWS:
-        assert settle is not None and settle <= SPEED_MARGIN * bound
+        assert settle is not None and settle <= MOVE_MARGIN[flow_model] * bound, f"{settle / bound:.3f}x"
 
 
 # ------------------------------------------------------------------------------------------------
@@ -155,10 +158,10 @@ def test_start_states(x_from, x_to, flow_model, figures):
 @pytest.mark.parametrize("deact", [0, 1, 2, 3], ids=DEACT_IDS.get)
 def test_clutch_sequence(law, deact, flow_model, figures):
     res = cosim.cosimulate(controller={"law": law, "deactivation": deact}, plant={"flow_model": flow_model})
-    figures(_assert_sequence(res, law, deact))
+    figures(_assert_sequence(res, law, deact, MOVE_MARGIN[flow_model]))
 
 
-def _assert_sequence(res, law, deact):
+def _assert_sequence(res, law, deact, margin=SPEED_MARGIN):
     """The clutch-sequence requirements; returns the figures."""
     _assert_physical(res)
     rows = cosim.segment_figures(res)
@@ -170,7 +173,7 @@ def _assert_sequence(res, law, deact):
         for r in rows:
             if r["to"] is not None and abs(r["to"] - r["from"]) > cosim.TOL:
                 bound = max(r["ideal_bound"], r["valve_open_time"])
-                assert r["settle"] is not None and r["settle"] <= SPEED_MARGIN * bound
+                assert r["settle"] is not None and r["settle"] <= margin * bound, f"{r['to'] * 1e3:.0f} mm: {r['settle'] / bound:.3f}x"
         if deact == QUIET_DEACTIVATION:
             # the holds are quiet once settled (the last 0.1 s of every hold)
             for r in rows:
