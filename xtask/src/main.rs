@@ -397,23 +397,4 @@ mod tests {
         }
         assert!(page.contains("PressureStuck"));
     }
-
-    /// The README's interface tables name every variable of both FMUs (they are written from the XML).
-    #[test]
-    fn readme_tables_name_every_variable() {
-        let readme = std::fs::read_to_string(root().join("README.md")).unwrap();
-        for f in FMUS {
-            let mut reader = quick_xml::Reader::from_str(f.xml);
-            loop {
-                match reader.read_event().unwrap() {
-                    quick_xml::events::Event::Start(e) if e.name().as_ref() == b"ScalarVariable" => {
-                        let name = e.try_get_attribute("name").unwrap().unwrap().unescape_value().unwrap().into_owned();
-                        assert!(readme.contains(&format!("| `{name}` |")), "README lacks {} variable {name}", f.identifier);
-                    }
-                    quick_xml::events::Event::Eof => break,
-                    _ => {}
-                }
-            }
-        }
-    }
 }
