@@ -112,3 +112,25 @@ def test_names_in_the_descriptions_exist(fmu):
     unknown = [f"{owner}: {word}" for owner, text in texts for word in SNAKE.findall(text)
                if word not in variables and word not in KNOWN]
     assert not unknown, f"{fmu}.xml descriptions name what is no variable:\n" + "\n".join(unknown)
+
+
+def _anchors(md: Path) -> set[str]:
+    """GitHub's heading anchors of a Markdown file."""
+    text = re.sub(r"^```.*?^```", "", md.read_text(), flags=re.S | re.M)
+    heads = re.findall(r"^#+\s+(.*?)\s*$", text, flags=re.M)
+    return {re.sub(r"[^\w\- ]", "", h.lower()).replace(" ", "-") for h in heads}
+
+
+def test_relative_links_resolve():
+    broken = []
+    for path in markdown_files() + [ROOT / "ecu" / "README.md"]:
+        for target in re.findall(r"\]\(([^)\s]+)\)", path.read_text()):
+            if re.match(r"[a-z]+:", target):
+                continue
+            file, _, anchor = target.partition("#")
+            dest = (path.parent / file).resolve() if file else path
+            if not dest.exists():
+                broken.append(f"{path.relative_to(ROOT)}: {target}")
+            elif anchor and (dest.suffix != ".md" or anchor not in _anchors(dest)):
+                broken.append(f"{path.relative_to(ROOT)}: {target} (no such heading)")
+    assert not broken, "broken links:\n" + "\n".join(broken)
