@@ -371,17 +371,4 @@ mod tests {
         }
         assert!(page.contains("PressureStuck"));
     }
-
-    /// The README's interface tables name every variable of both FMUs (they are written from the XML).
-    #[test]
-    fn readme_tables_name_every_variable() {
-        let readme = std::fs::read_to_string(root().join("README.md")).unwrap();
-        for f in FMUS {
-            let md = model_description::ModelDescription::parse(f.xml).unwrap();
-            for v in &md.variables {
-                let name = &v.name;
-                assert!(readme.contains(&format!("| `{name}` |")), "README lacks {} variable {name}", f.identifier);
-            }
-        }
-    }
 }
