@@ -340,3 +340,25 @@ fn version_and_types_platform() {
         }
     }
 }
+
+/// A communication step longer than Ts is legal (fmi2OK), but the controller holds its inputs over
+/// the step's samples: it says so once per instance, with the number of samples, and not for steps
+/// of at most Ts.
+#[test]
+fn a_step_over_several_samples_is_said_once() {
+    let l = Loaded::new(CONTROLLER);
+    let said = |i: &Inst| i.sink.all().into_iter().filter(|l| l.text.contains("holds its inputs")).collect::<Vec<_>>();
+    let i = initialised(&l, "ts-steps");
+    for k in 0..20 {
+        i.must("doStep 1 ms", i.do_step(k as f64 * 1e-3, 1e-3));
+    }
+    assert!(said(&i).is_empty(), "a 1 ms step is one sample: {:?}", said(&i));
+    let i = initialised(&l, "10ms-steps");
+    for k in 0..5 {
+        i.must("doStep 10 ms", i.do_step(k as f64 * 1e-2, 1e-2));
+    }
+    let lines = said(&i);
+    assert_eq!(lines.len(), 1, "said once: {lines:?}");
+    assert_eq!(lines[0].status, OK);
+    assert!(lines[0].text.contains("for 10 samples"), "{:?}", lines[0].text);
+}

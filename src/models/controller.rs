@@ -168,6 +168,9 @@ pub struct Controller {
     out: Option<cc::Output>,
     /// Index k of the next sample t_k = k*Ts.
     next_sample: i64,
+    /// The host has been told that its communication step holds the inputs over several samples
+    /// (said once per instance; not part of the FMU state).
+    told_held_inputs: bool,
 }
 
 impl Controller {
@@ -238,6 +241,7 @@ impl Model for Controller {
             pristine: None,
             out: None,
             next_sample: 0,
+            told_held_inputs: false,
         })
     }
 
@@ -366,6 +370,20 @@ impl Model for Controller {
             return Err(format!("a step of {h} s is {due:e} controller samples; at most {MAX_SAMPLES_PER_STEP:e} per step"));
         }
         let ctrl = self.ctrl.as_mut().ok_or("the controller was not initialised")?;
+        // The master sets the measurements once per communication step, so a step over several
+        // samples feeds every sample but the first stale values (10 ms steps hold the inputs for
+        // 10 samples, and the loop no longer settles). Legal FMI, so OK, but said once.
+        if due > 1.0 && !self.told_held_inputs {
+            self.told_held_inputs = true;
+            log.event(|| {
+                format!(
+                    "the communication step of {h} s spans {due} samples of Ts = {ts} s: the controller holds its \
+                     inputs (position, pressure, position_ref) for {due} samples, so all but the first see \
+                     measurements up to {:.3} s old; a step of at most Ts gives every sample fresh ones",
+                    (due - 1.0) * ts
+                )
+            });
+        }
         while (self.next_sample as f64) * ts < end {
             let before = self.out.map(|o| (o.mode, o.fault));
             let o = ctrl.step(position, pressure, x1_ref, ahead);
