@@ -116,19 +116,22 @@ fn header(bytes: &[u8], magic: &[u8; 8], path: &Path) -> Result<usize, String> {
     Ok(u32::from_le_bytes([bytes[8], bytes[9], bytes[10], bytes[11]]) as usize)
 }
 
-fn read_trace(path: &Path) -> Result<Vec<Sample>, String> {
+/// The samples of a trace file and its firmware preset code.
+fn read_trace(path: &Path) -> Result<(Vec<Sample>, u32), String> {
     let b = read(path)?;
     let n = header(&b, b"CLTRACE2", path)?;
+    let preset = u32::from_le_bytes(b[12..16].try_into().expect("a 16-byte header"));
     if b.len() != 16 + 40 * n {
         return Err(format!("{}: {} bytes for {n} records", path.display(), b.len()));
     }
     let f = |o: usize| f64::from_le_bytes(b[o..o + 8].try_into().expect("8 bytes"));
-    Ok((0..n)
+    let samples = (0..n)
         .map(|i| {
             let o = 16 + 40 * i;
             Sample { t: f(o), position_ref: f(o + 8), position: f(o + 16), pressure: f(o + 24) }
         })
-        .collect())
+        .collect();
+    Ok((samples, preset))
 }
 
 fn read_decisions(path: &Path, magic: &[u8; 8]) -> Result<Vec<Decision>, String> {
@@ -239,6 +242,11 @@ const BUILDS: [Build; 2] = [
 const STEP_BUDGET: f64 = 10_000.0;
 /// Flash and static RAM budgets [bytes] of the release image `ecu`.
 const FLASH_BUDGET: u64 = 64 * 1024;
+/// Worst-step budgets [instructions] of the f32 build per firmware preset (`clutch_ecu::Preset`
+/// code), tighter than [`STEP_BUDGET`]: what the presets cost now, with a little room, so that a
+/// change that makes the step dearer is noticed and re-budgeted on purpose. The paper's laws
+/// (default preset) and the tuned adaptive controller (measured: 1 260 and 2 930, docs/results.md).
+const PRESET_BUDGETS: &[(u32, &str, f64)] = &[(0, "the paper's laws", 1_300.0), (1, "the adaptive preset", 3_000.0)];
 const RAM_BUDGET: u64 = 8 * 1024;
 
 /// Per build: (mean, max) instructions per step over all traces, and the image sizes.
@@ -281,8 +289,10 @@ pub fn pil(root: &Path, package_first: bool) -> Result<(), String> {
         if f.max >= STEP_BUDGET {
             failures.push(format!("f32 build: worst step {:.0} instructions, budget {STEP_BUDGET:.0}", f.max));
         }
-        if f.flash.is_some_and(|v| v >= FLASH_BUDGET) || f.ram.is_some_and(|v| v >= RAM_BUDGET) {
-            failures.push(format!("f32 build: image {:?} B flash / {:?} B RAM over the budget", f.flash, f.ram));
+        match (f.flash, f.ram) {
+            (Some(flash), Some(ram)) if flash < FLASH_BUDGET && ram < RAM_BUDGET => {}
+            (Some(flash), Some(ram)) => failures.push(format!("f32 build: image {flash} B flash / {ram} B RAM over the budget")),
+            _ => failures.push("f32 build: no image size (neither llvm-size nor size ran): the flash and RAM budgets are unchecked".into()),
         }
     }
     if failures.is_empty() {
@@ -362,7 +372,7 @@ fn pil_build(root: &Path, b: &Build, failures: &mut Vec<String>) -> Result<Figur
             break;
         }
         let case = std::fs::read_to_string(dir.join(format!("case{k}.txt"))).unwrap_or_default();
-        let trace = read_trace(&tpath)?;
+        let (trace, preset) = read_trace(&tpath)?;
         let exp = read_decisions(&dir.join(format!("expected{k}.bin")), b"CLEXPEC2")?;
         let fw = read_decisions(&dir.join(format!("decisions{k}.bin")), b"CLDECID2")?;
         println!("trace {k}: {}", case.trim());
@@ -394,12 +404,21 @@ fn pil_build(root: &Path, b: &Build, failures: &mut Vec<String>) -> Result<Figur
             }
         }
         let st_k = st.iter().find(|m| m.get("trace").map(String::as_str) == Some(&k.to_string()));
+        if st_k.is_none() {
+            failures.push(format!("{}: trace {k}: the firmware printed no STAT line (no step cost measured)", b.name));
+        }
         if let Some(m) = st_k {
             let mean = num(m, "step_ticks_mean_x100")? / 100.0;
             let n = num(m, "steps")?;
             sum += mean * instr_per_tick * n;
             steps += n;
-            max = max.max(num(m, "step_ticks_max")? * instr_per_tick);
+            let worst = num(m, "step_ticks_max")? * instr_per_tick;
+            max = max.max(worst);
+            for (_, what, budget) in PRESET_BUDGETS.iter().filter(|(p, _, _)| *p == preset && b.name == BUILDS[0].name) {
+                if worst > *budget {
+                    failures.push(format!("{} build, trace {k}: worst step of {what} {worst:.0} instructions, budget {budget:.0}", b.name));
+                }
+            }
             println!(
                 "  step on the target: mean {:.0} / min {:.0} / max {:.0} instructions; overruns {}; ECU fault history 0x{:02x}",
                 mean * instr_per_tick,
