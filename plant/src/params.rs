@@ -2,6 +2,7 @@
 //! validation.
 
 use std::fmt;
+use clutch_control::params::{Appendix, APPENDIX};
 
 /// Flow law of the valves.
 #[repr(i32)]
@@ -92,23 +93,24 @@ impl Default for Params {
     /// The paper's appendix values, stroke 25 mm, orifice flow, 1 ms valve dead time, integrator
     /// tolerance 1e-9.
     fn default() -> Self {
+        let Appendix { A, P0, T0, R, M, PS, D, Kl, Ll, Ml, V0, Umax, stroke } = APPENDIX;
         Params {
-            A: 12.3e-3,
-            P0: 1.095e5,
-            T0: 293.0,
-            R: 288.0,
-            M: 10.0,
-            PS: 9.5e5,
-            D: 2000.0,
-            Kl: 4000.0,
-            Ll: 500.0,
-            Ml: 20000.0,
-            V0: 0.148e-3,
-            Umax: 0.003,
-            stroke: 0.025,
+            A,
+            P0,
+            T0,
+            R,
+            M,
+            PS,
+            D,
+            Kl,
+            Ll,
+            Ml,
+            V0,
+            Umax,
+            stroke,
             flow_model: FlowModel::Orifice,
-            supply_capacity: 0.003,
-            exhaust_capacity: 0.003,
+            supply_capacity: Umax,
+            exhaust_capacity: Umax,
             valve_delay: 1e-3,
             valve_open_time: 0.0,
             valve_close_time: 0.0,
