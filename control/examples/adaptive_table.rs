@@ -5,7 +5,7 @@
 #[path = "../tests/plant_sim/mod.rs"]
 mod plant_sim;
 
-use clutch_control::{Config, DeactivationConfig, DeactivationMode, Law, ReferenceConfig};
+use clutch_control::{Config, DeactivationConfig, DeactivationMode, Law};
 use plant_sim::*;
 
 fn main() {
@@ -26,7 +26,7 @@ fn main() {
     }
     cfgs.push(("Adaptive (Combined/PosHyst)".into(), Config::adaptive()));
     // With a 30 ms reference preview: the controller also gets x1* 30 ms ahead (plant_sim::run).
-    cfgs.push(("Adaptive + 30 ms preview".into(), Config { reference: ReferenceConfig { ref_preview: 0.03 }, ..Config::adaptive() }));
+    cfgs.push(("Adaptive + 30 ms preview".into(), Config::adaptive_preview()));
     cfgs.push(("PWM+PID".into(), Config::pwm_pid()));
     let only: Option<String> = std::env::args().nth(1);
     println!("hold values [mm]: 6(0-0.1) 24(0.1-0.8) 16(0.8-1.3) 8(2.3-2.5) 6(2.5-3); second sequence; columns per hold: ss err [mm] / settle [ms] / switches/s over the last 0.2 s / switches/s while holding (from arrival, the move's closing excluded)");

@@ -146,10 +146,25 @@ impl Config {
         Config { adaptive: Switch::on(Adaptive::default()), ..Config::default() }
     }
 
+    /// The adaptive controller with a 30 ms reference preview: the master also feeds x1* 30 ms
+    /// ahead (input `position_ref_preview`), so a ramp's end is seen coming.
+    pub fn adaptive_preview() -> Config {
+        Config { reference: ReferenceConfig { ref_preview: 0.03 }, ..Config::adaptive() }
+    }
+
     /// The PWM + PID baseline with its default tuning.
     pub fn pwm_pid() -> Config {
         Config { law: Law::PwmPid, ..Config::default() }
     }
+
+    /// The presets by name, the one list the firmware (its preset codes are the positions here),
+    /// the examples and, exported by `cargo xtask export` to presets.json, the Python tools use.
+    pub const PRESETS: [(&'static str, fn() -> Config); 4] = [
+        ("paper", Config::paper),
+        ("adaptive", Config::adaptive),
+        ("pwm_pid", Config::pwm_pid),
+        ("adaptive_preview", Config::adaptive_preview),
+    ];
 
     /// The adaptive controller's settings if it acts (on, and with one of the paper's laws).
     pub fn active_adaptive(&self) -> Option<&Adaptive> {

@@ -486,7 +486,7 @@ fn reference_preview_leads_ramps_only() {
 /// step that x1* does not make).
 #[test]
 fn reference_preview_does_not_anticipate_steps() {
-    let cfg = Config { reference: ReferenceConfig { ref_preview: 0.03 }, ..Config::adaptive() }; // 30 samples
+    let cfg = Config::adaptive_preview(); // 30 samples
     let d = RAMP_STEP;
     // Ramp 16 -> 15.6 mm (50 steps), a 10-sample hold, a step to 6 mm (the review's case).
     let x = |k: usize| ramp_then_step(k, 5, 50, 66);
@@ -539,7 +539,7 @@ fn reference_preview_state_restores_mid_ramp() {
 /// the preview 651), and none of the misses in the 8 mm hold after the ramp.
 #[test]
 fn target_with_reference_preview() {
-    let cfg = Config { reference: ReferenceConfig { ref_preview: 0.03 }, ..Config::adaptive() };
+    let cfg = Config::adaptive_preview();
     let (mut ok, mut n, mut at_8mm) = (0, 0, vec![]);
     for seed in 11..=22 {
         for sc in cases() {

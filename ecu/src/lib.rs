@@ -32,7 +32,7 @@ pub mod valves;
 
 pub use clutch_control;
 
-use clutch_control::{Config, ConfigError, Controller, ReferenceConfig};
+use clutch_control::{Config, ConfigError, Controller};
 
 /// The float type the controller computes in on the ECU: f32 (default) or f64 (feature `f64`).
 #[cfg(not(feature = "f64"))]
@@ -61,25 +61,25 @@ pub fn default_controller() -> Result<EcuController, ConfigError> {
 }
 
 /// The controller configurations the firmware carries (a real ECU selects one by calibration
-/// data; the PIL selects it per trace). All share `Params::default()`, hence the one
-/// build-time eps table (checked by a host test).
+/// data; the PIL selects it per trace): [`Config::PRESETS`], whose positions are the codes. All
+/// share `Params::default()`, hence the one build-time eps table (checked by a host test).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 #[repr(u32)]
 pub enum Preset {
-    /// `Config::default()`: the paper's combined law, position deactivation with hysteresis
-    /// (the FMU's start values).
+    /// `paper`: the paper's combined law, position deactivation with hysteresis (the FMU's
+    /// start values).
     Default = 0,
-    /// `Config::adaptive()`: the adaptive controller (the FMU with `adaptive = true`).
+    /// `adaptive`: the adaptive controller (the FMU with `adaptive = true`).
     Adaptive = 1,
-    /// `Config::pwm_pid()`: the PWM + PID baseline (FMU `law` = 3).
+    /// `pwm_pid`: the PWM + PID baseline (FMU `law` = 3).
     PwmPid = 2,
-    /// `Config::adaptive()` with a 30 ms reference preview (`ref_preview = 0.03`; the task's
-    /// `x1_ref_ahead` is then x1* 30 ms ahead; the FMU with `cosim.ADAPTIVE_PREVIEW`).
+    /// `adaptive_preview`: the adaptive controller with a 30 ms reference preview (the task's
+    /// `x1_ref_ahead` is then x1* 30 ms ahead).
     AdaptivePreview = 3,
 }
 
 impl Preset {
-    /// From the code (0, 1, 2).
+    /// From the code (the position in [`Config::PRESETS`]).
     pub fn from_u32(v: u32) -> Option<Preset> {
         match v {
             0 => Some(Preset::Default),
@@ -92,12 +92,7 @@ impl Preset {
 
     /// The configuration.
     pub fn config(self) -> Config {
-        match self {
-            Preset::Default => Config::default(),
-            Preset::Adaptive => Config::adaptive(),
-            Preset::PwmPid => Config::pwm_pid(),
-            Preset::AdaptivePreview => Config { reference: ReferenceConfig { ref_preview: 0.03 }, ..Config::adaptive() },
-        }
+        (Config::PRESETS[self as usize].1)()
     }
 }
 
@@ -152,6 +147,6 @@ mod tests {
             assert_eq!(Preset::from_u32(p as u32), Some(p));
             assert!(controller(p).is_ok());
         }
-        assert_eq!(Preset::from_u32(4), None);
+        assert_eq!(Preset::from_u32(Config::PRESETS.len() as u32), None);
     }
 }

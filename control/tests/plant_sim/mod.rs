@@ -6,36 +6,32 @@
 use clutch_control::{Config, Controller, Measurement, Real};
 use clutch_plant::{Init, Plant};
 
+use clutch_plant::sequence::CLUTCH_SEQUENCE;
+
 /// Length of one clutch sequence [s].
-pub const SEQ: f64 = 3.0;
+pub const SEQ: f64 = CLUTCH_SEQUENCE.duration();
 /// Sample period [s].
 pub const TS: f64 = 1e-3;
 
-/// The clutch sequence [m]: 6 mm until 0.1 s, 24 mm until 0.8 s, 16 mm until 1.3 s,
-/// ramp 16 -> 8 mm until 2.3 s, 8 mm until 2.5 s, 6 mm until 3 s (repeats every 3 s).
+/// The clutch sequence [m] ([`CLUTCH_SEQUENCE`]), repeated every [`SEQ`].
 pub fn reference(t: f64) -> f64 {
-    let t = t % SEQ;
-    let mm = if t < 0.1 {
-        6.0
-    } else if t < 0.8 {
-        24.0
-    } else if t < 1.3 {
-        16.0
-    } else if t < 2.3 {
-        16.0 - 8.0 * (t - 1.3) / 1.0
-    } else if t < 2.5 {
-        8.0
-    } else {
-        6.0
-    };
-    mm * 1e-3
+    CLUTCH_SEQUENCE.repeated(t)
 }
 
 /// Constant segments (holds) of one sequence: (start, end, value) [s, s, m].
-pub const HOLDS: [(f64, f64, f64); 5] =
-    [(0.0, 0.1, 6e-3), (0.1, 0.8, 24e-3), (0.8, 1.3, 16e-3), (2.3, 2.5, 8e-3), (2.5, 3.0, 6e-3)];
+pub fn hold_segments() -> Vec<(f64, f64, f64)> {
+    let mut start = 0.0;
+    let mut out = vec![];
+    for p in CLUTCH_SEQUENCE.pieces {
+        if p.rate == 0.0 {
+            out.push((start, p.until, p.x0));
+        }
+        start = p.until;
+    }
+    out
+}
 
-/// Plant with the sensors and the load scaled by (kl, ll, ml).
+/// Plant with noisy sensors (10 um / 1 kPa RMS, sampled every 1 ms) and the load scaled by (kl, ll, ml).
 pub fn plant_params(scale: [f64; 3], seed: u64) -> clutch_plant::Params {
     let d = clutch_plant::Params::default();
     clutch_plant::Params {
@@ -109,9 +105,9 @@ pub struct HoldMetric {
 /// Metrics of every hold of sequence number `seq` (0-based).
 pub fn holds<R: Real>(tr: &Trace<R>, seq: usize) -> Vec<HoldMetric> {
     let off = seq as f64 * SEQ;
-    HOLDS
-        .iter()
-        .map(|&(a, b, v)| {
+    hold_segments()
+        .into_iter()
+        .map(|(a, b, v)| {
             let ia = ((off + a) / TS).round() as usize;
             let ib = (((off + b) / TS).round() as usize).min(tr.x1.len());
             let i_ss = ib.saturating_sub((0.1 / TS).round() as usize).max(ia);

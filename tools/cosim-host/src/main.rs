@@ -8,13 +8,14 @@
 //! either binary. The GUID, the modelIdentifier and every value reference come from the XML, by
 //! variable name; nothing is hard-coded but the names.
 //!
-//! The closed loop is the one of `tests/python/cosim.py` (Gauss-Seidel: the controller reads the
-//! plant outputs at t and `position_ref(t)` of the clutch sequence and steps first, then the plant
+//! The closed loop is the one of `python/clutchsim/master.py` (Gauss-Seidel: the controller reads the
+//! plant outputs at t and `position_ref(t)` of the clutch sequence (`clutch_plant::sequence`) and steps first, then the plant
 //! receives the valve commands and steps). Every communication point prints one line on stdout:
 //! the step index, every Real as the hex bit pattern of the f64, the Integers and the Booleans, so
 //! two traces are equal exactly when the runs are equal to the last bit. FMU log messages go to
 //! stderr.
 
+use clutch_plant::sequence::reference;
 use libloading::Library;
 use std::collections::HashMap;
 use std::ffi::{c_char, c_int, c_uint, c_void, CStr, CString};
@@ -293,23 +294,6 @@ impl Drop for Fmu {
     }
 }
 
-/// cosim.clutch_sequence: the clutch sequence of the paper's Fig. 2, in our numbers [m].
-fn clutch_sequence(t: f64) -> f64 {
-    if t < 0.1 {
-        0.006
-    } else if t < 0.8 {
-        0.024
-    } else if t < 1.3 {
-        0.016
-    } else if t < 2.3 {
-        0.016 - (t - 1.3) * 0.008
-    } else if t < 2.5 {
-        0.008
-    } else {
-        0.006
-    }
-}
-
 struct Options {
     controller: PathBuf,
     actuator: PathBuf,
@@ -360,7 +344,7 @@ fn run(o: &Options) -> Res {
     }
     // plant parameters: the start position is the reference at t = 0, the load scaled by 1 + e
     let mut names = vec!["position_start"];
-    let mut values = vec![clutch_sequence(0.0)];
+    let mut values = vec![reference(0.0)];
     if o.load_error != 0.0 {
         for &(k, v) in NOMINAL_LOAD {
             names.push(k);
@@ -372,7 +356,7 @@ fn run(o: &Options) -> Res {
         f.check("fmi2EnterInitializationMode", unsafe { (f.api.enter_initialization_mode)(f.c) })?;
     }
     let pp = act.real(&pos_pres)?;
-    ctrl.set_real(&ctrl_in, &[pp[0], pp[1], clutch_sequence(0.0)])?;
+    ctrl.set_real(&ctrl_in, &[pp[0], pp[1], reference(0.0)])?;
     for f in [&act, &ctrl] {
         f.check("fmi2ExitInitializationMode", unsafe { (f.api.exit_initialization_mode)(f.c) })?;
     }
@@ -421,7 +405,7 @@ fn run(o: &Options) -> Res {
     let mut t = 0.0;
     for i in 0..n {
         let pp = act.real(&pos_pres)?;
-        ctrl.set_real(&ctrl_in, &[pp[0], pp[1], clutch_sequence(i as f64 * h)])?;
+        ctrl.set_real(&ctrl_in, &[pp[0], pp[1], reference(i as f64 * h)])?;
         ctrl.check("fmi2DoStep", unsafe { (ctrl.api.do_step)(ctrl.c, t, h, 1) })?;
         record(i, Some(ctrl_part()?))?;
         let valves = ctrl.boolean(&valves_out)?;
