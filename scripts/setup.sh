@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Installs what building and testing clutch-fmu needs on a fresh Debian machine that has Rust
 # (rustup) and Python 3: Debian packages, the Cortex-M4F Rust target. The Python venv (.venv, from
-# tests/python/requirements.txt) is made by `cargo xtask` itself when first needed.
+# tests/python/requirements.txt, with the project's Python package python/clutchsim installed in
+# editable mode) is made by `cargo xtask` itself when first needed.
 # Idempotent: installs only what is missing.
 set -euo pipefail
 

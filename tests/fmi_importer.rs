@@ -32,7 +32,7 @@ struct StepResult {
 }
 
 /// 1 s at 1 ms: the set point is 10 mm until 0.1 s, then `target`. Controller doStep first (it
-/// reads the plant at t), then the plant with the valve commands, as tests/python/cosim.py does.
+/// reads the plant at t), then the plant with the valve commands, as python/clutchsim/master.py does.
 fn closed_loop_step(target: f64) -> StepResult {
     let (ci, cmd) = import(CONTROLLER);
     let (pi, pmd) = import(ACTUATOR);

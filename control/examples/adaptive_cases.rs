@@ -1,43 +1,56 @@
-//! The adaptive controller's spread (the cases of tests/adaptive.rs: 8 corners of the ±30 % box and 3 seeded
-//! draws, plant seed 11): per case and hold of the second sequence, ss error [mm] and
-//! switches/s, with the holds meeting the target (* = miss, w = switch criterion waived: see
-//! tests/adaptive.rs switch_window_unreachable). `--example adaptive_cases [seed]`.
+//! The adaptive controller's spread (the cases of tests/adaptive.rs: 8 corners of the ±30 % box and
+//! 3 seeded draws), one plant seed, as JSON on stdout for the experiment tools
+//! (`python -m clutchsim.experiments.spread`, `...experiments.ablation`):
+//! `--example adaptive_cases [seed]` (default 11). `SET="name=value,..."` overrides flat
+//! parameters of `Config::adaptive()` (see plant_sim::env_overrides).
+//!
+//! Per case and hold of the second sequence: steady-state error [m], switches/s over the last
+//! 0.2 s and while holding (from settling, the move's closing switch excluded), settling time [s],
+//! on target (< 0.2 mm and < 5 switches/s over the last 0.2 s, the switch criterion waived where the
+//! plant cannot make the 16 mm hold's window: tests/adaptive.rs switch_window_unreachable) and on
+//! target while holding (no waiver); per case the plant's valve-open bounds of the moves [s].
 #[path = "../tests/plant_sim/mod.rs"]
 mod plant_sim;
 use clutch_control::Config;
 use plant_sim::*;
+use serde_json::json;
 
 fn main() {
-    let seed: u64 = std::env::args().nth(1).map_or(11, |s| s.parse().unwrap());
+    let seed: u64 = std::env::args().nth(1).map_or(11, |s| s.parse().expect("seed: an integer"));
     let cfg = env_overrides(Config::adaptive());
     let mut cases = corners();
     cases.extend(random_scales(0x5eed_0008, 3));
-    let (mut ok_all, mut n_all, mut worst_e, mut worst_sw) = (0, 0, 0.0f64, 0.0f64);
-    let mut ok_settled = 0;
+    let mut rows = vec![];
     for sc in cases {
-        let h = holds(&run(&cfg, plant_params(sc, seed), 2), 1);
         let pp = plant_params(sc, seed);
+        let h = holds(&run(&cfg, pp.clone(), 2), 1);
         // Hold 2 (16 mm): the switch criterion is waived where the plant cannot get from
         // 23.8 to 16.2 mm in 0.3 s with the exhaust open all the way (tests/adaptive.rs).
         let waive = valve_open_time(&pp, 23.8e-3, 16.2e-3).is_none_or(|t| t > 0.3);
-        let good = |i: usize, m: &HoldMetric| m.ss_err < 0.2e-3 && (m.sw_per_s < 5.0 || (i == 2 && waive));
-        let ok = h.iter().enumerate().filter(|(i, m)| good(*i, m)).count();
-        let cells: Vec<String> = h.iter().enumerate().map(|(i, m)| format!("{:6.3}/{:3.0}{}", m.ss_err * 1e3, m.sw_per_s,
-            if good(i, m) { if i == 2 && waive && m.sw_per_s >= 5.0 { "w" } else { " " } } else { "*" })).collect();
-        let we = h.iter().map(|m| m.ss_err).fold(0.0, f64::max);
-        let ws = h.iter().map(|m| m.sw_per_s).fold(0.0, f64::max);
-        let b = |a: f64, z: f64| valve_open_time(&pp, a, z).map_or("-".into(), |t| format!("{:.0}", t * 1e3));
-        println!("  valve-open bound [ms]: 6->24 {} (0.5 s to the window), 24->16 {} (0.3 s), 8->6 {} (0.3 s)",
-            b(6e-3, 24e-3), b(24e-3, 16e-3), b(8e-3, 6e-3));
-        println!("[{:.3},{:.3},{:.3}] {}/5  worst {:.3} mm {:3.0}/s | {}", sc[0], sc[1], sc[2], ok, we * 1e3, ws, cells.join(" "));
-        // Alternative "while holding" (HoldMetric::sw_settled_per_s, no waiver): reported only.
-        let alt: Vec<String> = h.iter().map(|m| format!("{:.0}{}", m.sw_settled_per_s,
-            if m.ss_err < 0.2e-3 && m.sw_settled_per_s < 5.0 { "" } else { "*" })).collect();
-        ok_settled += h.iter().filter(|m| m.ss_err < 0.2e-3 && m.sw_settled_per_s < 5.0).count();
-        println!("    from settling, move's closing switch excluded [1/s]: {}", alt.join(" "));
-        ok_all += ok; n_all += 5; worst_e = worst_e.max(we); worst_sw = worst_sw.max(ws);
+        let holds: Vec<_> = h
+            .iter()
+            .enumerate()
+            .map(|(i, m)| {
+                let waived = i == 2 && waive && m.sw_per_s >= 5.0;
+                json!({
+                    "value": m.value,
+                    "ss_err": m.ss_err,
+                    "settle": m.settle,
+                    "sw_per_s": m.sw_per_s,
+                    "sw_settled_per_s": m.sw_settled_per_s,
+                    "on_target": m.ss_err < 0.2e-3 && (m.sw_per_s < 5.0 || waived),
+                    "waived": waived,
+                    "on_target_while_holding": m.ss_err < 0.2e-3 && m.sw_settled_per_s < 5.0,
+                })
+            })
+            .collect();
+        let bound = |a: f64, z: f64| valve_open_time(&pp, a, z);
+        rows.push(json!({
+            "scale": sc,
+            "valve_open_bound": {"6->24": bound(6e-3, 24e-3), "24->16": bound(24e-3, 16e-3), "8->6": bound(8e-3, 6e-3)},
+            "holds": holds,
+        }));
     }
-    println!("alternative reading (switches from settling, move's closing excluded, no waiver): {ok_settled}/{n_all}");
-    println!("total {ok_all}/{n_all}, worst {:.3} mm, {:.0}/s", worst_e * 1e3, worst_sw);
+    let out = json!({"seed": seed, "set": std::env::var("SET").unwrap_or_default(), "cases": rows});
+    println!("{}", serde_json::to_string_pretty(&out).expect("JSON"));
 }
-

@@ -389,7 +389,7 @@ fn switch_window_unreachable(pp: &clutch_plant::Params, hold: usize) -> bool {
 
 /// The target over 12 plant seeds (11-22) x 11 cases, 660 holds of the second
 /// sequence: steady-state error below 0.2 mm in every hold, and < 5 switches/s while holding
-/// (`HoldMetric::sw_settled_per_s`, the fmpy suite's `cosim.holding_switch_rate`: from the
+/// (`HoldMetric::sw_settled_per_s`, the fmpy suite's `clutchsim.metrics.holding_switch_rate`: from the
 /// piston's arrival, the move's own closing excluded; no waiver) in at least 650 (651
 /// measured). Most misses are the 8 mm hold, which begins at the last sample of the
 /// 16 -> 8 mm ramp: the ramp-following pulse that is open or opens there is counted as the

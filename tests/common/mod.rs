@@ -625,7 +625,7 @@ impl Drop for Inst<'_> {
 }
 
 // ---------------------------------------------------------------------------------------------
-// The closed loop (same wiring and Gauss-Seidel order as tests/python/cosim.py)
+// The closed loop (same wiring and Gauss-Seidel order as python/clutchsim/master.py)
 
 /// Value references of the wiring, looked up by name in the shipped XML.
 #[derive(Clone, Copy, Debug)]

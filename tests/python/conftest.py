@@ -6,13 +6,14 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-import cosim
+from clutchsim import master
 
 _FIGURES: list[tuple[str, str]] = []
 
 
 def pytest_sessionstart(session):
-    missing = [p for p in (cosim.CONTROLLER_FMU, cosim.ACTUATOR_FMU, *cosim.FMI3_PAIR) if not p.exists()]
+    exports = [master.FMU_DIR / n for n in ("presets.json", "scenarios.json")]
+    missing = [p for p in (master.CONTROLLER_FMU, master.ACTUATOR_FMU, *master.FMI3_PAIR, *exports) if not p.exists()]
     if missing:
         raise pytest.UsageError(f"missing {', '.join(map(str, missing))}: run `cargo xtask package` first")
 
@@ -60,7 +61,7 @@ HALF_STEP_COMPARED = ["valve_supply", "valve_exhaust", "position", "pressure", "
 
 def _check_half_steps():
     """Wraps CoSimulation so that result() of a plain 1 ms run compares it with a 0.5 ms run."""
-    cls = cosim.CoSimulation
+    cls = master.CoSimulation
     init, result = cls.__init__, cls.result
 
     def wrapped_init(self, *args, **kwargs):

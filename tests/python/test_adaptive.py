@@ -3,7 +3,7 @@
 within +/-30 % of the controller's nominal. Two clutch sequences back to back: the first learns
 (the estimate starts at the nominal curve), the holds of the second are measured: steady-state
 error (max |x1 - x1*| of the true position over the last 0.1 s of the hold) and valve switches per
-second while holding (`cosim.holding_switch_rate`: over the last 0.2 s of the hold, but from the
+second while holding (`metrics.holding_switch_rate`: over the last 0.2 s of the hold, but from the
 instant the piston has arrived within 0.2 mm for good, the closing of the valve that made the move
 not counted). With a fixed window of the last 0.2 s instead (`fixed_sw`, reported beside it) the
 16 mm hold's window opens 0.3 s after the 24 -> 16 mm step, and the plant needs 0.30-0.35 s for that
@@ -16,7 +16,7 @@ draws from the box. The paper's combined law (the FMU's defaults) runs the same 
 What is asserted is what the adaptive controller achieves (measured, see the figures): an order
 of magnitude better than the paper's laws, every hold within 0.2 mm, and no loss at the nominal
 load. The issue's full target (every hold < 0.2 mm and < 5 switches/s) is met with the reference
-preview (`cosim.ADAPTIVE_PREVIEW`: the master also feeds x1* 30 ms ahead, input
+preview (`scenarios.ADAPTIVE_PREVIEW`: the master also feeds x1* 30 ms ahead, input
 position_ref_preview), `test_full_target_with_reference_preview`. Without the preview one
 hold misses: the 8 mm hold that begins at the ramp's last sample, where a ramp-following pulse is
 counted as the hold's; `test_full_target` runs that and is marked as an expected failure
@@ -25,69 +25,24 @@ counted as the hold's; `test_full_target` runs that and is marked as an expected
 
 from __future__ import annotations
 
-import itertools
-
 import numpy as np
 import pytest
 
-import cosim
-
-# The holds of the second sequence: (t0, t1, set point); the 0.1 s hold at 6 mm that opens the
-# sequence is the end of the previous sequence's last hold and is not counted.
-HOLDS = [(3.1, 3.8, 0.024), (3.8, 4.3, 0.016), (5.3, 5.5, 0.008), (5.5, 6.0, 0.006)]
-SS_WINDOW = 0.1
-SWITCH_WINDOW = 0.2
-
-
-def _cases():
-    grid = [tuple(c) for c in itertools.product((0.7, 1.0, 1.3), repeat=3)]
-    rng = np.random.default_rng(0x5EED_0008)
-    draws = [tuple(float(v) for v in rng.uniform(0.7, 1.3, 3)) for _ in range(10)]
-    return grid + draws
-
-
-CASES = _cases()
-
-
-def _run(scale, controller, noise_seed=11):
-    load = {k: v * s for (k, v), s in zip(cosim.NOMINAL_LOAD.items(), scale)}
-    plant = {**load, **cosim.NOISY_SENSORS, "noise_seed": noise_seed}
-    return cosim.cosimulate(reference=cosim.clutch_sequences, t_end=6.0, controller=controller, plant=plant)
-
-
-def _holds(res):
-    rows = []
-    h = float(np.median(np.diff(res.t)))
-    for t0, t1, sp in HOLDS:
-        rows.append({
-            "to": sp,
-            "err": cosim.steady_error(res, t0, t1, sp, SS_WINDOW),
-            "sw": cosim.holding_switch_rate(res, t0, t1, sp, SWITCH_WINDOW),
-            "fixed_sw": cosim.holding_switch_rate(res, t0, t1, sp, SWITCH_WINDOW, from_arrival=False),
-            # The hold from its second sample, the first at which the controller sees x1* held
-            # (at the first, x1* has moved: by a step, or by the 8 mm hold's ramp's last step).
-            "held_sw": cosim.holding_switch_rate(res, t0 + h, t1, sp, SWITCH_WINDOW),
-            "settle": cosim.settling_time(res, t0, t1, sp),
-        })
-    return rows
-
-
-def _on_target(r, sw="sw"):
-    """< 0.2 mm and < 5 switches/s by the switch count `sw` ("sw", "fixed_sw" or "held_sw")."""
-    return r["err"] < cosim.TOL and r[sw] < 5.0
+from clutchsim import master, metrics, scenarios
+from clutchsim.experiments.adaptive_spread import CASES, HOLDS, SS_WINDOW, SWITCH_WINDOW, holds, on_target, run_case
 
 
 @pytest.fixture(scope="module")
 def spread():
     """{case: (adaptive holds, paper holds)} over the whole spread (74 co-simulations, ~25 s)."""
-    return {sc: (_holds(_run(sc, cosim.ADAPTIVE)), _holds(_run(sc, {}))) for sc in CASES}
+    return {sc: (holds(run_case(sc, scenarios.ADAPTIVE)), holds(run_case(sc, {}))) for sc in CASES}
 
 
 def _summary(rows_by_case):
     rows = [r for rs in rows_by_case for r in rs]
-    fixed = sum(_on_target(r, "fixed_sw") for r in rows)
-    held = sum(_on_target(r, "held_sw") for r in rows)
-    return (sum(map(_on_target, rows)), len(rows), float(np.mean([r["err"] for r in rows])),
+    fixed = sum(on_target(r, "fixed_sw") for r in rows)
+    held = sum(on_target(r, "held_sw") for r in rows)
+    return (sum(map(on_target, rows)), len(rows), float(np.mean([r["err"] for r in rows])),
             max(r["err"] for r in rows), max(r["sw"] for r in rows), fixed, held)
 
 
@@ -100,7 +55,7 @@ def test_adaptive_beats_the_paper_under_load_error(spread, figures):
     figures(f"paper's combined law: {ok_p}/{n} ({fix_p}/{n}); mean {mean_p * 1e3:.3f} mm, worst {worst_p * 1e3:.3f} mm, "
             f"worst {sw_p:.0f}/s")
     for i, (t0, t1, sp) in enumerate(HOLDS):
-        hits = sum(_on_target(a[i]) for a, _ in spread.values())
+        hits = sum(on_target(a[i]) for a, _ in spread.values())
         figures(f"  {sp * 1e3:.0f} mm hold: adaptive on target in {hits}/{len(spread)} cases")
     # An order of magnitude in steady error, and several times as many holds on target.
     assert mean_a < 0.1 * mean_p, (mean_a, mean_p)
@@ -110,7 +65,7 @@ def test_adaptive_beats_the_paper_under_load_error(spread, figures):
     assert ok_a >= 146, ok_a
     # The steady-state half of the target holds everywhere: every hold of every case within
     # 0.2 mm (measured worst 0.148 mm; the paper's laws: up to 9 mm).
-    assert worst_a < cosim.TOL, worst_a
+    assert worst_a < metrics.TOL, worst_a
 
 
 def test_nominal_load_no_loss(spread, figures):
@@ -121,20 +76,20 @@ def test_nominal_load_no_loss(spread, figures):
                 f"error {ra['err'] * 1e3:.3f} / {rp['err'] * 1e3:.3f} mm")
         assert ra["settle"] is not None and rp["settle"] is not None
         assert ra["settle"] <= 1.05 * rp["settle"] + 2e-3, (ra, rp)
-        assert ra["err"] < cosim.TOL
+        assert ra["err"] < metrics.TOL
 
 
 @pytest.mark.xfail(strict=True, reason="not every hold meets < 0.2 mm and < 5 switches/s yet")
 def test_full_target(spread):
     misses = [f"{sc} {r['to'] * 1e3:.0f} mm: {r['err'] * 1e3:.3f} mm {r['sw']:.0f}/s while holding"
-              for sc, (a, _) in spread.items() for r in a if not _on_target(r)]
+              for sc, (a, _) in spread.items() for r in a if not on_target(r)]
     assert not misses, f"{len(misses)} holds miss:\n" + "\n".join(misses)
 
 
 @pytest.fixture(scope="module")
 def spread_preview():
     """{case: adaptive holds} with the 30 ms reference preview over the same spread (37 runs)."""
-    return {sc: _holds(_run(sc, cosim.ADAPTIVE_PREVIEW)) for sc in CASES}
+    return {sc: holds(run_case(sc, scenarios.ADAPTIVE_PREVIEW)) for sc in CASES}
 
 
 def test_full_target_with_reference_preview(spread, spread_preview, figures):
@@ -145,7 +100,7 @@ def test_full_target_with_reference_preview(spread, spread_preview, figures):
             f"({fixed}/{n} with the fixed 0.2 s window); steady error mean {mean * 1e3:.3f} mm, worst "
             f"{worst * 1e3:.3f} mm; worst switch rate while holding {sw:.0f}/s")
     misses = [f"{sc} {r['to'] * 1e3:.0f} mm: {r['err'] * 1e3:.3f} mm {r['sw']:.0f}/s while holding"
-              for sc, rows in spread_preview.items() for r in rows if not _on_target(r)]
+              for sc, rows in spread_preview.items() for r in rows if not on_target(r)]
     assert not misses, f"{len(misses)} holds miss:\n" + "\n".join(misses)
     _, p = spread[(1.0, 1.0, 1.0)]
     for ra, rp in zip(spread_preview[(1.0, 1.0, 1.0)], p):
@@ -154,7 +109,7 @@ def test_full_target_with_reference_preview(spread, spread_preview, figures):
 
 # Clutch sequences the adaptive controller was not tuned on: other set points, a rising ramp,
 # holds at least 0.2 s longer than the plant needs for the move with the valve held open
-# (`cosim.plant_valve_open_time`, worst of the loads below). (until [s], set point [m] or a ramp
+# (`actuator.plant_valve_open_time`, worst of the loads below). (until [s], set point [m] or a ramp
 # (from, to)); each repeats every 3 s, the first run learns and the second is measured.
 NEW_SEQUENCES = {
     "A": [(0.3, 0.007), (0.8, 0.021), (1.4, 0.012), (1.9, (0.012, 0.017)), (2.3, 0.017), (3.0, 0.009)],
@@ -184,18 +139,18 @@ def new_sequences():
     """{(sequence, load): rows of the second run's holds} with `adaptive = true` alone (6 runs)."""
     out = {}
     for name, segments in NEW_SEQUENCES.items():
-        holds, start = [], 0.0
+        windows, start = [], 0.0
         for until, sp in segments:
             if not isinstance(sp, tuple):
-                holds.append((3.0 + start, 3.0 + until, sp))
+                windows.append((3.0 + start, 3.0 + until, sp))
             start = until
         for scale in NEW_LOADS:
-            load = {k: v * s for (k, v), s in zip(cosim.NOMINAL_LOAD.items(), scale)}
-            plant = {**load, **cosim.NOISY_SENSORS, "noise_seed": NEW_NOISE_SEED}
-            res = cosim.cosimulate(reference=_sequence(segments), t_end=6.0, controller={"adaptive": True}, plant=plant)
-            out[(name, scale)] = [{"to": sp, "err": cosim.steady_error(res, t0, t1, sp, SS_WINDOW),
-                                   "sw": cosim.holding_switch_rate(res, t0, t1, sp, SWITCH_WINDOW)}
-                                  for t0, t1, sp in holds]
+            load = {k: v * s for (k, v), s in zip(scenarios.NOMINAL_LOAD.items(), scale)}
+            plant = {**load, **scenarios.NOISY_SENSORS, "noise_seed": NEW_NOISE_SEED}
+            res = master.cosimulate(reference=_sequence(segments), t_end=6.0, controller={"adaptive": True}, plant=plant)
+            out[(name, scale)] = [{"to": sp, "err": metrics.steady_error(res, t0, t1, sp, SS_WINDOW),
+                                   "sw": metrics.holding_switch_rate(res, t0, t1, sp, SWITCH_WINDOW)}
+                                  for t0, t1, sp in windows]
     return out
 
 
@@ -206,13 +161,13 @@ def test_adaptive_alone_on_sequences_it_was_not_tuned_on(new_sequences, figures)
     (after a 2 mm retraction): with the same loads rounded to three digits, two of its holds get one
     valve switch after arrival (5/s in the 0.2 s window, 28/30); hence the guard at 29."""
     rows = [(k, r) for k, rs in new_sequences.items() for r in rs]
-    ok = sum(_on_target(r) for _, r in rows)
+    ok = sum(on_target(r) for _, r in rows)
     worst = max(r["err"] for _, r in rows)
     figures(f"adaptive = true alone, new sequences and loads: {ok}/{len(rows)} holds on target, worst "
             f"{worst * 1e3:.3f} mm, worst {max(r['sw'] for _, r in rows):.0f}/s while holding")
     for (name, scale), r in rows:
-        if not _on_target(r):
+        if not on_target(r):
             figures(f"  miss: sequence {name}, load x {scale[0]:.3f}/{scale[1]:.3f}/{scale[2]:.3f}, "
                     f"{r['to'] * 1e3:.0f} mm: {r['err'] * 1e3:.3f} mm, {r['sw']:.0f}/s")
-    assert worst < cosim.TOL, worst
+    assert worst < metrics.TOL, worst
     assert ok >= 29, ok

@@ -1,6 +1,6 @@
-"""The controller and the actuator co-simulated (cosim.CoSimulation, Gauss-Seidel, fixed steps).
+"""The controller and the actuator co-simulated (master.CoSimulation, Gauss-Seidel, fixed steps).
 
-Every run checks what must hold for any controller (cosim.invariant_violations: valves never
+Every run checks what must hold for any controller (metrics.invariant_violations: valves never
 both open, no fault, finite signals, 0 <= x1 <= stroke, P0 <= p <= PS with the orifice law).
 Speed is measured against the physical bounds: |dx3*|/(R*T0*Umax) with the ideal law, the plant's
 own valve-held-open time with the orifice law (venting is flow-limited, so that bound is longer).
@@ -9,7 +9,7 @@ own valve-held-open time with the orifice law (venting is flow-limited, so that 
 import numpy as np
 import pytest
 
-import cosim
+from clutchsim import actuator, master, metrics, scenarios
 
 LAW_IDS = {0: "combined", 1: "local", 2: "global"}
 DEACT_IDS = {0: "none", 1: "lyapunov", 2: "position", 3: "hysteresis"}
@@ -21,25 +21,25 @@ FAST_LAWS = (0, 2)
 SPEED_MARGIN = 1.2
 
 
-def _bound(x_from, x_to, flow_model, load=cosim.NOMINAL_LOAD):
+def _bound(x_from, x_to, flow_model, load=scenarios.NOMINAL_LOAD):
     """The physical bound the requirements compare against for this flow law [s].
 
     Ideal law: |dx3*|/(R*T0*Umax), the requirement's bound (it ignores the valve dead time and the
     piston's inertia, which dominate short moves). Orifice law: the plant's valve-open time.
     """
     if flow_model == 0:
-        return cosim.ideal_bound(x_from, x_to, load=load)
-    return cosim.plant_valve_open_time(x_from, x_to, 1, load)
+        return metrics.ideal_bound(x_from, x_to, load=load)
+    return actuator.plant_valve_open_time(x_from, x_to, 1, load)
 
 
-def _plant_bound(x_from, x_to, flow_model, load=cosim.NOMINAL_LOAD):
+def _plant_bound(x_from, x_to, flow_model, load=scenarios.NOMINAL_LOAD):
     """The larger of the ideal bound and what the plant itself needs with the valve held open:
     the fair bound for moves of any size."""
-    return max(cosim.ideal_bound(x_from, x_to, load=load), cosim.plant_valve_open_time(x_from, x_to, flow_model, load))
+    return max(metrics.ideal_bound(x_from, x_to, load=load), actuator.plant_valve_open_time(x_from, x_to, flow_model, load))
 
 
 def _assert_physical(res):
-    assert cosim.invariant_violations(res) == []
+    assert metrics.invariant_violations(res) == []
 
 
 # ------------------------------------------------------------------------------------------------
@@ -58,14 +58,14 @@ def test_3mm_step_ideal(x_from, x_to, law, deact, figures):
     # that is physically possible only where the plant itself, valve held open, gets there in
     # 0.1 s / 1.2 (the 2 <-> 5 mm steps need ~111-118 ms): there the 1.2x bound applies instead.
     x0, x1 = x_from * 1e-3, x_to * 1e-3
-    res = cosim.cosimulate(reference=cosim.step_reference(x0, x1, 0.05), t_end=0.45,
+    res = master.cosimulate(reference=scenarios.step_reference(x0, x1, 0.05), t_end=0.45,
                            controller={"law": law, "deactivation": deact}, plant={"flow_model": 0})
     _assert_physical(res)
-    settle = cosim.settling_time(res, 0.05, res.t[-1], x1)
-    plant_time = cosim.plant_valve_open_time(x0, x1, 0)
-    limit = 0.1 if plant_time <= 0.1 / SPEED_MARGIN else SPEED_MARGIN * max(plant_time, cosim.ideal_bound(x0, x1))
+    settle = metrics.settling_time(res, 0.05, res.t[-1], x1)
+    plant_time = actuator.plant_valve_open_time(x0, x1, 0)
+    limit = 0.1 if plant_time <= 0.1 / SPEED_MARGIN else SPEED_MARGIN * max(plant_time, metrics.ideal_bound(x0, x1))
     figures(f"settle {'never' if settle is None else f'{settle * 1e3:.0f} ms'} (limit {limit * 1e3:.0f} ms; "
-            f"plant valve-open {plant_time * 1e3:.0f} ms, ideal bound {cosim.ideal_bound(x0, x1) * 1e3:.0f} ms)")
+            f"plant valve-open {plant_time * 1e3:.0f} ms, ideal bound {metrics.ideal_bound(x0, x1) * 1e3:.0f} ms)")
     if law in FAST_LAWS:
         assert settle is not None and settle <= limit
 
@@ -81,10 +81,10 @@ def test_full_stroke(x_from, x_to, law, deact, flow_model, figures):
     # Ideal law: within 1.2x |x3*(end) - x3*(start)|/(R*T0*Umax). Orifice law: within 1.2x the time
     # the plant needs with the right valve held open (retracting takes ~2.4x longer than extending).
     x0, x1 = x_from * 1e-3, x_to * 1e-3
-    res = cosim.cosimulate(reference=cosim.step_reference(x0, x1, 0.05), t_end=1.0 if flow_model == 0 else 1.8,
+    res = master.cosimulate(reference=scenarios.step_reference(x0, x1, 0.05), t_end=1.0 if flow_model == 0 else 1.8,
                            controller={"law": law, "deactivation": deact}, plant={"flow_model": flow_model})
     _assert_physical(res)
-    settle = cosim.settling_time(res, 0.05, res.t[-1], x1)
+    settle = metrics.settling_time(res, 0.05, res.t[-1], x1)
     bound = _bound(x0, x1, flow_model)
     figures(f"settle {'never' if settle is None else f'{settle * 1e3:.0f} ms ({settle / bound:.2f}x)'}, "
             f"bound {bound * 1e3:.0f} ms")
@@ -112,15 +112,15 @@ QUIET_DEACTIVATION = 3
 def test_hold_is_quiet_and_accurate(x_from, x_to, law, deact, flow_model, figures):
     x0, x1 = x_from * 1e-3, x_to * 1e-3
     t_end = 0.05 + 2.0 * _plant_bound(x0, x1, flow_model) + 0.6  # the move, then a hold of at least 0.6 s
-    res = cosim.cosimulate(reference=cosim.step_reference(x0, x1, 0.05), t_end=t_end,
+    res = master.cosimulate(reference=scenarios.step_reference(x0, x1, 0.05), t_end=t_end,
                            controller={"law": law, "deactivation": deact}, plant={"flow_model": flow_model})
     _assert_physical(res)
     t1 = res.t[-1]
-    err = cosim.steady_error(res, 0.05, t1, x1, window=0.2)
-    rate = cosim.valve_transitions_per_second(res, t1 - 0.2, t1)
+    err = metrics.steady_error(res, 0.05, t1, x1, window=0.2)
+    rate = metrics.valve_transitions_per_second(res, t1 - 0.2, t1)
     figures(f"last 0.2 s: max |error| {err * 1e3:.3f} mm, {rate:.0f} valve switches/s")
     if law in FAST_LAWS:
-        assert err < cosim.TOL, f"steady-state error {err * 1e3:.3f} mm"
+        assert err < metrics.TOL, f"steady-state error {err * 1e3:.3f} mm"
         if deact == QUIET_DEACTIVATION:
             assert rate == 0.0, f"valves still switching in the hold: {rate:.0f} switches/s"
 
@@ -134,12 +134,12 @@ def test_hold_is_quiet_and_accurate(x_from, x_to, law, deact, flow_model, figure
 @pytest.mark.parametrize("x_to", [6.0, 16.0, 23.0], ids=lambda v: f"to{v:g}mm")
 def test_start_states(x_from, x_to, flow_model, figures):
     x0, x1 = x_from * 1e-3, x_to * 1e-3
-    res = cosim.cosimulate(reference=lambda t: x1, t_end=1.6, start_position=x0, plant={"flow_model": flow_model})
+    res = master.cosimulate(reference=lambda t: x1, t_end=1.6, start_position=x0, plant={"flow_model": flow_model})
     _assert_physical(res)
-    settle = cosim.settling_time(res, 0.0, res.t[-1], x1)
-    bound = _plant_bound(x0, x1, flow_model) if abs(x1 - x0) > cosim.TOL else 0.0
+    settle = metrics.settling_time(res, 0.0, res.t[-1], x1)
+    bound = _plant_bound(x0, x1, flow_model) if abs(x1 - x0) > metrics.TOL else 0.0
     figures(f"default controller: settle {'never' if settle is None else f'{settle * 1e3:.0f} ms'}, "
-            f"bound {bound * 1e3:.0f} ms, final error {cosim.steady_error(res, 0, res.t[-1], x1) * 1e3:.3f} mm")
+            f"bound {bound * 1e3:.0f} ms, final error {metrics.steady_error(res, 0, res.t[-1], x1) * 1e3:.3f} mm")
     # The valve-open bound ignores braking: a short move overshoots and, with the orifice law, has
     # to vent back slowly (14 -> 16 mm: ~1.6x). 1.2x is required for moves over 3 mm, 2x below.
     margin = SPEED_MARGIN if abs(x1 - x0) > 3e-3 else 2.0
@@ -154,21 +154,21 @@ def test_start_states(x_from, x_to, flow_model, figures):
 @pytest.mark.parametrize("law", [0, 1, 2], ids=LAW_IDS.get)
 @pytest.mark.parametrize("deact", [0, 1, 2, 3], ids=DEACT_IDS.get)
 def test_clutch_sequence(law, deact, flow_model, figures):
-    res = cosim.cosimulate(controller={"law": law, "deactivation": deact}, plant={"flow_model": flow_model})
+    res = master.cosimulate(controller={"law": law, "deactivation": deact}, plant={"flow_model": flow_model})
     figures(_assert_sequence(res, law, deact))
 
 
 def _assert_sequence(res, law, deact):
     """The clutch-sequence requirements; returns the figures."""
     _assert_physical(res)
-    rows = cosim.segment_figures(res)
+    rows = metrics.segment_figures(res)
     # every hold ends within 0.2 mm, for the laws that move across the stroke, with every rule
     if law in FAST_LAWS:
         for r in rows:
             if r["to"] is not None:
-                assert r["steady_error"] < cosim.TOL, f"{r['to'] * 1e3:.0f} mm hold: {r['steady_error'] * 1e3:.3f} mm"
+                assert r["steady_error"] < metrics.TOL, f"{r['to'] * 1e3:.0f} mm hold: {r['steady_error'] * 1e3:.3f} mm"
         for r in rows:
-            if r["to"] is not None and abs(r["to"] - r["from"]) > cosim.TOL:
+            if r["to"] is not None and abs(r["to"] - r["from"]) > metrics.TOL:
                 bound = max(r["ideal_bound"], r["valve_open_time"])
                 assert r["settle"] is not None and r["settle"] <= SPEED_MARGIN * bound
         if deact == QUIET_DEACTIVATION:
@@ -176,7 +176,7 @@ def _assert_sequence(res, law, deact):
             for r in rows:
                 if r["to"] is not None:
                     assert r["switch_rate"] == 0.0, f"{r['to'] * 1e3:.0f} mm hold: {r['switch_rate']:.0f} sw/s"
-    return cosim.compact_figures(rows)
+    return metrics.compact_figures(rows)
 
 
 @pytest.mark.parametrize("load_error", [0.0, 0.25])
@@ -184,15 +184,15 @@ def _assert_sequence(res, law, deact):
 def test_single_precision(law, load_error, figures):
     """precision = 1: the controller in f32, the ECU firmware's arithmetic (issue 6). The same
     requirements as in double precision, and the same settling within 5 ms per move."""
-    load = {k: v * (1.0 + load_error) for k, v in cosim.NOMINAL_LOAD.items()}
+    load = {k: v * (1.0 + load_error) for k, v in scenarios.NOMINAL_LOAD.items()}
     runs = {}
     for precision in (0, 1):
-        res = cosim.cosimulate(controller={"law": law, "precision": precision}, plant={"flow_model": 1, **load})
+        res = master.cosimulate(controller={"law": law, "precision": precision}, plant={"flow_model": 1, **load})
         if load_error == 0.0:
             figures(f"precision {precision}: " + _assert_sequence(res, law, QUIET_DEACTIVATION))
         else:
             _assert_physical(res)
-        runs[precision] = cosim.segment_figures(res)
+        runs[precision] = metrics.segment_figures(res)
     for a, b in zip(runs[0], runs[1]):
         if a["to"] is not None and a["settle"] is not None and b["settle"] is not None:
             assert abs(a["settle"] - b["settle"]) <= 5e-3, (a, b)
@@ -203,10 +203,10 @@ def test_single_precision(law, load_error, figures):
 def test_switch_counter_matches_applied_commands():
     # With 1 ms steps (= Ts) the controller's switch counter counts exactly the transitions the
     # plant receives, so either can be used for switch rates.
-    res = cosim.cosimulate(controller={"deactivation": 0})
+    res = master.cosimulate(controller={"deactivation": 0})
     for t0, t1 in ((0.1, 0.8), (1.3, 2.3), (2.5, 3.0)):
-        assert cosim.valve_transitions_per_second(res, t0, t1) == pytest.approx(
-            cosim.switches_per_second(res, t0, t1), abs=2.0 / (t1 - t0))
+        assert metrics.valve_transitions_per_second(res, t0, t1) == pytest.approx(
+            metrics.switches_per_second(res, t0, t1), abs=2.0 / (t1 - t0))
 
 
 # ------------------------------------------------------------------------------------------------
@@ -216,10 +216,10 @@ def test_switch_counter_matches_applied_commands():
 @pytest.mark.parametrize("flow_model", [0, 1], ids=FLOW_IDS.get)
 def test_communication_steps(flow_model, figures):
     plant = {"flow_model": flow_model}
-    runs = {h: cosim.cosimulate(h=h, plant=plant) for h in (0.5e-3, 1e-3, 5e-3)}
+    runs = {h: master.cosimulate(h=h, plant=plant) for h in (0.5e-3, 1e-3, 5e-3)}
     for h, res in runs.items():
         _assert_physical(res)
-        figures(f"h = {h * 1e3:g} ms:\n" + cosim.format_figures(cosim.segment_figures(res)))
+        figures(f"h = {h * 1e3:g} ms:\n" + metrics.format_figures(metrics.segment_figures(res)))
     # 0.5 ms: the controller takes the same samples with the same inputs, and the plant's
     # integrator steps on its own grid whatever the communication points: the same run, bit for
     # bit (test_half_step_bit_identical runs the other scenarios).
@@ -232,12 +232,12 @@ def test_communication_steps(flow_model, figures):
     # 5 ms: the plant only sees the command of the last sample in each step, so the control is
     # coarser: stable and physical, every hold within 0.5 mm, moves within 2x the bound.
     coarse = runs[5e-3]
-    for r in cosim.segment_figures(coarse):
+    for r in metrics.segment_figures(coarse):
         if r["to"] is None:
             continue
         assert r["steady_error"] < 0.5e-3
         if abs(r["to"] - r["from"]) > 0.5e-3:
-            settle = cosim.settling_time(coarse, r["t0"], r["t1"], r["to"], tol=0.5e-3)
+            settle = metrics.settling_time(coarse, r["t0"], r["t1"], r["to"], tol=0.5e-3)
             assert settle is not None and settle <= 2.0 * max(r["ideal_bound"], r["valve_open_time"])
     figures(f"0.5 ms vs 1 ms: max |dx1| = {dx:.2e} m, switches {one['switch_count'][-1]:.0f} both")
 
@@ -258,11 +258,11 @@ HALF_STEP_SCENARIOS = {
 def test_half_step_bit_identical(name, figures):
     ctrl, plant = HALF_STEP_SCENARIOS[name]
     if plant == "load+0.3":
-        plant = cosim.scaled_load(0.3)
+        plant = scenarios.scaled_load(0.3)
     elif plant == "noise-load-0.2":
-        plant = {**cosim.scaled_load(-0.2), "position_noise": 1e-5, "pressure_noise": 1e3, "noise_seed": 3}
-    half = cosim.cosimulate(h=0.5e-3, controller=ctrl, plant=plant)
-    one = cosim.cosimulate(h=1e-3, controller=ctrl, plant=plant)
+        plant = {**scenarios.scaled_load(-0.2), "position_noise": 1e-5, "pressure_noise": 1e3, "noise_seed": 3}
+    half = master.cosimulate(h=0.5e-3, controller=ctrl, plant=plant)
+    one = master.cosimulate(h=1e-3, controller=ctrl, plant=plant)
     for k in ("valve_supply", "valve_exhaust", "position_true", "position", "pressure"):
         assert np.array_equal(half[k][::2], one[k]), k
     figures(f"{name}: 0.5 ms and 1 ms bit-identical over {len(one['valve_supply'])} samples, {one['switch_count'][-1]:.0f} switches")
@@ -278,6 +278,6 @@ def test_half_step_bit_identical(name, figures):
 @pytest.mark.parametrize("law", [0, 1, 2], ids=LAW_IDS.get)
 @pytest.mark.parametrize("deact", [2, 3], ids=DEACT_IDS.get)
 def test_load_model_error(load_error, law, deact, figures):
-    res = cosim.cosimulate(controller={"law": law, "deactivation": deact}, plant=cosim.scaled_load(load_error))
+    res = master.cosimulate(controller={"law": law, "deactivation": deact}, plant=scenarios.scaled_load(load_error))
     _assert_physical(res)  # includes: valves never both open, no fault, inside the stroke, P0..PS
-    figures(cosim.compact_figures(cosim.segment_figures(res)))
+    figures(metrics.compact_figures(metrics.segment_figures(res)))

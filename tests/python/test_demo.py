@@ -2,15 +2,15 @@
 
 import numpy as np
 
-import cosim
-import demo
+from clutchsim import master, metrics, scenarios
+from clutchsim import demo
 
 
 def test_demo_writes_csv_and_figure(tmp_path, capsys, figures):
     assert demo.main(["--out", str(tmp_path)]) == 0
     out = capsys.readouterr().out
     data = np.genfromtxt(tmp_path / "clutch_sequence.csv", delimiter=",", names=True)
-    assert set(["time", "position_ref"] + cosim.ALL_SIGNALS) <= set(data.dtype.names)
+    assert set(["time", "position_ref"] + master.ALL_SIGNALS) <= set(data.dtype.names)
     assert len(data) == 3001 and data["time"][-1] == 3.0
     png = (tmp_path / "clutch_sequence.png").read_bytes()
     assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 20_000
@@ -29,9 +29,9 @@ def test_demo_options(tmp_path):
 
 def _hold_errors(out_dir, load_error):
     data = np.genfromtxt(out_dir / "clutch_sequence.csv", delimiter=",", names=True)
-    res = cosim.Result(t=data["time"], ref=data["position_ref"], signals={n: data[n] for n in cosim.ALL_SIGNALS},
-                       plant_params=cosim.scaled_load(load_error))
-    return [r["steady_error"] for r in cosim.segment_figures(res) if r["to"] is not None]
+    res = master.Result(t=data["time"], ref=data["position_ref"], signals={n: data[n] for n in master.ALL_SIGNALS},
+                       plant_params=scenarios.scaled_load(load_error))
+    return [r["steady_error"] for r in metrics.segment_figures(res) if r["to"] is not None]
 
 
 def test_demo_adaptive_learns_a_load_error(tmp_path, capsys, figures):
@@ -47,4 +47,4 @@ def test_demo_adaptive_learns_a_load_error(tmp_path, capsys, figures):
             + "; --adaptive " + " ".join(f"{e * 1e3:.3f}" for e in adaptive))
     assert len(adaptive) == len(paper) == 4
     assert max(paper) > 1e-3
-    assert max(adaptive) < 0.5e-3 and max(adaptive[1:]) < cosim.TOL
+    assert max(adaptive) < 0.5e-3 and max(adaptive[1:]) < metrics.TOL

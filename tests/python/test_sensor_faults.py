@@ -1,7 +1,7 @@
 """Sensors gone bad in the closed loop (issue 7): the position or pressure measurement the
 controller FMU receives is NaN/Inf, out of range, stuck or spiking for 50 ms, once in the middle of
 a hold and once in the middle of a move. The corruption is injected between the plant's sensor
-outputs and the controller's inputs (cosim.CoSimulation's `sensor` hook); the plant is untouched.
+outputs and the controller's inputs (master.CoSimulation's `sensor` hook); the plant is untouched.
 
 Expected of the controller FMU, for every fault it detects: it reports it (output `fault` true,
 `fault_code` nonzero, `mode` 3), holds both valves closed while it does, clears the fault when the
@@ -26,14 +26,14 @@ import pytest
 from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import fmi2Real, fmi2ValueReference
 
-import cosim
+from clutchsim import master, metrics
 
 H = 1e-3
 T_END = 1.0
 X_FROM, X_TO = 0.010, 0.016
 T_STEP = 0.05
 WINDOW = 0.05  # duration of each corruption [s]
-TOL = cosim.TOL  # 0.2 mm
+TOL = metrics.TOL  # 0.2 mm
 RECOVERY_SAMPLES = 10  # the controller's recovery_samples parameter (default)
 STUCK_SAMPLES = 20  # stuck_samples (default)
 HOLD_T0 = 0.5  # the hold window starts here (the move is over by ~0.2 s)
@@ -48,7 +48,7 @@ def reference(t: float) -> float:
 
 
 def run(sensor=None, controller=None, t_end=T_END):
-    with cosim.CoSimulation(reference, t_end=t_end, h=H, controller=controller, start_position=X_FROM,
+    with master.CoSimulation(reference, t_end=t_end, h=H, controller=controller, start_position=X_FROM,
                             sensor=sensor) as sim:
         sim.initialize()
         sim.run()
@@ -157,7 +157,7 @@ def check_harmless(res):
     err = np.abs(res["position_true"] - res.ref)
     tail = rows(T_END - 0.1, T_END)
     assert np.all(err[tail] <= TOL), f"not within {TOL * 1e3} mm at the end (max {err[tail].max() * 1e3:.3f} mm)"
-    assert np.all((res["position_true"] >= 0) & (res["position_true"] <= cosim.STROKE))
+    assert np.all((res["position_true"] >= 0) & (res["position_true"] <= metrics.STROKE))
 
 
 NAN_ON = {"nan_is_sensor_fault": True}
@@ -168,7 +168,7 @@ IMMEDIATE = [
     ("pressure NaN", lambda a, b: replace(a, b, pressure=math.nan), NAN_ON, [PRESSURE_INVALID]),
     ("position +Inf", lambda a, b: replace(a, b, position=math.inf), NAN_ON, [POSITION_INVALID]),
     ("pressure -Inf", lambda a, b: replace(a, b, pressure=-math.inf), NAN_ON, [PRESSURE_INVALID]),
-    ("position above the stroke", lambda a, b: replace(a, b, position=cosim.STROKE + 5e-3), None, [POSITION_OUT_OF_RANGE]),
+    ("position above the stroke", lambda a, b: replace(a, b, position=metrics.STROKE + 5e-3), None, [POSITION_OUT_OF_RANGE]),
     ("position below 0", lambda a, b: replace(a, b, position=-5e-3), None, [POSITION_OUT_OF_RANGE]),
     ("pressure above 12 bar", lambda a, b: replace(a, b, pressure=15e5), None, [PRESSURE_OUT_OF_RANGE]),
     ("pressure below 0.5 bar", lambda a, b: replace(a, b, pressure=0.2e5), None, [PRESSURE_OUT_OF_RANGE]),
@@ -210,7 +210,7 @@ def test_stuck_measurement_during_a_hold_is_harmless(windows, which):
 def test_nan_is_refused_with_an_error_by_default(windows):
     """Without nan_is_sensor_fault a NaN measurement is refused with fmi2Error: fmpy raises."""
     t0, t1 = windows["hold"]
-    with cosim.CoSimulation(reference, t_end=T_END, h=H, start_position=X_FROM,
+    with master.CoSimulation(reference, t_end=T_END, h=H, start_position=X_FROM,
                             sensor=replace(t0, t1, position=math.nan)) as sim:
         sim.initialize()
         with pytest.raises(FMICallException) as e:
@@ -222,7 +222,7 @@ def test_nan_is_refused_with_an_error_by_default(windows):
 @pytest.mark.parametrize("flag,status", [(True, 1), (False, 3)])
 def test_nan_status_depends_on_nan_is_sensor_fault(flag, status):
     """fmi2SetReal(position = NaN): fmi2Warning with nan_is_sensor_fault, fmi2Error without."""
-    with cosim.CoSimulation(reference, t_end=0.01, h=H, controller={"nan_is_sensor_fault": flag},
+    with master.CoSimulation(reference, t_end=0.01, h=H, controller={"nan_is_sensor_fault": flag},
                             start_position=X_FROM) as sim:
         sim.initialize()
         sim.run(until=2)

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from fmpy import simulate_fmu
 
-import cosim
+from clutchsim import actuator, master, metrics
 
 RT0_UMAX = 288.0 * 293.0 * 0.003  # x3 rate of one open valve with the ideal law [J/s]
 UMAX = 0.003
@@ -19,7 +19,7 @@ def _at(r, t):
 
 @pytest.mark.parametrize("flow_model", [0, 1], ids=["ideal", "orifice"])
 def test_actuator_valve_pattern(flow_model, figures):
-    r = cosim.simulate_actuator(PATTERN, 0.4, {"flow_model": flow_model, "position_start": 0.012})
+    r = actuator.simulate_actuator(PATTERN, 0.4, {"flow_model": flow_model, "position_start": 0.012})
     t, x, x3, w = r["time"], r["position_true"], r["x3"], r["mass_flow"]
     # the valve dead time: a command at 50 ms acts from 51 ms to 101 ms
     closed = (t < 0.0505) | ((t > 0.1015) & (t < 0.2005)) | (t > 0.2515)
@@ -37,14 +37,14 @@ def test_actuator_valve_pattern(flow_model, figures):
         # is limited by the chamber pressure (choked flow capacity * p/PS)
         assert np.allclose(w[supply], UMAX, rtol=1e-9)
         p = r["pressure_true"][exhaust]
-        assert np.allclose(-w[exhaust], UMAX * p / cosim.PS, rtol=0.02)
+        assert np.allclose(-w[exhaust], UMAX * p / metrics.PS, rtol=0.02)
     # the piston extends while air comes in, retracts while it goes out, and comes to rest
     assert x[_at(r, 0.15)] > x[0] + 2e-3
     assert x[_at(r, 0.39)] < x[_at(r, 0.19)] - 0.5e-3
     assert abs(r["velocity"][-1]) < 1e-5
     # the rest position is the equilibrium of the air left in the chamber (reading I2)
-    assert cosim.x3_rest(x[-1]) == pytest.approx(x3[-1], rel=1e-4)
-    assert np.all((x >= 0) & (x <= cosim.STROKE))
+    assert metrics.x3_rest(x[-1]) == pytest.approx(x3[-1], rel=1e-4)
+    assert np.all((x >= 0) & (x <= metrics.STROKE))
     figures(f"flow_model {flow_model}: 50 ms supply adds {x3_gain:.3f} J and moves "
             f"{(x[_at(r, 0.15)] - x[0]) * 1e3:.2f} mm; exhaust flow "
             f"{-w[exhaust].min() / UMAX:.2f}..{-w[exhaust].max() / UMAX:.2f} Umax; 50 ms exhaust "
@@ -54,12 +54,12 @@ def test_actuator_valve_pattern(flow_model, figures):
 def _controller_alone(position, position_ref, pressure=None, parameters=None, stop_time=0.05):
     """ClutchController alone, inputs held constant (two rows: fmpy needs a time span)."""
     if pressure is None:
-        pressure = cosim.x3_rest(position) / (0.0123 * position + 0.148e-3)  # at rest there
+        pressure = metrics.x3_rest(position) / (0.0123 * position + 0.148e-3)  # at rest there
     dtype = [("time", np.float64), ("position", np.float64), ("pressure", np.float64),
              ("position_ref", np.float64)]
     sig = np.array([(0.0, position, pressure, position_ref), (stop_time, position, pressure, position_ref)],
                    dtype=dtype)
-    return simulate_fmu(str(cosim.CONTROLLER_FMU), start_values=dict(parameters or {}), input=sig,
+    return simulate_fmu(str(master.CONTROLLER_FMU), start_values=dict(parameters or {}), input=sig,
                         output=["valve_supply", "valve_exhaust", "flow_cmd", "mode", "fault", "fault_code",
                                 "velocity_est"],
                         stop_time=stop_time, output_interval=1e-3)
@@ -108,12 +108,12 @@ def test_controller_stuck_pressure_detector():
     # Bit-identical pressure while the supply valve is open (a dead sensor): after stuck_samples
     # samples beyond the valve dead time the controller faults and closes both valves. Driven
     # through FMU2Slave because fmpy's input interpolation may change the last bit of a "held" input.
-    f = cosim.Fmu(cosim.CONTROLLER_FMU, "stuck")
+    f = master.Fmu(master.CONTROLLER_FMU, "stuck")
     try:
         f.slave.setupExperiment(startTime=0.0)
         f.slave.enterInitializationMode()
         x = 0.010
-        f.set(position=x, pressure=cosim.x3_rest(x) / (0.0123 * x + 0.148e-3), position_ref=0.016)
+        f.set(position=x, pressure=metrics.x3_rest(x) / (0.0123 * x + 0.148e-3), position_ref=0.016)
         f.slave.exitInitializationMode()
         codes, supply = [], []
         for i in range(40):

@@ -1,9 +1,9 @@
 """ClutchSystem.ssp (written by `cargo xtask package`), unchanged, run by three SSP masters: fmpy.ssp,
-libcosim (libcosimpy) and Ecos (ecospy), each against the hand-wired loop of cosim.py.
+libcosim (libcosimpy) and Ecos (ecospy), each against the hand-wired loop of clutchsim.master.
 
 All three step in Jacobi order (every FMU steps from the values the connections carried at the end
 of the previous step), so the plant applies each valve command one communication step later than
-cosim.CoSimulation's Gauss-Seidel order. Each is compared bit for bit with cosim.JacobiCoSimulation
+master.CoSimulation's Gauss-Seidel order. Each is compared bit for bit with master.JacobiCoSimulation
 in the master's own way of passing time and filling the connections at the start:
 - fmpy.ssp.simulation.simulate_ssp: time accumulated (t += h); connections start at 0, so the
   controller's first step sees pressure 0 and reports a sensor fault until the first good samples.
@@ -31,14 +31,14 @@ from fmpy import read_model_description
 from fmpy.ssp.simulation import simulate_ssp
 from fmpy.ssp.ssd import Parameter, ParameterSet, read_ssd
 
-import cosim
+from clutchsim import master, metrics, scenarios
 
-SSP = cosim.FMU_DIR / "ClutchSystem.ssp"
+SSP = scenarios.FMU_DIR / "ClutchSystem.ssp"
 H = 1e-3
 T_END = 1.0
 START = 0.01  # the SSV's actuator.position_start and controller.position_ref (their defaults)
 TARGET = 0.018
-REFERENCE = cosim.step_reference(START, TARGET, 0.05)
+REFERENCE = scenarios.step_reference(START, TARGET, 0.05)
 PARAMETER_SET = "ClutchSystem"  # both components' sets carry this name (xtask/src/ssp.rs)
 PLANT_OUT = ("position", "position_true", "pressure")
 
@@ -85,7 +85,7 @@ def test_archive_structure(ssp, figures):
         assert z.namelist() == ["SystemStructure.ssd", "resources/controller.ssv", "resources/actuator.ssv",
                                 "resources/ClutchController.fmu", "resources/ClutchActuator.fmu"]
         for fmu in ("ClutchController", "ClutchActuator"):  # the very FMUs packaged beside it
-            assert z.read(f"resources/{fmu}.fmu") == (cosim.FMU_DIR / f"{fmu}.fmu").read_bytes()
+            assert z.read(f"resources/{fmu}.fmu") == (scenarios.FMU_DIR / f"{fmu}.fmu").read_bytes()
     system = read_ssd(str(ssp)).system  # validates against the SSP 1.0 schema
     assert system.connectors == []  # no system boundary: what libcosim and Ecos cannot connect
     assert [(e.name, e.source) for e in system.elements] == [
@@ -103,7 +103,7 @@ def test_archive_structure(ssp, figures):
     # Every bound value is the FMU's own start value: binding the sets changes nothing.
     params = bound_parameters(ssp)
     starts = {}
-    for comp, fmu in (("controller", cosim.CONTROLLER_FMU), ("actuator", cosim.ACTUATOR_FMU)):
+    for comp, fmu in (("controller", master.CONTROLLER_FMU), ("actuator", master.ACTUATOR_FMU)):
         for v in read_model_description(str(fmu)).modelVariables:
             starts[f"{comp}.{v.name}"] = (v.type, v.start)
     for name, value in params.items():
@@ -146,7 +146,7 @@ def run_libcosim(path, reference=REFERENCE, t_end=T_END) -> dict:
     ex = CosimExecution.from_ssp_file(str(path))  # step size from the SSD's OSP annotation
     idx = {(s.name.decode() if isinstance(s.name, bytes) else s.name): s.index for s in ex.slave_infos()}
     c, a = idx["controller"], idx["actuator"]
-    vc, va = _vrs(cosim.CONTROLLER_FMU), _vrs(cosim.ACTUATOR_FMU)
+    vc, va = _vrs(master.CONTROLLER_FMU), _vrs(master.ACTUATOR_FMU)
     obs = CosimObserver.create_last_value()
     man = CosimManipulator.create_override()
     ex.add_observer(obs)
@@ -197,9 +197,9 @@ def test_libcosim_and_ecos_run_the_archive_as_the_jacobi_loop(ssp, figures):
     ctrl, plant = split(bound_parameters(ssp))
     n = int(round(T_END / H))
     lc = run_libcosim(ssp)
-    assert_equals_jacobi(lc, cosim.cosimulate_jacobi(REFERENCE, T_END, H, ctrl, plant, ns_time=True), n)
+    assert_equals_jacobi(lc, master.cosimulate_jacobi(REFERENCE, T_END, H, ctrl, plant, ns_time=True), n)
     ec = run_ecos(ssp)
-    jac_ecos = cosim.cosimulate_jacobi(REFERENCE, T_END, H, ctrl, plant, sum_time=True, closed_start=True)
+    jac_ecos = master.cosimulate_jacobi(REFERENCE, T_END, H, ctrl, plant, sum_time=True, closed_start=True)
     assert_equals_jacobi(ec, jac_ecos, n)
     assert not jac_ecos["fault_code"].any()
     # The two masters against each other: the same valve decisions; positions equal up to the
@@ -208,7 +208,7 @@ def test_libcosim_and_ecos_run_the_archive_as_the_jacobi_loop(ssp, figures):
         assert np.array_equal(lc[sig], ec[sig]), sig
     dx = float(np.max(np.abs(lc["position_true"] - ec["position_true"])))
     assert dx < 1e-12
-    gs = cosim.cosimulate(REFERENCE, T_END, H, controller=ctrl, plant=plant)
+    gs = master.cosimulate(REFERENCE, T_END, H, controller=ctrl, plant=plant)
     dgs = float(np.max(np.abs(gs["position_true"][1:n + 1] - lc["position_true"])))
     figures(f"libcosim and Ecos on the unchanged archive, 10 -> 18 mm at 50 ms: each equal bit for bit to the "
             f"Jacobi loop in its time convention ({n} steps); libcosim vs Ecos: same valve commands, "
@@ -221,17 +221,17 @@ def test_all_three_masters_run_the_archive(ssp, figures):
     hold = lambda t: TARGET  # noqa: E731
     n = int(round(T_END / H)) - 1  # simulate_ssp's rows: the steps it took before stop_time
     fm = run_fmpy(ssp, TARGET)
-    assert_equals_jacobi(fm, cosim.cosimulate_jacobi(hold, T_END, H, ctrl, plant, fmpy_ssp=True), n)
+    assert_equals_jacobi(fm, master.cosimulate_jacobi(hold, T_END, H, ctrl, plant, fmpy_ssp=True), n)
     lc = run_libcosim(ssp, hold)
-    assert_equals_jacobi(lc, cosim.cosimulate_jacobi(hold, T_END, H, ctrl, plant, ns_time=True), n)
+    assert_equals_jacobi(lc, master.cosimulate_jacobi(hold, T_END, H, ctrl, plant, ns_time=True), n)
     ec = run_ecos(ssp, hold)
-    assert_equals_jacobi(ec, cosim.cosimulate_jacobi(hold, T_END, H, ctrl, plant, sum_time=True, closed_start=True), n)
+    assert_equals_jacobi(ec, master.cosimulate_jacobi(hold, T_END, H, ctrl, plant, sum_time=True, closed_start=True), n)
     rows = []
     for name, r in (("fmpy", fm), ("libcosim", lc), ("Ecos", ec)):
         x = r["position_true"][:n]
         err = float(np.max(np.abs(x[-100:] - TARGET)))
-        assert err < cosim.TOL, name
-        out = np.nonzero(np.abs(x - TARGET) > cosim.TOL)[0]
+        assert err < metrics.TOL, name
+        out = np.nonzero(np.abs(x - TARGET) > metrics.TOL)[0]
         rows.append(f"{name}: settled at {(out[-1] + 2) * H * 1e3:.0f} ms, last 0.1 s within {err * 1e3:.3f} mm")
     figures("10 -> 18 mm from t = 0 on the unchanged archive, each master bit for bit its Jacobi loop:\n" + "\n".join(rows))
 
@@ -255,12 +255,12 @@ def test_the_bound_sets_reach_the_fmus(ssp, tmp_path):
     assert params["actuator.position_start"] == 0.012 and params["controller.law"] == 1
     ctrl, plant = split(params)
     hold = lambda t: 0.012  # noqa: E731
-    jac = cosim.cosimulate_jacobi(hold, 0.02, H, ctrl, plant, ns_time=True)
+    jac = master.cosimulate_jacobi(hold, 0.02, H, ctrl, plant, ns_time=True)
     lc = run_libcosim(changed, hold, 0.02)
     assert np.array_equal(lc["position_true"], jac["position_true"][1:21])
     ec = run_ecos(changed, hold, 0.02)
     assert ec["position_true"][0] == pytest.approx(0.012, abs=1e-6)
-    jac_ecos = cosim.cosimulate_jacobi(hold, 0.02, H, ctrl, plant, sum_time=True, closed_start=True)
+    jac_ecos = master.cosimulate_jacobi(hold, 0.02, H, ctrl, plant, sum_time=True, closed_start=True)
     assert np.array_equal(ec["position_true"], jac_ecos["position_true"][1:21])
     # the Jacobi loops above ran law 1 as well; that Ecos holds it too:
     from ecospy import EcosSimulation
@@ -305,10 +305,10 @@ def run_ecos_pair(fmus, reference=REFERENCE, t_end=T_END) -> dict:
 
 def test_ecos_runs_the_fmi2_and_the_fmi3_pair(figures):
     n = int(round(T_END / H))
-    jac = cosim.cosimulate_jacobi(REFERENCE, T_END, H, sum_time=True, closed_start=True)
-    r2 = run_ecos_pair((cosim.CONTROLLER_FMU, cosim.ACTUATOR_FMU))
+    jac = master.cosimulate_jacobi(REFERENCE, T_END, H, sum_time=True, closed_start=True)
+    r2 = run_ecos_pair((master.CONTROLLER_FMU, master.ACTUATOR_FMU))
     assert_equals_jacobi(r2, jac, n)
-    r3 = run_ecos_pair(cosim.FMI3_PAIR)
+    r3 = run_ecos_pair(master.FMI3_PAIR)
     for k in r2:
         assert r3[k].tobytes() == r2[k].tobytes(), k
     figures(f"Ecos, FMI 2.0 pair and FMI 3.0 pair, 10 -> 18 mm at 50 ms: {n} steps, bit for bit the Jacobi loop "

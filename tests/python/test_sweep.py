@@ -1,4 +1,4 @@
-"""The Dask campaign of sweep.py: one row per run, reproducible from the seed, failed and crashed
+"""The Dask campaign of clutchsim.sweep: one row per run, reproducible from the seed, failed and crashed
 runs recorded. One LocalCluster of 2 workers for the module; short runs (the clutch sequence to
 1.4 s) keep it fast."""
 
@@ -8,7 +8,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-import sweep
+from clutchsim import sweep
 
 T_END = 1.4  # the 24 mm and 16 mm holds and part of the ramp
 

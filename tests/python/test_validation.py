@@ -3,10 +3,10 @@
 import pytest
 from fmpy.validation import validate_fmu
 
-import cosim
+from clutchsim import master
 
 
-@pytest.mark.parametrize("fmu", [cosim.CONTROLLER_FMU, cosim.ACTUATOR_FMU, *cosim.FMI3_PAIR],
+@pytest.mark.parametrize("fmu", [master.CONTROLLER_FMU, master.ACTUATOR_FMU, *master.FMI3_PAIR],
                          ids=lambda p: f"{p.parent.name}-{p.stem}")
 def test_validate_fmu(fmu):
     assert validate_fmu(str(fmu)) == []

@@ -1,8 +1,10 @@
-//! Project tasks: `cargo xtask package | demo | test | bench`.
+//! Project tasks: `cargo xtask package | export | demo | sweep | test | bench | pil | memcheck`.
 //!
 //! - `package`: release build of both FMU crates, one deterministic `.fmu` archive each in
 //!   `target/fmu/` (FMI 2.0) and in `target/fmu/fmi3/` (FMI 3.0, the same binary, which exports
-//!   both APIs), checked with `ldd` (C runtime only) and fmpy's `validate_fmu`.
+//!   both APIs), checked with `ldd` (C runtime only) and fmpy's `validate_fmu`; then `export`.
+//! - `export`: the controller presets and the clutch scenarios as JSON in `target/fmu/`
+//!   (presets.json, scenarios.json), which the Python package `clutchsim` loads.
 //! - `demo`: package, then co-simulate the clutch sequence through fmpy and write `results/`.
 //! - `test`: every test of the project (cargo tests, the packaged FMUs through the `fmi` importer,
 //!   the fmpy suite, the thumbv7em build and its panic-freedom check).
@@ -10,6 +12,7 @@
 //!   call (benches/cost.rs: plant doStep with the adaptive integrator against the fixed-step RK4
 //!   reference, controller doStep, fmi2GetReal with one variable against none), as ratios.
 
+mod export;
 mod memcheck;
 mod pil;
 mod ssp;
@@ -38,9 +41,11 @@ enum Cmd {
         #[arg(long)]
         no_win64: bool,
     },
+    /// Write the presets and scenarios as JSON next to the FMUs (target/fmu/presets.json, scenarios.json)
+    Export,
     /// Package, then co-simulate the clutch sequence with fmpy and write results/ (CSV, PNG, table)
     Demo {
-        /// Extra arguments for tests/python/demo.py (e.g. --law local --deactivation position --load-error 0.25)
+        /// Extra arguments for `python -m clutchsim.demo` (e.g. --law local --deactivation position --load-error 0.25)
         #[arg(trailing_var_arg = true, allow_hyphen_values = true)]
         args: Vec<String>,
     },
@@ -52,9 +57,9 @@ enum Cmd {
     Pil,
     /// Run the bad-input harness and an fmpy co-simulation under valgrind memcheck
     Memcheck,
-    /// Package, then run a Monte Carlo or grid campaign of co-simulations on Dask (tests/python/sweep.py)
+    /// Package, then run a Monte Carlo or grid campaign of co-simulations on Dask (`python -m clutchsim.sweep`)
     Sweep {
-        /// Arguments for tests/python/sweep.py (e.g. --runs 64 --workers 2 --scheduler tcp://host:8786)
+        /// Arguments for `python -m clutchsim.sweep` (e.g. --runs 64 --workers 2 --scheduler tcp://host:8786)
         #[arg(trailing_var_arg = true, allow_hyphen_values = true)]
         args: Vec<String>,
     },
@@ -120,21 +125,31 @@ fn cargo() -> Command {
     c
 }
 
-/// The repo's Python venv, created from the pinned requirements when missing or outdated.
+/// The repo's Python venv, created from the pinned requirements when missing or outdated, with
+/// the project's Python package (python/clutchsim) installed in editable mode.
 fn python() -> Res<PathBuf> {
     let root = root();
     let venv = root.join(".venv");
     let py = venv.join("bin/python");
     let req_path = root.join("tests/python/requirements.txt");
-    let req = std::fs::read_to_string(&req_path).map_err(|e| format!("{}: {e}", req_path.display()))?;
+    let pyproject = root.join("python/pyproject.toml");
+    let read = |p: &Path| std::fs::read_to_string(p).map_err(|e| format!("{}: {e}", p.display()));
+    let stamp_text = read(&req_path)? + &read(&pyproject)?;
     let stamp = venv.join("requirements.stamp");
-    if py.exists() && std::fs::read_to_string(&stamp).ok().as_deref() == Some(req.as_str()) {
+    if py.exists() && std::fs::read_to_string(&stamp).ok().as_deref() == Some(stamp_text.as_str()) {
         return Ok(py);
     }
     let system_python = std::env::var("PYTHON").unwrap_or_else(|_| "python3".into());
     run(Command::new(&system_python).args(["-m", "venv"]).arg(&venv))?;
-    run(Command::new(&py).args(["-m", "pip", "install", "--quiet", "--disable-pip-version-check", "-r"]).arg(&req_path))?;
-    std::fs::write(&stamp, req).map_err(|e| e.to_string())?;
+    let pip = || {
+        let mut c = Command::new(&py);
+        c.args(["-m", "pip", "install", "--quiet", "--disable-pip-version-check"]);
+        c
+    };
+    run(pip().arg("-r").arg(&req_path))?;
+    // The dependencies are pinned above; the package adds none of its own.
+    run(pip().args(["--no-deps", "--no-build-isolation", "-e"]).arg(root.join("python")))?;
+    std::fs::write(&stamp, stamp_text).map_err(|e| e.to_string())?;
     Ok(py)
 }
 
@@ -261,8 +276,7 @@ fn package(validate: bool, want_win64: bool) -> Res {
     let py = if validate { Some(python()?) } else { None };
     let validate_fmu = |fmu_path: &Path| -> Res {
         let Some(py) = &py else { return Ok(()) };
-        let script = "import sys\nfrom fmpy.validation import validate_fmu\nproblems = validate_fmu(sys.argv[1])\nfor p in problems: print('  problem:', p)\nsys.exit(1 if problems else 0)\n";
-        run(Command::new(py).args(["-c", script]).arg(fmu_path))
+        run(Command::new(py).args(["-m", "clutchsim.validate"]).arg(fmu_path))
             .map_err(|_| format!("fmpy's validate_fmu reported problems in {}", fmu_path.display()))
     };
     for f in FMUS {
@@ -302,18 +316,18 @@ fn package(validate: bool, want_win64: bool) -> Res {
     let ssp_path = out_dir.join("ClutchSystem.ssp");
     ssp::write_ssp(&out_dir, &ssp_path, FMUS[0].xml, FMUS[1].xml)?;
     println!("wrote {}", ssp_path.display());
-    Ok(())
+    export::export(&out_dir)
 }
 
 fn sweep(args: &[String]) -> Res {
     package(true, true)?;
-    run(Command::new(python()?).current_dir(root()).arg("tests/python/sweep.py").args(args))
+    run(Command::new(python()?).current_dir(root()).args(["-m", "clutchsim.sweep"]).args(args))
 }
 
 fn demo(args: &[String]) -> Res {
     package(true, true)?;
     let py = python()?;
-    run(Command::new(py).current_dir(root()).arg("tests/python/demo.py").args(args))
+    run(Command::new(py).current_dir(root()).args(["-m", "clutchsim.demo"]).args(args))
 }
 
 fn test() -> Res {
@@ -355,6 +369,7 @@ fn main() {
     let cli = Cli::parse();
     let result = match cli.cmd {
         Cmd::Package { no_validate, no_win64 } => package(!no_validate, !no_win64),
+        Cmd::Export => export::export(&target_dir().join("fmu")),
         Cmd::Demo { args } => demo(&args),
         Cmd::Test => test(),
         Cmd::Bench => bench(),

@@ -5,7 +5,7 @@
 //!    of the C API through the raw symbols), built with `cargo test --release --no-run`;
 //! 2. the FMI 3.0 hostile-host tests (tests/fmi3_hostile.rs: the fmi3 entry points misused, and
 //!    corrupted states) against the 3.0 archives, built the same way;
-//! 3. a short fmpy co-simulation of the closed loop (tests/python/cosim.py, 0.3 s) with the venv's
+//! 3. a short fmpy co-simulation of the closed loop (`python -m clutchsim.master`, 0.3 s) with the venv's
 //!    Python, PYTHONMALLOC=malloc so that valgrind sees Python's allocations.
 //!
 //! Both under `valgrind --tool=memcheck --leak-check=full --errors-for-leak-kinds=definite`. The
@@ -251,15 +251,14 @@ pub fn memcheck(root: &Path) -> Result<(), String> {
 
     // 3. An fmpy co-simulation of the closed loop.
     let py = super::python()?;
-    let script = "import cosim; res = cosim.cosimulate(t_end=0.3); assert len(res.t) == 301; print('cosimulate ok')";
     let t0 = Instant::now();
     let mut cmd = Command::new(&py);
-    cmd.current_dir(root.join("tests/python")).args(["-c", script]).env("PYTHONMALLOC", "malloc");
-    valgrind(&dir, "python", cmd, "cosimulate ok")?;
+    cmd.current_dir(root).args(["-m", "clutchsim.master", "--t-end", "0.3"]).env("PYTHONMALLOC", "malloc");
+    valgrind(&dir, "python", cmd, "cosimulate ok: 301 samples")?;
     let log = logs(&dir, "python")?;
     loaded_both(&log, "the fmpy co-simulation")?;
     let r = parse(&log, false);
-    lines.push(judge("fmpy co-simulation (cosim.cosimulate, 0.3 s)", &r, t0.elapsed().as_secs_f64(), &mut failures));
+    lines.push(judge("fmpy co-simulation (clutchsim.master, 0.3 s)", &r, t0.elapsed().as_secs_f64(), &mut failures));
 
     println!("memcheck summary:\n  {}", lines.join("\n  "));
     if failures.is_empty() {

@@ -6,7 +6,7 @@
 //! build's worst step, flash and RAM against the budgets (a failure if over).
 //!
 //! 1. Package the FMUs (`cargo xtask package`; `cargo xtask test` has done so already).
-//! 2. Record, with fmpy and `tests/python/cosim.py` (only `cosimulate` and `clutch_sequence`),
+//! 2. Record, with fmpy (`python -m clutchsim.pil_traces`, python/clutchsim/pil_traces.py),
 //!    closed-loop runs of the controller FMU with the actuator FMU: the clutch sequence with the
 //!    nominal plant, the same with a load-model error (plant Kl, Ll, Ml × 1.25, controller
 //!    nominal), the adaptive controller over two sequences with a load error and sensor noise
@@ -33,57 +33,6 @@ use std::time::{Duration, Instant};
 /// the firmware measures it too (`calibration_*`) and the run checks that.
 const QEMU_ICOUNT_SHIFT: &str = "3";
 const QEMU_TIMEOUT: Duration = Duration::from_secs(900);
-
-/// Trace recorder, run with the repo venv's Python. Writes trace/expected files per case.
-const RECORDER: &str = r#"
-import struct, sys
-from pathlib import Path
-root = Path(sys.argv[1]); out = Path(sys.argv[2]); precision = int(sys.argv[3])
-sys.path.insert(0, str(root / "tests" / "python"))
-from cosim import cosimulate, clutch_sequence, clutch_sequences, ADAPTIVE, ADAPTIVE_PREVIEW, NOISY_SENSORS
-
-CASES = [
-    # (name, firmware preset: 0 Config::default(), 1 Config::adaptive(), 2 Config::pwm_pid(),
-    #  3 Config::adaptive() with ref_preview = 0.03; controller FMU parameters, plant parameters,
-    #  reference, duration [s])
-    ("clutch sequence, nominal plant", 0, {}, {}, clutch_sequence, 3.0),
-    ("clutch sequence, load-model error (plant Kl, Ll, Ml x 1.25)", 0, {},
-     {"Kl": 5000.0, "Ll": 625.0, "Ml": 25000.0}, clutch_sequence, 3.0),
-    ("adaptive controller, two clutch sequences, plant Kl, Ll, Ml x 0.7, 1.3, 0.7, sensor noise", 1, ADAPTIVE,
-     {"Kl": 2800.0, "Ll": 650.0, "Ml": 14000.0, **NOISY_SENSORS}, clutch_sequences, 6.0),
-    ("PWM + PID baseline, clutch sequence, nominal plant, sensor noise", 2, {"law": 3}, dict(NOISY_SENSORS),
-     clutch_sequence, 3.0),
-    ("adaptive controller with a 30 ms reference preview, two clutch sequences, plant Kl, Ll, Ml x 1.3, 1.3, 0.7, "
-     "sensor noise", 3, ADAPTIVE_PREVIEW, {"Kl": 5200.0, "Ll": 650.0, "Ml": 14000.0, **NOISY_SENSORS},
-     clutch_sequences, 6.0),
-]
-for k, (name, preset, ctrl, plant, reference, t_end) in enumerate(CASES):
-    res = cosimulate(reference=reference, t_end=t_end, h=1e-3, plant=plant,
-                     controller={"precision": precision, **ctrl})
-    # Row i: plant measurement at t_i (what the master set on the controller FMU before the
-    # step from t_i) and the controller's decision from that sample. The last row only repeats
-    # the previous decision, so it is left out.
-    n = len(res.t) - 1
-    pos, pres = res["position"], res["pressure"]
-    sup, exh = res["valve_supply"], res["valve_exhaust"]
-    mode, code, fault = res["mode"], res["fault_code"], res["fault"]
-    # The preview input as cosim fed it (x1* itself where the preset has none).
-    ahead = res.ref if res.ref_ahead is None else res.ref_ahead
-    with open(out / f"trace{k}.bin", "wb") as f:
-        f.write(b"CLTRACE2" + struct.pack("<II", n, preset))
-        for i in range(n):
-            f.write(struct.pack("<5d", float(res.t[i]), float(res.ref[i]), float(pos[i]), float(pres[i]),
-                                float(ahead[i])))
-    with open(out / f"expected{k}.bin", "wb") as f:
-        f.write(b"CLEXPEC2" + struct.pack("<II", n, 0))
-        for i in range(n):
-            s, e = bool(sup[i]), bool(exh[i])
-            valve = 1 if s and not e else 2 if e and not s else 0 if not (s or e) else 255
-            f.write(struct.pack("<BBBBdd", valve, int(mode[i]), int(code[i]), 1 if fault[i] else 0,
-                                float(res["velocity_est"][i]), float(res["x3_est"][i])))
-    (out / f"case{k}.txt").write_text(name + "\n")
-    print(f"recorded trace{k}: {name}, controller precision {precision}: {n} samples")
-"#;
 
 struct Sample {
     t: f64,
@@ -330,16 +279,17 @@ fn pil_build(root: &Path, b: &Build, failures: &mut Vec<String>) -> Result<Figur
     let py = super::python()?;
 
     // 2. Record the traces.
-    let script = dir.join("record_trace.py");
-    std::fs::write(&script, RECORDER).map_err(|e| format!("{}: {e}", script.display()))?;
-    run(Command::new(&py).current_dir(root).arg(&script).arg(root).arg(&dir).arg(b.precision.to_string()))?;
+    println!("{} build: recording the FMU's traces with fmpy (precision = {}) in {}", b.name, b.precision, dir.display());
+    run(Command::new(&py).current_dir(root).args(["-m", "clutchsim.pil_traces"]).arg(&dir).arg(b.precision.to_string()))?;
 
     // 3. Firmware.
+    println!("{} build: building the firmware image", b.name);
     let ecu_target = root.join("ecu").join(b.target);
     run(ecu_cargo(root, &ecu_target).args(["build", "--release", "--bins"]).args(b.features))?;
     let release = ecu_target.join("thumbv7em-none-eabihf/release");
     let size = image_size(&release.join("ecu"));
     let elf = release.join("pil");
+    println!("{} build: running the firmware under QEMU on every trace (a minute or more)", b.name);
     let (ok, out) = qemu(&elf, &dir)?;
     for l in out.lines() {
         println!("  fw| {l}");
@@ -355,6 +305,7 @@ fn pil_build(root: &Path, b: &Build, failures: &mut Vec<String>) -> Result<Figur
     let (mut sum, mut steps, mut max) = (0.0, 0.0, 0.0f64);
 
     // 4. Compare.
+    println!("{} build: comparing the firmware's decisions with the FMU's, sample by sample", b.name);
     let mut k = 0;
     loop {
         let tpath = dir.join(format!("trace{k}.bin"));

@@ -4,7 +4,7 @@
 //! - [`available`]: are the rustup target and the MinGW-w64 tools installed? (else: skip win64)
 //! - [`build`], [`dll_path`], [`archive_entry`]: the DLLs and their `binaries/win64/` entry.
 //! - [`check_imports`], [`check_exports`]: system DLLs only; the FMI 2.0 Co-Simulation API exported.
-//! - [`compare_under_wine`]: `tools/cosim-host` runs the closed loop of `tests/python/cosim.py`
+//! - [`compare_under_wine`]: `tools/cosim-host` runs the closed loop of `python/clutchsim/master.py`
 //!   natively on the linux64 `.so` files and, built for Windows, under Wine on the win64 `.dll`
 //!   files of the packaged `.fmu` archives; the two traces (every Real as its f64 bit pattern, every
 //!   Integer and Boolean, every step) must be equal.
@@ -300,7 +300,7 @@ fn first_difference(linux: &str, windows: &str) -> Option<String> {
     }
 }
 
-/// Runs the closed loop (cosim.py's clutch sequence, 3 s at 1 ms, load errors 0 and 0.25) through
+/// Runs the closed loop (the clutch sequence, 3 s at 1 ms, load errors 0 and 0.25) through
 /// `tools/cosim-host`: natively on the linux64 binaries and under Wine on the win64 binaries of
 /// `<target_dir>/fmu/{ClutchController,ClutchActuator}.fmu`. Ok with a summary line if every trace
 /// line is equal (all Reals to the last bit, Integers, Booleans); else Err with the first

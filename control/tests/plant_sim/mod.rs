@@ -98,7 +98,7 @@ pub struct HoldMetric {
     /// (the piston inside ±0.2 mm for good), and not counting the closing of a valve that
     /// was already open when the window began (the end of the move, not a hold action); the
     /// plain window rate if the hold never settles. The same definition as the fmpy suite's
-    /// `cosim.holding_switch_rate`.
+    /// `clutchsim.metrics.holding_switch_rate`.
     pub sw_settled_per_s: f64,
 }
 
@@ -129,7 +129,7 @@ pub fn holds<R: Real>(tr: &Trace<R>, seq: usize) -> Vec<HoldMetric> {
             // inside the window.
             let was_open = i_arr >= i_sw && i_st > 0 && tr.open[i_st - 1] && tr.open[i_st..ib].iter().any(|o| !o);
             let sw_st = (tr.sw[ib - 1] - tr.sw[i_st.saturating_sub(1)]).saturating_sub(u32::from(was_open));
-            // Never settled: no holding phase; the plain window rate (as cosim.holding_switch_rate).
+            // Never settled: no holding phase; the plain window rate (as clutchsim.metrics.holding_switch_rate).
             let sw_settled_per_s = if settle.is_some() { sw_st as f64 / ((ib - i_st) as f64 * TS) } else { sw_per_s };
             HoldMetric { value: v, ss_err, settle, sw_per_s, sw_settled_per_s }
         })

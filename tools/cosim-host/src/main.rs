@@ -29,9 +29,9 @@ const PLATFORM: (&str, &str) = ("linux64", "so");
 #[cfg(all(target_os = "macos", target_pointer_width = "64"))]
 const PLATFORM: (&str, &str) = ("darwin64", "dylib");
 
-/// The plant outputs recorded, as in cosim.py's PLANT_SIGNALS.
+/// The plant outputs recorded, as in clutchsim.master.PLANT_SIGNALS.
 const PLANT_REALS: &[&str] = &["position", "velocity", "pressure", "x3", "mass_flow", "position_true", "pressure_true"];
-/// The controller outputs recorded, as in cosim.py.
+/// The controller outputs recorded, as in clutchsim.master.
 const CONTROLLER_REALS: &[&str] = &["flow_cmd", "V1", "V2", "velocity_est", "x3_est", "eps"];
 const CONTROLLER_INTS: &[&str] = &["mode", "switch_count", "fault_code"];
 const CONTROLLER_BOOLS: &[&str] = &["valve_supply", "valve_exhaust", "fault"];
@@ -377,7 +377,7 @@ fn run(o: &Options) -> Res {
         for v in act.real(&plant_out)? {
             write!(out, " {:016x}", v.to_bits()).unwrap();
         }
-        // the last row repeats the previous command, as cosim.py does
+        // the last row repeats the previous command, as clutchsim.master does
         let c = match ctrl_part {
             Some(c) => c,
             None => last_ctrl.clone(),

@@ -4,27 +4,22 @@ or FMU3Slave for the FMI 3.0 archives behind the same calls: CoSimulation(..., f
 Gauss-Seidel order in each communication step: the controller reads the plant outputs at t and
 steps first (its outputs have no direct feedthrough), then the plant receives the valve commands
 and integrates across the step. The controller samples at its own Ts inside its steps.
-
-Also the helpers the tests and the demo share: scenarios (clutch_sequence, step_reference,
-scaled_load), the ClutchActuator alone through fmpy.simulate_fmu (simulate_actuator,
-plant_valve_open_time: the physical bound with the orifice law), the checks that must hold for
-any controller (invariant_violations) and the figures of merit (segment_figures, format_figures).
+JacobiCoSimulation steps both at once, as SSP masters do.
 """
 
 from __future__ import annotations
 
-import os
 import shutil
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-from fmpy import extract, read_model_description, simulate_fmu
+from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave
 from fmpy.fmi3 import FMU3Slave
 
-ROOT = Path(__file__).resolve().parents[2]
-FMU_DIR = Path(os.environ.get("CARGO_TARGET_DIR", ROOT / "target")) / "fmu"
+from .scenarios import FMU_DIR, clutch_sequence
+
 CONTROLLER_FMU = FMU_DIR / "ClutchController.fmu"
 ACTUATOR_FMU = FMU_DIR / "ClutchActuator.fmu"
 # The FMI 3.0 archives of the same binaries (cargo xtask package writes both).
@@ -32,67 +27,11 @@ CONTROLLER_FMU3 = FMU_DIR / "fmi3" / "ClutchController.fmu"
 ACTUATOR_FMU3 = FMU_DIR / "fmi3" / "ClutchActuator.fmu"
 FMI3_PAIR = (CONTROLLER_FMU3, ACTUATOR_FMU3)
 
-# The paper's appendix clutch load (eq. 17): what the controller assumes by default.
-NOMINAL_LOAD = {"Kl": 4000.0, "Ll": 500.0, "Ml": 20000.0}
-
 CONTROLLER_SIGNALS = ["flow_cmd", "V1", "V2", "velocity_est", "x3_est", "eps"]
 CONTROLLER_INTS = ["mode", "switch_count", "fault_code"]
 CONTROLLER_BOOLS = ["valve_supply", "valve_exhaust", "fault"]
 PLANT_SIGNALS = ["position", "velocity", "pressure", "x3", "mass_flow", "position_true", "pressure_true"]
 ALL_SIGNALS = PLANT_SIGNALS + CONTROLLER_SIGNALS + CONTROLLER_INTS + CONTROLLER_BOOLS
-
-# Physical defaults of both modelDescriptions (appendix of the paper); the bounds below use them.
-STROKE = 0.025  # [m]
-P0 = 1.095e5  # ambient [Pa]
-PS = 9.5e5  # supply [Pa]
-TOL = 0.2e-3  # the paper's accuracy requirement [m]
-
-# Names of the enumerated parameters, as the demo's command line spells them.
-LAWS = {"combined": 0, "local": 1, "global": 2}
-DEACTIVATIONS = {"none": 0, "lyapunov": 1, "position": 2, "hysteresis": 3}
-FLOW_MODELS = {"ideal": 0, "orifice": 1}
-
-
-def clutch_sequence(t: float) -> float:
-    """The clutch sequence of the paper's Fig. 2, in our numbers [m].
-
-    Engaged near 6 mm, disengage to 24 mm, hold, approach the touch point near 16 mm, slip ramp to
-    8 mm over about 1 s, fully engaged at 6 mm.
-    """
-    if t < 0.1:
-        return 0.006
-    if t < 0.8:
-        return 0.024
-    if t < 1.3:
-        return 0.016
-    if t < 2.3:
-        return 0.016 - (t - 1.3) * 0.008  # ramp 16 -> 8 mm over 1 s
-    if t < 2.5:
-        return 0.008
-    return 0.006
-
-
-def clutch_sequences(t: float) -> float:
-    """The clutch sequence repeated every 3 s (learning runs: the first sequence learns)."""
-    return clutch_sequence(t % 3.0)
-
-
-# The adaptive controller: one switch (its mechanisms start at their tuned values).
-ADAPTIVE = {"adaptive": True}
-# The adaptive controller with a 30 ms reference preview (the master feeds x1* 30 ms ahead).
-ADAPTIVE_PREVIEW = {**ADAPTIVE, "ref_preview": 0.03}
-
-# The issue-8 sensors: 10 um RMS position noise, 1 kPa RMS pressure noise, sampled every 1 ms.
-NOISY_SENSORS = {"position_noise": 10e-6, "pressure_noise": 1e3, "sensor_period": 1e-3}
-
-
-SEQUENCE_SEGMENTS = [  # (start, end, set point or None for the ramp) for the summary table
-    (0.1, 0.8, 0.024),
-    (0.8, 1.3, 0.016),
-    (1.3, 2.3, None),
-    (2.3, 2.5, 0.008),
-    (2.5, 3.0, 0.006),
-]
 
 
 class Slave3:
@@ -452,277 +391,6 @@ def cosimulate(
         return sim.result()
 
 
-# ------------------------------------------------------------------------------------------------
-# Figures of merit
-
-
-def x3_rest(x1, Kl=4000.0, Ll=500.0, Ml=20000.0, A=0.0123, P0=1.095e5, V0=0.148e-3):
-    """Rest equilibrium x3*(x1) [J] (reading I2)."""
-    fl = Kl * (1.0 - np.exp(-Ll * x1)) - Ml * x1
-    return (A * x1 + V0) / A * (fl + A * P0)
-
-
-def ideal_bound(x_from, x_to, load=NOMINAL_LOAD, R=288.0, T0=293.0, Umax=0.003):
-    """Physical lower bound on a transition with ideal valves: |dx3*| / (R*T0*Umax) [s]."""
-    return abs(x3_rest(x_to, **load) - x3_rest(x_from, **load)) / (R * T0 * Umax)
-
-
-def settling_time(res: Result, t0: float, t1: float, target: float, tol: float = 0.2e-3):
-    """First time after t0 from which |x1 - target| <= tol holds until t1 (None if never)."""
-    m = (res.t >= t0) & (res.t <= t1)
-    t = res.t[m]
-    err = np.abs(res["position_true"][m] - target)
-    outside = np.nonzero(err > tol)[0]
-    if len(outside) == 0:
-        return 0.0
-    last = outside[-1]
-    if last + 1 >= len(t):
-        return None
-    return t[last + 1] - t0
-
-
-def steady_error(res: Result, t0: float, t1: float, target: float, window: float = 0.1):
-    """Max |x1 - target| over the last `window` seconds of [t0, t1]."""
-    m = (res.t >= t1 - window) & (res.t <= t1)
-    return float(np.max(np.abs(res["position_true"][m] - target)))
-
-
-def switches_per_second(res: Result, t0: float, t1: float):
-    """Valve transitions per second over [t0, t1] from the controller's switch counter."""
-    i0 = np.searchsorted(res.t, t0)
-    i1 = min(np.searchsorted(res.t, t1), len(res.t) - 1)
-    return float(res["switch_count"][i1] - res["switch_count"][i0]) / (res.t[i1] - res.t[i0])
-
-
-def _transition_rows(res: Result, valve: str):
-    """Rows i at which the command of `valve` changed (row i differs from row i-1)."""
-    return np.nonzero(np.diff(res[valve].astype(bool)))[0] + 1
-
-
-def holding_switch_rate(res: Result, t0: float, t1: float, target: float, window: float = 0.2,
-                        tol: float = 0.2e-3, from_arrival: bool = True):
-    """Valve transitions per second *while holding* in the hold [t0, t1] at `target` (issue 8).
-
-    The hold starts when the piston has arrived: from the settling instant (|x1 - target| <= tol
-    from then to t1), and no earlier than t1 - window. If it starts at the arrival, the closing of
-    a valve still open then is not counted: it ends the move (the plant cannot arrive sooner than
-    with the valve held open). Every other transition counts, so a correction pulse after arrival
-    (two transitions) in a 0.2 s window is 10/s, one transition exactly 5/s. If the piston never
-    settles (or only at the hold's last sample), or with `from_arrival` false, the plain last
-    `window` of the hold. Rates are counts over whole samples (no rounding of t1 - t0 decides a
-    threshold).
-    """
-    h = float(np.median(np.diff(res.t)))
-    settle = settling_time(res, t0, t1, target, tol)
-    arrived = from_arrival and settle is not None and t0 + settle < t1 - 1e-9
-    start = max(t0 + settle, t1 - window) if arrived else t1 - window
-    from_arrival = arrived and t0 + settle >= t1 - window
-    i0 = int(np.searchsorted(res.t, start - 1e-9))
-    i1 = int(np.searchsorted(res.t, t1 - 1e-9))
-    n = 0
-    for k in ("valve_supply", "valve_exhaust"):
-        v = res[k].astype(bool)
-        i = _transition_rows(res, k)
-        inside = i[(i >= i0) & (i < i1)]
-        n += len(inside)
-        # The valve that made the move closes at the first of its transitions after arrival.
-        if from_arrival and i0 > 0 and v[i0 - 1] and len(inside) > 0:
-            n -= 1
-    return n / ((i1 - i0) * h)
-
-
-def valve_transitions_per_second(res: Result, t0: float, t1: float):
-    """Valve transitions per second over [t0, t1] in the commands the plant actually received.
-
-    Equal to `switches_per_second` when the communication step is at most Ts; with longer steps the
-    controller may switch inside a step and back, which the plant never sees.
-    """
-    # a transition "at t_i" is a change between rows i-1 and i; count those with t0 <= t_i < t1, so a
-    # switch at the first instant of the next segment does not count in this one
-    n = 0
-    for k in ("valve_supply", "valve_exhaust"):
-        i = _transition_rows(res, k)
-        n += int(np.count_nonzero((res.t[i] >= t0) & (res.t[i] < t1)))
-    return n / (t1 - t0)
-
-
-# ------------------------------------------------------------------------------------------------
-# Scenarios
-
-
-def step_reference(x_from: float, x_to: float, t_step: float = 0.05):
-    """A set point held at `x_from`, stepping to `x_to` at `t_step` (the plant starts at rest at x_from)."""
-
-    def reference(t: float) -> float:
-        return x_from if t < t_step else x_to
-
-    return reference
-
-
-def scaled_load(load_error: float) -> dict:
-    """The plant's Kl, Ll, Ml scaled by 1 + load_error (the controller keeps NOMINAL_LOAD)."""
-    return {k: v * (1.0 + load_error) for k, v in NOMINAL_LOAD.items()}
-
-
-# ------------------------------------------------------------------------------------------------
-# The ClutchActuator alone (fmpy.simulate_fmu with a structured-array input)
-
-
-def valve_input(rows) -> np.ndarray:
-    """Structured input array for simulate_fmu from rows (time, supply, exhaust).
-
-    Boolean inputs are discrete: each row holds from its time until the next row.
-    """
-    dtype = [("time", np.float64), ("valve_supply", np.bool_), ("valve_exhaust", np.bool_)]
-    return np.array([tuple(r) for r in rows], dtype=dtype)
-
-
-def simulate_actuator(valve_rows, stop_time: float, parameters: dict | None = None, step: float = 1e-3,
-                      fmu: Path | None = None):
-    """Runs ClutchActuator (by default the FMI 2.0 archive) alone through fmpy.simulate_fmu;
-    returns fmpy's structured result."""
-    return simulate_fmu(
-        str(fmu or ACTUATOR_FMU),
-        start_values=dict(parameters or {}),
-        input=valve_input(valve_rows),
-        output=PLANT_SIGNALS,
-        stop_time=stop_time,
-        output_interval=step,
-    )
-
-
-def first_entry_time(t: np.ndarray, x: np.ndarray, target: float, tol: float = TOL):
-    """First time |x - target| <= tol, linearly interpolated between samples (None if never)."""
-    inside = np.abs(x - target) <= tol
-    idx = np.nonzero(inside)[0]
-    if len(idx) == 0:
-        return None
-    i = idx[0]
-    if i == 0:
-        return float(t[0])
-    # the band edge crossed between samples i-1 and i
-    edge = target - tol if x[i - 1] < target else target + tol
-    return float(t[i - 1] + (edge - x[i - 1]) / (x[i] - x[i - 1]) * (t[i] - t[i - 1]))
-
-
-_valve_open_cache: dict = {}
-
-
-def plant_valve_open_time(x_from: float, x_to: float, flow_model: int = 1, load: dict | None = None,
-                          t_max: float = 3.0, tol: float = TOL):
-    """The time the plant itself needs from rest at x_from into the tol band of x_to, with the right
-    valve (supply to extend, exhaust to retract) commanded open from t = 0 to the end.
-
-    This is the physical bound for any on/off controller with the same valves. It includes the
-    valve dead time, as the closed loop does. With the orifice model venting is flow-limited (the
-    exhaust flow falls with the chamber pressure), so retracting takes longer than the ideal bound.
-    Returns None if the band is not reached within t_max.
-    """
-    load = dict(NOMINAL_LOAD if load is None else load)
-    key = (round(x_from, 9), round(x_to, 9), int(flow_model), tuple(sorted(load.items())), t_max, tol)
-    if key not in _valve_open_cache:
-        extend = x_to > x_from
-        r = simulate_actuator(
-            [(0.0, extend, not extend), (t_max, extend, not extend)],  # fmpy needs two rows
-            stop_time=t_max,
-            parameters={"position_start": x_from, "flow_model": int(flow_model), **load},
-        )
-        _valve_open_cache[key] = first_entry_time(r["time"], r["position_true"], x_to, tol)
-    return _valve_open_cache[key]
-
-
-# ------------------------------------------------------------------------------------------------
-# Checks that must hold for any controller and any load
-
-
-def invariant_violations(res: Result, stroke: float = STROKE, p0: float = P0, ps: float = PS) -> list[str]:
-    """What is physically or logically wrong in a run (an empty list if nothing).
-
-    Valves never both open; no fault; every signal finite; 0 <= x1 <= stroke; with the orifice law
-    P0 <= p <= PS (the ideal law's -Umax can drive p below P0, there only p > 0 is physical).
-    """
-    out = []
-    both = res["valve_supply"].astype(bool) & res["valve_exhaust"].astype(bool)
-    if both.any():
-        out.append(f"both valves open at {np.count_nonzero(both)} steps, first t = {res.t[both][0]:.4f} s")
-    if res["fault_code"].any():
-        i = int(np.nonzero(res["fault_code"])[0][0])
-        out.append(f"fault code {int(res['fault_code'][i])} at t = {res.t[i]:.4f} s")
-    for k in ALL_SIGNALS:
-        if not np.all(np.isfinite(res[k])):
-            out.append(f"{k} not finite")
-    x = res["position_true"]
-    if x.min() < 0.0 or x.max() > stroke:
-        out.append(f"position_true outside [0, {stroke}] m: [{x.min():.6g}, {x.max():.6g}]")
-    p = res["pressure_true"]
-    if res.plant_params.get("flow_model", 1) == 1:
-        if p.min() < p0 or p.max() > ps:
-            out.append(f"pressure_true outside [P0, PS] = [{p0:.6g}, {ps:.6g}] Pa: [{p.min():.6g}, {p.max():.6g}]")
-    elif p.min() <= 0.0:
-        out.append(f"pressure_true not positive: min {p.min():.6g} Pa")
-    return out
-
-
-# ------------------------------------------------------------------------------------------------
-# Segment figures (the demo's table; the tests assert on the same numbers)
-
-
-def segment_figures(res: Result, segments=SEQUENCE_SEGMENTS, window: float = 0.1) -> list[dict]:
-    """Per segment (t0, t1, set point): settling time against the physical bounds, steady-state
-    error and valve transitions per second over the last `window` of the segment.
-
-    The bounds start from the true position at t0 (the piston is at rest there after a hold) and
-    use the plant's true load. For a ramp segment (set point None) the row gives the largest
-    tracking error after the first `window` instead.
-    """
-    flow_model = int(res.plant_params.get("flow_model", 1))
-    load = {k: float(res.plant_params.get(k, v)) for k, v in NOMINAL_LOAD.items()}
-    rows = []
-    for t0, t1, sp in segments:
-        i0 = int(np.searchsorted(res.t, t0 - 1e-12))
-        x_from = float(res["position_true"][i0])
-        row = {"t0": t0, "t1": t1, "from": x_from, "to": sp,
-               "switch_rate": valve_transitions_per_second(res, t1 - window, t1)}
-        if sp is None:
-            m = (res.t >= t0 + window) & (res.t <= t1)
-            row["tracking_error"] = float(np.max(np.abs(res["position_true"][m] - res.ref[m])))
-        else:
-            row["settle"] = settling_time(res, t0, t1, sp)
-            row["ideal_bound"] = ideal_bound(x_from, sp, load=load)
-            row["valve_open_time"] = plant_valve_open_time(x_from, sp, flow_model, load) \
-                if abs(sp - x_from) > TOL else 0.0
-            row["steady_error"] = steady_error(res, t0, t1, sp, window)
-        rows.append(row)
-    return rows
-
-
-def format_figures(rows: list[dict]) -> str:
-    """A fixed-width table of segment_figures rows (times in ms, positions in mm)."""
-
-    def ms(v):
-        return "   -  " if v is None else f"{v * 1e3:6.0f}"
-
-    head = (f"{'segment [s]':>13} {'from->to [mm]':>14} {'settle':>6} {'ideal':>6} {'valve':>6} "
-            f"{'ratio':>5} {'ss err [mm]':>11} {'sw/s hold':>9}")
-    lines = [head, f"{'':>13} {'':>14} {'[ms]':>6} {'[ms]':>6} {'[ms]':>6} {'':>5}", "-" * len(head)]
-    for r in rows:
-        seg = f"{r['t0']:.2f}-{r['t1']:.2f}"
-        if r["to"] is None:
-            lines.append(f"{seg:>13} {'ramp':>14} {'':>6} {'':>6} {'':>6} {'':>5} "
-                         f"{r['tracking_error'] * 1e3:11.3f} {r['switch_rate']:9.0f}  (max tracking error)")
-            continue
-        bound = max(r["ideal_bound"], r["valve_open_time"] or 0.0)
-        # no ratio when the piston never settled, was already in the band, or the bound is < 1 ms
-        ratio = "  -  " if not r["settle"] or bound < 1e-3 else f"{r['settle'] / bound:5.2f}"
-        lines.append(f"{seg:>13} {r['from'] * 1e3:6.2f}->{r['to'] * 1e3:6.2f} {ms(r['settle'])} "
-                     f"{ms(r['ideal_bound'])} {ms(r['valve_open_time'])} {ratio} "
-                     f"{r['steady_error'] * 1e3:11.3f} {r['switch_rate']:9.0f}")
-    lines.append("settle: last entry into the 0.2 mm band; ideal: |dx3*|/(R*T0*Umax); valve: the plant "
-                 "alone with the valve held open;\nratio: settle / max(ideal, valve); ss err and sw/s: over "
-                 "the last 0.1 s of the segment")
-    return "\n".join(lines)
-
-
 def write_csv(res: Result, path) -> None:
     """Every signal of a run, one row per communication point (SI units, as the FMUs report)."""
     names = ["time", "position_ref"] + ALL_SIGNALS
@@ -730,20 +398,21 @@ def write_csv(res: Result, path) -> None:
     np.savetxt(path, data, delimiter=",", header=",".join(names), comments="", fmt="%.10g")
 
 
-def compact_figures(rows: list[dict]) -> str:
-    """One line per run from segment_figures rows: settle [ms] (ratio to the bound), steady-state
-    error [mm] and switches/s in the hold, per segment; `ramp` gives the tracking error."""
-    parts = []
-    for r in rows:
-        if r["to"] is None:
-            parts.append(f"ramp err {r['tracking_error'] * 1e3:.2f} mm {r['switch_rate']:.0f} sw/s")
-            continue
-        bound = max(r["ideal_bound"], r["valve_open_time"] or 0.0)
-        if r["settle"] is None:
-            st = "never"
-        elif bound < 1e-3 or r["settle"] == 0.0:
-            st = f"{r['settle'] * 1e3:.0f} ms"
-        else:
-            st = f"{r['settle'] * 1e3:.0f} ms ({r['settle'] / bound:.2f}x)"
-        parts.append(f"{r['to'] * 1e3:.0f} mm: {st}, err {r['steady_error'] * 1e3:.3f} mm, {r['switch_rate']:.0f} sw/s")
-    return " | ".join(parts)
+
+def main(argv=None) -> int:
+    """`python -m clutchsim.master [--t-end T] [--step H]`: the clutch sequence in closed loop with the
+    FMUs' defaults; prints the samples run (cargo xtask memcheck runs this under valgrind)."""
+    import argparse
+
+    ap = argparse.ArgumentParser(description=main.__doc__.split(":")[0])
+    ap.add_argument("--t-end", type=float, default=3.0)
+    ap.add_argument("--step", type=float, default=1e-3)
+    a = ap.parse_args(argv)
+    res = cosimulate(t_end=a.t_end, h=a.step)
+    print(f"cosimulate ok: {len(res.t)} samples to t = {res.t[-1]:g} s, "
+          f"{int(res['switch_count'][-1])} valve switches")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

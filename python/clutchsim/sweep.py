@@ -1,6 +1,7 @@
-"""Parameter campaigns over the closed loop on Dask: `python tests/python/sweep.py [options]`.
+"""Parameter campaigns over the closed loop on Dask: `cargo xtask sweep [options]`, or
+`python -m clutchsim.sweep [options]` after `cargo xtask package`.
 
-Each run is one co-simulation of the packaged FMUs over the clutch sequence (cosim.cosimulate) in a
+Each run is one co-simulation of the packaged FMUs over the clutch sequence (master.cosimulate) in a
 Dask worker, with the plant's Kl, Ll, Ml, supply pressure PS and valve_delay and the controller's law,
 deactivation and adaptive setting drawn from a seeded random generator (--mode mc) or taken from a
 full-factorial grid (--mode grid). The parameter table is made in full before anything is submitted,
@@ -8,14 +9,17 @@ so a campaign is reproducible from --seed whatever the scheduling.
 
 Results: one row per run (parameters; per hold: steady-state error, settling time, valve transitions
 per second; the ramp's tracking error; faults), written as Parquet (.parquet) or CSV (.csv), a
-summary on stdout, and a PNG of the worst steady-state error over the parameter space. A run that
+summary on stdout, and a PNG of the worst steady-state error over the parameter space. While it
+runs, a progress bar on stderr counts the runs done and failed and estimates the time left; the
+Dask dashboard's address is printed first. A run that
 raises is recorded with status "failed" and the exception; a run whose worker process dies is
 recorded with status "crashed" (Dask's KilledWorker); neither is lost.
 
 Cluster: a dask.distributed LocalCluster with --workers processes (one thread each) by default, or a
-running scheduler with --scheduler tcp://host:port. The FMU files are sent to the workers (they are
-written to a worker-local directory), and with --scheduler cosim.py and this file are uploaded, so
-remote workers need only the Python packages of tests/python/requirements.txt.
+running scheduler with --scheduler tcp://host:port. The FMU files and the exported scenarios and
+presets are sent to the workers (they are written to a worker-local directory), and with --scheduler
+the clutchsim package is uploaded, so remote workers need only the Python packages of
+tests/python/requirements.txt.
 
 --speedup runs the same campaign with 1 and then 2 local workers, checks that both tables are equal,
 and prints the wall times and their ratio.
@@ -32,20 +36,18 @@ import sys
 import tempfile
 import time
 import traceback
+import zipfile
 from pathlib import Path
 
 import numpy as np
 
-HERE = Path(__file__).resolve().parent
-if str(HERE) not in sys.path:
-    sys.path.insert(0, str(HERE))
-
-import cosim  # noqa: E402
+from . import master, metrics, scenarios
+from .plots import sweep_figure as figure
 
 PARAMS = ["Kl", "Ll", "Ml", "PS", "valve_delay", "law", "deactivation", "adaptive"]
 PLANT_PARAMS = ["Kl", "Ll", "Ml", "PS", "valve_delay"]
 CONTROLLER_PARAMS = ["law", "deactivation", "adaptive"]
-HOLDS = [(t0, t1, sp) for t0, t1, sp in cosim.SEQUENCE_SEGMENTS if sp is not None]
+HOLDS = [(t0, t1, sp) for t0, t1, sp in scenarios.sequence_segments() if sp is not None]
 
 
 def hold_name(sp: float) -> str:
@@ -71,9 +73,9 @@ def monte_carlo(runs: int, seed: int) -> list[dict]:
     for i in range(runs):
         rows.append({
             "run": i,
-            "Kl": float(cosim.NOMINAL_LOAD["Kl"] * rng.uniform(0.75, 1.25)),
-            "Ll": float(cosim.NOMINAL_LOAD["Ll"] * rng.uniform(0.75, 1.25)),
-            "Ml": float(cosim.NOMINAL_LOAD["Ml"] * rng.uniform(0.75, 1.25)),
+            "Kl": float(scenarios.NOMINAL_LOAD["Kl"] * rng.uniform(0.75, 1.25)),
+            "Ll": float(scenarios.NOMINAL_LOAD["Ll"] * rng.uniform(0.75, 1.25)),
+            "Ml": float(scenarios.NOMINAL_LOAD["Ml"] * rng.uniform(0.75, 1.25)),
             "PS": float(rng.uniform(7.5e5, 11e5)),
             "valve_delay": float(rng.uniform(0.5e-3, 2e-3)),
             "law": int(rng.integers(0, 4)),
@@ -93,7 +95,7 @@ def grid() -> list[dict]:
                 for law in (0, 1, 2):
                     for deact in (2, 3):
                         for adaptive in (False, True):
-                            rows.append({"run": len(rows), **{k: v * s for k, v in cosim.NOMINAL_LOAD.items()},
+                            rows.append({"run": len(rows), **{k: v * s for k, v in scenarios.NOMINAL_LOAD.items()},
                                          "PS": ps, "valve_delay": vd, "law": law, "deactivation": deact,
                                          "adaptive": adaptive})
     return rows
@@ -106,7 +108,7 @@ _FMU_CACHE: dict = {}
 
 
 def _install_fmus(fmus: dict) -> None:
-    """Writes the FMU bytes to a worker-local directory once and points cosim at them."""
+    """Writes the FMU and export bytes to a worker-local directory once and points clutchsim at them."""
     key = hashlib.sha256(b"".join(fmus[k] for k in sorted(fmus))).hexdigest()[:16]
     if key not in _FMU_CACHE:
         d = Path(tempfile.gettempdir()) / f"clutch-sweep-{os.getpid()}-{key}"
@@ -115,8 +117,9 @@ def _install_fmus(fmus: dict) -> None:
             (d / name).write_bytes(data)
         _FMU_CACHE[key] = d
     d = _FMU_CACHE[key]
-    cosim.CONTROLLER_FMU = d / "ClutchController.fmu"
-    cosim.ACTUATOR_FMU = d / "ClutchActuator.fmu"
+    master.CONTROLLER_FMU = d / "ClutchController.fmu"
+    master.ACTUATOR_FMU = d / "ClutchActuator.fmu"
+    scenarios.use_exports(d)
 
 
 def figures_of(res) -> dict:
@@ -129,21 +132,21 @@ def figures_of(res) -> dict:
         if t1 > t_last:  # a run shorter than the sequence: the holds after its end are left empty
             out[f"steady_error_{n}"] = out[f"settle_{n}"] = out[f"switch_rate_{n}"] = np.nan
             continue
-        e = cosim.steady_error(res, t0, t1, sp)
-        st = cosim.settling_time(res, t0, t1, sp)
-        sw = cosim.valve_transitions_per_second(res, t1 - 0.1, t1)
+        e = metrics.steady_error(res, t0, t1, sp)
+        st = metrics.settling_time(res, t0, t1, sp)
+        sw = metrics.valve_transitions_per_second(res, t1 - 0.1, t1)
         out[f"steady_error_{n}"], out[f"settle_{n}"], out[f"switch_rate_{n}"] = e, (np.nan if st is None else st), sw
         errs.append(e)
         settles.append(np.inf if st is None else st)
         rates.append(sw)
-    t0, t1 = next((a, b) for a, b, sp in cosim.SEQUENCE_SEGMENTS if sp is None)
+    t0, t1 = next((a, b) for a, b, sp in scenarios.sequence_segments() if sp is None)
     m = (res.t >= t0 + 0.1) & (res.t <= t1)
     out["ramp_tracking_error"] = float(np.max(np.abs(res["position_true"][m] - res.ref[m]))) if m.any() else np.nan
     out["max_steady_error"] = float(max(errs)) if errs else np.nan
     out["max_settle"] = float(max(settles)) if settles and np.isfinite(max(settles)) else np.nan
     out["switch_rate_mean"] = float(np.mean(rates)) if rates else np.nan
     out["fault_code"] = int(np.max(res["fault_code"]))
-    out["faults"] = "; ".join(cosim.invariant_violations(res))
+    out["faults"] = "; ".join(metrics.invariant_violations(res))
     return out
 
 
@@ -164,7 +167,7 @@ def run_one(params: dict, fmus: dict, t_end: float = 3.0, h: float = 1e-3) -> di
         controller = {k: params[k] for k in CONTROLLER_PARAMS if k in params}
         controller.update(params.get("extra_controller", {}))
         with contextlib.redirect_stdout(log):  # fmpy prints the FMUs' log messages
-            res = cosim.cosimulate(cosim.clutch_sequence, t_end=t_end, h=h, controller=controller, plant=plant)
+            res = master.cosimulate(scenarios.clutch_sequence, t_end=t_end, h=h, controller=controller, plant=plant)
         row.update(figures_of(res))
         row["status"], row["error"] = "ok", ""
     except Exception as e:  # noqa: BLE001  recorded, not lost
@@ -180,19 +183,32 @@ def run_one(params: dict, fmus: dict, t_end: float = 3.0, h: float = 1e-3) -> di
 
 
 def fmu_payload() -> dict:
-    return {p.name: p.read_bytes() for p in (cosim.CONTROLLER_FMU, cosim.ACTUATOR_FMU)}
+    """The files a worker needs by name: both FMUs, presets.json and scenarios.json."""
+    return {**{p.name: p.read_bytes() for p in (master.CONTROLLER_FMU, master.ACTUATOR_FMU)},
+            **scenarios.export_files()}
 
 
-def run_campaign(rows: list[dict], client, t_end: float = 3.0, h: float = 1e-3, upload: bool = False):
+def package_zip() -> Path:
+    """The clutchsim package as a zip for Client.upload_file (remote workers import it from there)."""
+    here = Path(__file__).resolve().parent
+    path = Path(tempfile.mkdtemp(prefix="clutchsim-upload-")) / "clutchsim.zip"
+    with zipfile.ZipFile(path, "w") as z:
+        for f in sorted(here.rglob("*.py")):
+            z.write(f, f.relative_to(here.parent).as_posix())
+    return path
+
+
+def run_campaign(rows: list[dict], client, t_end: float = 3.0, h: float = 1e-3, upload: bool = False,
+                 progress: bool = False):
     """Submits every row, gathers one result row per run (crashed workers included); a DataFrame
-    sorted by run."""
+    sorted by run. `progress`: a bar on stderr with the runs done and failed and the time left."""
     import pandas as pd
     from distributed import as_completed
+    from tqdm import tqdm
 
     payload = fmu_payload()
-    if upload:  # a remote cluster: the workers get the modules this way (local ones inherit sys.path)
-        for f in (HERE / "cosim.py", HERE / "sweep.py"):
-            client.upload_file(str(f))
+    if upload:  # a remote cluster: the workers get the package this way (local ones have it installed)
+        client.upload_file(str(package_zip()))
     (fmus,) = client.scatter([payload], broadcast=True, hash=False)  # one object, a fresh key
     futures = {}
     for r in rows:
@@ -211,8 +227,19 @@ def run_campaign(rows: list[dict], client, t_end: float = 3.0, h: float = 1e-3, 
                 return False
         return False
 
+    bar = tqdm(total=len(rows), desc="runs", unit="run", disable=not progress, file=sys.stderr, smoothing=0.1)
+    failed = 0
+
+    def advance(row):
+        nonlocal failed
+        failed += row is None or row.get("status") != "ok"
+        bar.update(1)
+        bar.set_postfix(failed=failed, refresh=False)
+
     for fut in as_completed(futures):
-        if not record(fut, futures[fut]):
+        if record(fut, futures[fut]):
+            advance(out[-1])
+        else:
             killed.append(futures[fut])
         fut.release()
     # A dying worker takes the runs queued on it along (and the FMU bytes scattered to it); those
@@ -227,7 +254,9 @@ def run_campaign(rows: list[dict], client, t_end: float = 3.0, h: float = 1e-3, 
         if not record(fut, r):
             exc = fut.exception()
             out.append({**r, "status": "crashed", "error": f"{type(exc).__name__}: {exc}", "worker": ""})
+        advance(out[-1])
         fut.release()
+    bar.close()
     df = pd.DataFrame(out)
     for c in COLUMNS:
         if c not in df:
@@ -239,24 +268,25 @@ def run_campaign(rows: list[dict], client, t_end: float = 3.0, h: float = 1e-3, 
     return df
 
 
-def local_client(workers: int):
-    """A LocalCluster of `workers` single-threaded processes. Dask does not retry a task whose worker
-    died (allowed-failures 0); run_campaign reruns those runs itself, one at a time."""
+def local_client(workers: int, dashboard: bool = False):
+    """A LocalCluster of `workers` single-threaded processes, with the dashboard on a free port if
+    `dashboard`. Dask does not retry a task whose worker died (allowed-failures 0); run_campaign
+    reruns those runs itself, one at a time."""
     import dask
     from distributed import Client, LocalCluster
 
     dask.config.set({"distributed.scheduler.allowed-failures": 0})
     cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                           dashboard_address=None, silence_logs=40)
+                           dashboard_address=":0" if dashboard else None, silence_logs=40)
     return Client(cluster)
 
 
-def connect(workers: int, scheduler: str | None):
+def connect(workers: int, scheduler: str | None, dashboard: bool = False):
     from distributed import Client
 
     if scheduler:
         return Client(scheduler)
-    return local_client(workers)
+    return local_client(workers, dashboard)
 
 
 # ------------------------------------------------------------------------------------------------
@@ -278,7 +308,7 @@ def summary(df) -> str:
     if len(ok):
         lines.append(f"worst steady-state error over the holds [mm]: median {ok.max_steady_error.median() * 1e3:.3f}, "
                      f"max {ok.max_steady_error.max() * 1e3:.3f}; within the 0.2 mm requirement: "
-                     f"{int((ok.max_steady_error <= cosim.TOL).sum())}/{len(ok)}")
+                     f"{int((ok.max_steady_error <= metrics.TOL).sum())}/{len(ok)}")
         lines.append(f"runs with faults or invariant violations: {int((ok.faults != '').sum())}")
         lines.append(f"{'law':>4} {'deact':>5} {'adapt':>5} {'runs':>4} {'max ss err [mm]':>15} {'max settle [ms]':>15} {'sw/s':>6}")
         for (law, de, ad), g in ok.groupby(["law", "deactivation", "adaptive"]):
@@ -289,43 +319,19 @@ def summary(df) -> str:
     return "\n".join(lines)
 
 
-def figure(df, path: Path) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    ok = df[df.status == "ok"]
-    fig, axes = plt.subplots(1, 3, figsize=(14, 4.2), sharey=True)
-    load = ok.Kl / cosim.NOMINAL_LOAD["Kl"]
-    for ax, x, label in ((axes[0], load, "plant Kl / nominal"), (axes[1], ok.PS / 1e5, "supply PS [bar]"),
-                         (axes[2], ok.valve_delay * 1e3, "valve dead time [ms]")):
-        for law, g in ok.groupby("law"):
-            ax.scatter(x[g.index], g.max_steady_error * 1e3, s=18, label=f"law {law}")
-        ax.axhline(cosim.TOL * 1e3, color="k", lw=0.8, ls="--")
-        ax.set_xlabel(label)
-        ax.grid(alpha=0.3)
-    axes[0].set_ylabel("worst steady-state error over the holds [mm]")
-    axes[0].set_yscale("log")
-    axes[-1].legend(fontsize=8)
-    fig.suptitle(f"{len(ok)} runs; dashed: the 0.2 mm requirement")
-    fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-
-
 # ------------------------------------------------------------------------------------------------
 
 
-def timed_campaign(rows, workers, scheduler, t_end, h):
+def timed_campaign(rows, workers, scheduler, t_end, h, progress: bool = True):
     t0 = time.perf_counter()
-    client = connect(workers, scheduler)
+    client = connect(workers, scheduler, dashboard=progress)
     t1 = time.perf_counter()
     try:
+        if progress:
+            print(f"Dask dashboard: {client.dashboard_link}", flush=True)
         client.wait_for_workers(1 if scheduler else workers)
         t1 = time.perf_counter()
-        df = run_campaign(rows, client, t_end, h, upload=bool(scheduler))
+        df = run_campaign(rows, client, t_end, h, upload=bool(scheduler), progress=progress)
         t2 = time.perf_counter()
     finally:
         cluster = getattr(client, "cluster", None)
@@ -344,7 +350,7 @@ def main(argv=None) -> int:
     ap.add_argument("--scheduler", help="address of a running Dask scheduler (tcp://host:port)")
     ap.add_argument("--t-end", type=float, default=3.0)
     ap.add_argument("--step", type=float, default=1e-3, help="communication step [s]")
-    ap.add_argument("--out", type=Path, default=cosim.ROOT / "results" / "sweep" / "sweep.parquet",
+    ap.add_argument("--out", type=Path, default=scenarios.ROOT / "results" / "sweep" / "sweep.parquet",
                     help="result table (.parquet or .csv); the figure goes beside it (.png)")
     ap.add_argument("--speedup", action="store_true", help="run with 1 and 2 local workers, print the ratio")
     a = ap.parse_args(argv)

@@ -1,19 +1,25 @@
-#!/usr/bin/env python3
-"""Ablation of the adaptive controller's mechanisms in the Rust spread.
+"""Ablation of the adaptive controller's mechanisms in the Rust spread:
+`python -m clutchsim.experiments.ablation [first_seed last_seed]` (default 11 34); SET=ref_preview=0.03
+in the environment for the preview.
 
 For each mechanism, runs `adaptive_cases` (11 load cases x 5 holds of the second clutch sequence per
 plant seed) with that one mechanism switched off (through the example's SET overrides) and
-compares, seed by seed, the holds on target (< 0.2 mm, < 5 switches/s while holding) with the full
+compares, seed by seed, the holds on target while holding (< 0.2 mm, < 5 switches/s) with the full
 adaptive controller. A mechanism earns its place when the paired mean loss per seed exceeds twice
-its standard error (the seed-to-seed scatter of the difference).
-
-Build first: cargo build -p clutch-control --release --examples
-Usage: scripts/ablation.py [first_seed last_seed] (default 11 34); SET=ref_preview=0.03 for the preview
+its standard error (the seed-to-seed scatter of the difference). Prints one line per mechanism as
+it finishes (stderr), then the table as JSON.
 """
-import json, math, os, re, subprocess, sys
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import sys
 from concurrent.futures import ThreadPoolExecutor
 
-B = os.path.join(os.environ.get("CARGO_TARGET_DIR", "target"), "release/examples/adaptive_cases")
+from . import rust_spread
+
 # Each mechanism switched off (or set to the value named), as flat parameters (see env_overrides in
 # control/tests/plant_sim). x3_average off also switches off what needs the averaged air (the
 # boundary layer, the rest prediction): alone it is a contradictory setting the controller refuses.
@@ -37,24 +43,23 @@ ABLATIONS = {
 }
 
 
-def run(settings, seed):
-    # SET from the caller's environment (e.g. SET=ref_preview=0.03) applies to every run.
-    base = os.environ.get("SET", "")
-    env = dict(os.environ, SET=",".join(x for x in (base, settings) if x))
-    out = subprocess.run([B, str(seed)], capture_output=True, text=True, env=env, check=True).stdout
-    held = int(re.search(r"alternative reading.*: (\d+)/\d+", out).group(1))
-    worst = float(re.search(r"total \d+/\d+, worst ([\d.]+) mm", out).group(1))
-    return held, worst
+def run(settings: str, seed: int) -> tuple[int, float]:
+    """(holds on target while holding, worst steady error [mm]) of one seed."""
+    rows = rust_spread.holds(rust_spread.run(seed, settings))
+    return sum(h["on_target_while_holding"] for h in rows), max(h["ss_err"] for h in rows) * 1e3
 
 
-def main():
-    a, b = (int(sys.argv[1]), int(sys.argv[2])) if len(sys.argv) > 2 else (11, 34)
+def main(argv=None) -> int:
+    args = sys.argv[1:] if argv is None else argv
+    a, b = (int(args[0]), int(args[1])) if len(args) > 1 else (11, 34)
     seeds = list(range(a, b + 1))
+    rust_spread.build()
     res = {}
     with ThreadPoolExecutor(max_workers=os.cpu_count()) as ex:
-        for name, env in ABLATIONS.items():
-            res[name] = list(ex.map(lambda s: run(env, s), seeds))
-            print(f"  {name}: {sum(h for h, _ in res[name])}", file=sys.stderr, flush=True)
+        for k, (name, settings) in enumerate(ABLATIONS.items()):
+            res[name] = list(ex.map(lambda s: run(settings, s), seeds))
+            print(f"  [{k + 1}/{len(ABLATIONS)}] {name}: {sum(h for h, _ in res[name])} holds on target",
+                  file=sys.stderr, flush=True)
     base = [h for h, _ in res["full"]]
     n = 55 * len(seeds)
     rows = []
@@ -65,10 +70,11 @@ def main():
         sd = math.sqrt(sum((x - mean) ** 2 for x in d) / (len(d) - 1)) if len(d) > 1 else 0.0
         se = sd / math.sqrt(len(d))
         rows.append({"mechanism off": name, "holds on target": sum(held), "of": n,
-                     "worst mm": max(w for _, w in r), "loss per seed": round(mean, 3),
+                     "worst mm": round(max(w for _, w in r), 3), "loss per seed": round(mean, 3),
                      "standard error": round(se, 3), "earns its place": name != "full" and mean > 2 * se})
     print(json.dumps({"seeds": [a, b], "rows": rows}, indent=1))
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

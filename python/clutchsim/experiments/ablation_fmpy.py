@@ -1,22 +1,23 @@
-#!/usr/bin/env python3
-"""Ablation of the adaptive controller's mechanisms in the fmpy spread over sensor-noise seeds.
+"""Ablation of the adaptive controller's mechanisms in the fmpy spread over sensor-noise seeds:
+`python -m clutchsim.experiments.ablation_fmpy [seeds...]` (default 11-16), after
+`cargo xtask package --no-win64`; ABLATIONS=name,... in the environment runs only those.
 
-The 37 load cases of tests/python/test_adaptive.py, two clutch sequences each, the 4 holds of the
-second; per mechanism (switched off through its FMU parameter) and noise seed the holds on target
-(< 0.2 mm, < 5 switches/s while holding), paired with the full adaptive controller seed by seed.
-Run after `cargo xtask package --no-win64`, with the repo's venv:
-  .venv/bin/python scripts/ablation_fmpy.py [seeds...]   (default 11-16)
+The 37 load cases of the fmpy suite (adaptive_spread.CASES), two clutch sequences each, the 4 holds
+of the second; per mechanism (switched off through its FMU parameter) and noise seed the holds on
+target (< 0.2 mm, < 5 switches/s while holding), paired with the full adaptive controller seed by
+seed. One line per (mechanism, seed) as it finishes (stderr), then the table as JSON.
 """
+
+from __future__ import annotations
+
 import json
 import math
 import os
 import sys
 from concurrent.futures import ProcessPoolExecutor
-from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "python"))
-import cosim  # noqa: E402
-import test_adaptive as ta  # noqa: E402
+from .. import scenarios
+from .adaptive_spread import CASES, holds, on_target, run_case
 
 ABLATIONS = {
     "full": {},
@@ -30,30 +31,32 @@ ABLATIONS = {
 
 def one(job):
     name, seed = job
-    controller = {**cosim.ADAPTIVE, **ABLATIONS[name]}
+    controller = {**scenarios.preset("adaptive"), **ABLATIONS[name]}
     ok = fixed = 0
     worst = 0.0
-    for sc in ta.CASES:
-        for r in ta._holds(ta._run(sc, controller, seed)):
-            ok += ta._on_target(r)
-            fixed += ta._on_target(r, "fixed_sw")
+    for sc in CASES:
+        for r in holds(run_case(sc, controller, seed)):
+            ok += on_target(r)
+            fixed += on_target(r, "fixed_sw")
             worst = max(worst, r["err"])
     return name, seed, ok, fixed, worst
 
 
-def main():
-    seeds = [int(s) for s in sys.argv[1:]] or list(range(11, 17))
+def main(argv=None) -> int:
+    seeds = [int(s) for s in (sys.argv[1:] if argv is None else argv)] or list(range(11, 17))
     only = os.environ.get("ABLATIONS")
     names = [n for n in ABLATIONS if not only or n == "full" or n in only.split(",")]
     jobs = [(n, s) for n in names for s in seeds]
+    print(f"{len(jobs)} jobs of {2 * len(CASES)} co-simulated sequences each on {os.cpu_count()} processes",
+          file=sys.stderr, flush=True)
     res = {}
     with ProcessPoolExecutor(max_workers=os.cpu_count()) as ex:
-        for name, seed, ok, fixed, worst in ex.map(one, jobs):
+        for k, (name, seed, ok, fixed, worst) in enumerate(ex.map(one, jobs)):
             res[(name, seed)] = (ok, fixed, worst)
-            print(f"  {name} seed {seed}: {ok} ({fixed} fixed window), worst {worst * 1e3:.3f} mm",
+            print(f"  [{k + 1}/{len(jobs)}] {name} seed {seed}: {ok} ({fixed} fixed window), worst {worst * 1e3:.3f} mm",
                   file=sys.stderr, flush=True)
     rows = []
-    n = 4 * len(ta.CASES) * len(seeds)
+    n = 4 * len(CASES) * len(seeds)
     for name in names:
         d = [res[("full", s)][0] - res[(name, s)][0] for s in seeds]
         mean = sum(d) / len(d)
@@ -64,7 +67,8 @@ def main():
                      "loss per seed": round(mean, 3), "standard error": round(se, 3),
                      "earns its place": name != "full" and mean > 2 * se})
     print(json.dumps({"seeds": seeds, "rows": rows}, indent=1))
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())
