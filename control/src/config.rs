@@ -52,6 +52,9 @@ impl<T> Switch<T> {
     }
 }
 
+/// A named preset: its name (as presets.json spells it) and its configuration.
+pub type Preset = (&'static str, fn() -> Config);
+
 /// Full controller configuration (always f64; the controller rounds it to its float type).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Config {
@@ -159,7 +162,7 @@ impl Config {
 
     /// The presets by name, the one list the firmware (its preset codes are the positions here),
     /// the examples and, exported by `cargo xtask export` to presets.json, the Python tools use.
-    pub const PRESETS: [(&'static str, fn() -> Config); 4] = [
+    pub const PRESETS: [Preset; 4] = [
         ("paper", Config::paper),
         ("adaptive", Config::adaptive),
         ("pwm_pid", Config::pwm_pid),

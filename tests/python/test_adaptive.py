@@ -15,8 +15,8 @@ draws from the box. The paper's combined law (the FMU's defaults) runs the same 
 
 What is asserted is what the adaptive controller achieves (measured, see the figures): an order
 of magnitude better than the paper's laws, every hold within 0.2 mm, and no loss at the nominal
-load. The issue's full target (every hold < 0.2 mm and < 5 switches/s) is met with the reference
-preview (`scenarios.ADAPTIVE_PREVIEW`: the master also feeds x1* 30 ms ahead, input
+load. The full target (every hold < 0.2 mm and < 5 switches/s) is met with the reference
+preview (preset `adaptive_preview`, scenarios.ADAPTIVE_PREVIEW: the master also feeds x1* 30 ms ahead, input
 position_ref_preview), `test_full_target_with_reference_preview`. Without the preview one
 hold misses: the 8 mm hold that begins at the ramp's last sample, where a ramp-following pulse is
 counted as the hold's; `test_full_target` runs that and is marked as an expected failure
@@ -93,7 +93,7 @@ def spread_preview():
 
 
 def test_full_target_with_reference_preview(spread, spread_preview, figures):
-    """The issue's full target with the reference preview: every hold of every case < 0.2 mm and
+    """The full target with the reference preview: every hold of every case < 0.2 mm and
     < 5 switches/s while holding; and with the nominal load it settles as the combined law does."""
     ok, n, mean, worst, sw, fixed, _ = _summary(list(spread_preview.values()))
     figures(f"adaptive with a 30 ms reference preview: {ok}/{n} holds < 0.2 mm and < 5 switches/s while holding "

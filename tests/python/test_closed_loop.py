@@ -182,7 +182,7 @@ def _assert_sequence(res, law, deact):
 @pytest.mark.parametrize("load_error", [0.0, 0.25])
 @pytest.mark.parametrize("law", [0, 2], ids=LAW_IDS.get)
 def test_single_precision(law, load_error, figures):
-    """precision = 1: the controller in f32, the ECU firmware's arithmetic (issue 6). The same
+    """precision = 1: the controller in f32, the ECU firmware's arithmetic. The same
     requirements as in double precision, and the same settling within 5 ms per move."""
     load = {k: v * (1.0 + load_error) for k, v in scenarios.NOMINAL_LOAD.items()}
     runs = {}

@@ -1,4 +1,4 @@
-"""Sensors gone bad in the closed loop (issue 7): the position or pressure measurement the
+"""Sensors gone bad in the closed loop: the position or pressure measurement the
 controller FMU receives is NaN/Inf, out of range, stuck or spiking for 50 ms, once in the middle of
 a hold and once in the middle of a move. The corruption is injected between the plant's sensor
 outputs and the controller's inputs (master.CoSimulation's `sensor` hook); the plant is untouched.
@@ -7,12 +7,13 @@ Expected of the controller FMU, for every fault it detects: it reports it (outpu
 `fault_code` nonzero, `mode` 3), holds both valves closed while it does, clears the fault when the
 signals recover and then brings the piston to the set point within 0.2 mm.
 
-What the controller detects today: NaN/Inf (only with nan_is_sensor_fault = true; otherwise NaN is
-refused with fmi2Error, which fmpy raises), position outside [-1 mm, stroke + 1 mm], pressure
-outside [0.5e5, 12e5] Pa, pressure bit-identical for 20 samples while a valve is open. Stuck
-position and single-sample spikes inside the plausible range are not detected yet: those tests are
-strict xfails (they turn into XPASS failures when the plausibility checks land; then remove the
-marker).
+What the controller detects, and these tests assert: NaN/Inf (only with nan_is_sensor_fault = true;
+otherwise NaN is refused with fmi2Error, which fmpy raises), position outside [-pos_margin,
+stroke + pos_margin], pressure outside [p_min, p_max], pressure bit-identical for stuck_samples
+samples while a valve is open, position stuck while a valve is open away from the end stops, and
+single-sample jumps larger than max_position_jump / max_pressure_jump inside the plausible range.
+A stuck measurement in a hold (valves closed, piston still) is no evidence of anything: it must
+leave the hold alone.
 
 Row i of a result is the controller's sample at t_i = i*h (taken with the measurement at t_i).
 """

@@ -63,3 +63,28 @@ def test_failed_and_crashed_runs_are_recorded(client):
     again = sweep.run_campaign(sweep.monte_carlo(2, seed=3), client, t_end=0.9)
     assert (again.status == "ok").all()
     assert again.max_steady_error[0] == df.max_steady_error[0]  # run 0 has the same parameters
+
+
+def test_progress_bar_counts_done_and_failed(client, capsys):
+    rows = sweep.monte_carlo(2, seed=5)
+    rows[1]["valve_delay"] = -1.0  # fails
+    df = sweep.run_campaign(rows, client, t_end=0.3, progress=True)
+    assert list(df.status) == ["ok", "failed"]
+    bar = capsys.readouterr().err
+    assert "runs: 100%" in bar and "2/2" in bar and "failed=1" in bar, bar
+
+
+def test_dashboard_address_is_served():
+    """The address the sweep prints answers (the dashboard needs bokeh, which is pinned)."""
+    from urllib.request import urlopen
+
+    c = sweep.local_client(1, dashboard=True)
+    try:
+        link = c.dashboard_link
+        assert link.startswith("http://"), link
+        with urlopen(link, timeout=30) as r:
+            assert r.status == 200
+    finally:
+        cluster = c.cluster
+        c.close()
+        cluster.close()
