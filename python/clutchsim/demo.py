@@ -20,7 +20,7 @@ from .plots import MODE_NAMES, run_figure
 
 
 def parse_args(argv=None):
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--law", choices=scenarios.LAWS, default="combined")
     p.add_argument("--deactivation", choices=scenarios.DEACTIVATIONS, default="hysteresis")
     p.add_argument("--adaptive", action="store_true",

@@ -227,14 +227,15 @@ def run_campaign(rows: list[dict], client, t_end: float = 3.0, h: float = 1e-3, 
                 return False
         return False
 
-    bar = tqdm(total=len(rows), desc="runs", unit="run", disable=not progress, file=sys.stderr, smoothing=0.1)
+    bar = tqdm(total=len(rows), desc="runs", unit="run", disable=not progress, file=sys.stderr, smoothing=0.1,
+               postfix={"failed": 0})
     failed = 0
 
     def advance(row):
         nonlocal failed
-        failed += row is None or row.get("status") != "ok"
-        bar.update(1)
+        failed += row.get("status") != "ok"
         bar.set_postfix(failed=failed, refresh=False)
+        bar.update(1)
 
     for fut in as_completed(futures):
         if record(fut, futures[fut]):
