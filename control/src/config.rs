@@ -52,6 +52,9 @@ impl<T> Switch<T> {
     }
 }
 
+/// A named preset: its name (as presets.json spells it) and its configuration.
+pub type Preset = (&'static str, fn() -> Config);
+
 /// Full controller configuration (always f64; the controller rounds it to its float type).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Config {
@@ -146,10 +149,25 @@ impl Config {
         Config { adaptive: Switch::on(Adaptive::default()), ..Config::default() }
     }
 
+    /// The adaptive controller with a 30 ms reference preview: the master also feeds x1* 30 ms
+    /// ahead (input `position_ref_preview`), so a ramp's end is seen coming.
+    pub fn adaptive_preview() -> Config {
+        Config { reference: ReferenceConfig { ref_preview: 0.03 }, ..Config::adaptive() }
+    }
+
     /// The PWM + PID baseline with its default tuning.
     pub fn pwm_pid() -> Config {
         Config { law: Law::PwmPid, ..Config::default() }
     }
+
+    /// The presets by name, the one list the firmware (its preset codes are the positions here),
+    /// the examples and, exported by `cargo xtask export` to presets.json, the Python tools use.
+    pub const PRESETS: [Preset; 4] = [
+        ("paper", Config::paper),
+        ("adaptive", Config::adaptive),
+        ("pwm_pid", Config::pwm_pid),
+        ("adaptive_preview", Config::adaptive_preview),
+    ];
 
     /// The adaptive controller's settings if it acts (on, and with one of the paper's laws).
     pub fn active_adaptive(&self) -> Option<&Adaptive> {

@@ -389,7 +389,7 @@ fn switch_window_unreachable(pp: &clutch_plant::Params, hold: usize) -> bool {
 
 /// The target over 12 plant seeds (11-22) x 11 cases, 660 holds of the second
 /// sequence: steady-state error below 0.2 mm in every hold, and < 5 switches/s while holding
-/// (`HoldMetric::sw_settled_per_s`, the fmpy suite's `cosim.holding_switch_rate`: from the
+/// (`HoldMetric::sw_settled_per_s`, the fmpy suite's `clutchsim.metrics.holding_switch_rate`: from the
 /// piston's arrival, the move's own closing excluded; no waiver) in at least 650 (651
 /// measured). Most misses are the 8 mm hold, which begins at the last sample of the
 /// 16 -> 8 mm ramp: the ramp-following pulse that is open or opens there is counted as the
@@ -486,7 +486,7 @@ fn reference_preview_leads_ramps_only() {
 /// step that x1* does not make).
 #[test]
 fn reference_preview_does_not_anticipate_steps() {
-    let cfg = Config { reference: ReferenceConfig { ref_preview: 0.03 }, ..Config::adaptive() }; // 30 samples
+    let cfg = Config::adaptive_preview(); // 30 samples
     let d = RAMP_STEP;
     // Ramp 16 -> 15.6 mm (50 steps), a 10-sample hold, a step to 6 mm (the review's case).
     let x = |k: usize| ramp_then_step(k, 5, 50, 66);
@@ -539,7 +539,7 @@ fn reference_preview_state_restores_mid_ramp() {
 /// the preview 651), and none of the misses in the 8 mm hold after the ramp.
 #[test]
 fn target_with_reference_preview() {
-    let cfg = Config { reference: ReferenceConfig { ref_preview: 0.03 }, ..Config::adaptive() };
+    let cfg = Config::adaptive_preview();
     let (mut ok, mut n, mut at_8mm) = (0, 0, vec![]);
     for seed in 11..=22 {
         for sc in cases() {
