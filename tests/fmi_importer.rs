@@ -38,7 +38,7 @@ fn closed_loop_step(target: f64) -> StepResult {
     let (pi, pmd) = import(ACTUATOR);
     let mut c = ci.instantiate_cs("controller", false, true).expect("instantiate controller");
     let mut p = pi.instantiate_cs("actuator", false, true).expect("instantiate actuator");
-    let w = common::Wiring::new(&cmd, &pmd);
+    let w = common::Wiring::new(&cmd.shared, &pmd.shared);
     let h = 1e-3;
     let n = 1000u32;
     let t_step = 0.1;

@@ -134,7 +134,7 @@ fn serialized_state_continues_bit_identically_in_another_instance_and_after_relo
     // Explicit dlclose + dlopen of the same file, too.
     let mut c2 = c2;
     c2.api.lib.take().unwrap().close().expect("dlclose");
-    c2.api = Api::load(&c2.fmu.so_path());
+    c2.api = Api::load(&c2.fmu.so_path()).unwrap();
     let b = continue_from_bytes(&c2, &p2, &bc, &bp, "reopened", false);
     assert_eq!(first_difference(&a, &b), None, "after dlclose/dlopen the continuation diverges");
     println!(
