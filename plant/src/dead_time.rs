@@ -165,8 +165,14 @@ impl Plant {
     /// Applies all pending events with time <= the integrator's committed time (right-continuous
     /// valve state). True if any was applied.
     pub(crate) fn apply_due_events(&mut self) -> bool {
+        let ts = self.ts;
+        self.apply_due_events_until(|time| time <= ts)
+    }
+
+    /// Applies the pending events, oldest first, while `due(time)` holds. True if any was applied.
+    pub(crate) fn apply_due_events_until(&mut self, due: impl Fn(f64) -> bool) -> bool {
         let mut any = false;
-        while let Some(e) = self.pending.first().filter(|e| e.time <= self.ts) {
+        while let Some(e) = self.pending.first().filter(|e| due(e.time)) {
             let (ot, ct) = (self.p.valve_open_time, self.p.valve_close_time);
             self.supply.command(e.time, e.supply, ot, ct);
             self.exhaust.command(e.time, e.exhaust, ot, ct);

@@ -4,7 +4,7 @@
 use crate::Plant;
 
 impl Plant {
-    fn sensor_index(&self) -> u64 {
+    pub(crate) fn sensor_index(&self) -> u64 {
         let k = libm::floor(self.t / self.p.sensor_period + 1e-9);
         (k as i64) as u64
     }
