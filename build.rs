@@ -34,6 +34,8 @@ struct Var {
     min: Option<String>,
     max: Option<String>,
     unit: Option<String>,
+    /// The 1-based index of the state this variable is the derivative of.
+    derivative: Option<usize>,
 }
 
 struct Description {
@@ -44,6 +46,14 @@ struct Description {
     outputs: Vec<(usize, Option<String>)>,
     initial_unknowns: Vec<usize>,
     has_default_experiment: bool,
+    /// The ModelExchange element's modelIdentifier, if the FMU offers Model Exchange.
+    model_exchange: Option<String>,
+    /// ModelStructure/Derivatives: the derivatives' indices, in the order of the state vector.
+    derivatives: Vec<(usize, Option<String>)>,
+    number_of_event_indicators: usize,
+    /// The event indicators' variable names, in the order of the indicator vector (listed under
+    /// VendorAnnotations, as FMI 2.0 has no element for them).
+    event_indicators: Vec<String>,
 }
 
 fn attrs(e: &BytesStart) -> BTreeMap<String, String> {
@@ -67,6 +77,10 @@ fn parse(path: &Path, text: &str) -> Description {
         outputs: vec![],
         initial_unknowns: vec![],
         has_default_experiment: false,
+        model_exchange: None,
+        derivatives: vec![],
+        number_of_event_indicators: 0,
+        event_indicators: vec![],
     };
     let mut section = String::new();
     let mut current: Option<Var> = None;
@@ -80,7 +94,7 @@ fn parse(path: &Path, text: &str) -> Description {
                 if name == "ScalarVariable" {
                     d.vars.push(current.take().expect("unbalanced ScalarVariable"));
                 }
-                if ["ModelVariables", "Outputs", "InitialUnknowns", "UnitDefinitions", "LogCategories"]
+                if ["ModelVariables", "Outputs", "Derivatives", "InitialUnknowns", "UnitDefinitions", "LogCategories"]
                     .contains(&name.as_str())
                 {
                     section.clear();
@@ -93,14 +107,21 @@ fn parse(path: &Path, text: &str) -> Description {
         let name = String::from_utf8_lossy(e.name().as_ref()).into_owned();
         let a = attrs(&e);
         match name.as_str() {
+            "fmiModelDescription" => {
+                if let Some(n) = a.get("numberOfEventIndicators") {
+                    d.number_of_event_indicators = n.parse().expect("numberOfEventIndicators must be an unsigned integer");
+                }
+            }
             "CoSimulation" => d.model_identifier = a["modelIdentifier"].clone(),
+            "ModelExchange" => d.model_exchange = Some(a["modelIdentifier"].clone()),
+            "EventIndicator" => d.event_indicators.push(a["name"].clone()),
             "DefaultExperiment" => d.has_default_experiment = true,
             "Category" => d.categories.push(a["name"].clone()),
             "Unit" => {
                 d.units.insert(a["name"].clone());
             }
             // An empty section element (`<Outputs/>`) opens no section.
-            "ModelVariables" | "Outputs" | "InitialUnknowns" | "UnitDefinitions" | "LogCategories" if !is_empty => {
+            "ModelVariables" | "Outputs" | "Derivatives" | "InitialUnknowns" | "UnitDefinitions" | "LogCategories" if !is_empty => {
                 section = name.clone();
             }
             "ScalarVariable" => {
@@ -117,6 +138,7 @@ fn parse(path: &Path, text: &str) -> Description {
                     min: None,
                     max: None,
                     unit: None,
+                    derivative: None,
                 });
                 assert!(!is_empty, "ScalarVariable {} has no type element", a["name"]);
             }
@@ -127,12 +149,14 @@ fn parse(path: &Path, text: &str) -> Description {
                     v.min = a.get("min").cloned();
                     v.max = a.get("max").cloned();
                     v.unit = a.get("unit").cloned();
+                    v.derivative = a.get("derivative").map(|i| i.parse().expect("derivative must be a variable index"));
                 }
             }
             "Unknown" => {
                 let index: usize = a["index"].parse().expect("Unknown index must be an integer");
                 match section.as_str() {
                     "Outputs" => d.outputs.push((index, a.get("dependencies").cloned())),
+                    "Derivatives" => d.derivatives.push((index, a.get("dependencies").cloned())),
                     "InitialUnknowns" => d.initial_unknowns.push(index),
                     other => panic!("{}: Unknown element in unexpected section {other:?}", path.display()),
                 }
@@ -186,16 +210,54 @@ fn check(path: &Path, d: &Description, identifier: &str) {
                     fail(format!("parameter {} must have initial=\"exact\"", v.name));
                 }
             }
-            "output" => {
+            "output" | "local" => {
                 if v.start.is_some() && v.initial.as_deref() == Some("calculated") {
-                    fail(format!("calculated output {} must not have a start value", v.name));
+                    fail(format!("calculated {} {} must not have a start value", v.causality, v.name));
                 }
             }
             other => fail(format!("{}: causality {other} is not supported by the FMI layer", v.name)),
         }
     }
+    // Model Exchange: the same binary; Derivatives lists exactly the variables with a derivative
+    // attribute, each the derivative of a continuous Real; the event indicators are local
+    // continuous Reals, as many as numberOfEventIndicators says.
+    if let Some(me) = &d.model_exchange {
+        if me != identifier {
+            fail(format!("ModelExchange modelIdentifier {me} != {identifier}"));
+        }
+    } else if !d.derivatives.is_empty() || d.number_of_event_indicators > 0 {
+        fail("Derivatives or event indicators without a ModelExchange element".into());
+    }
+    let with_derivative: Vec<usize> =
+        d.vars.iter().enumerate().filter(|(_, v)| v.derivative.is_some()).map(|(i, _)| i + 1).collect();
+    let mut listed: Vec<usize> = d.derivatives.iter().map(|(i, _)| *i).collect();
+    listed.sort_unstable();
+    if listed != with_derivative {
+        fail(format!("ModelStructure/Derivatives {:?} must list the variables with a derivative attribute {with_derivative:?}", d.derivatives));
+    }
+    let states: BTreeSet<usize> = d.vars.iter().filter_map(|v| v.derivative).collect();
+    for &s in &states {
+        match d.vars.get(s.wrapping_sub(1)) {
+            Some(v) if v.ty == "Real" && v.variability == "continuous" => {}
+            _ => fail(format!("derivative of variable {s}, which is no continuous Real")),
+        }
+    }
+    if d.event_indicators.len() != d.number_of_event_indicators {
+        fail(format!(
+            "numberOfEventIndicators = {} but {} EventIndicator names are listed",
+            d.number_of_event_indicators,
+            d.event_indicators.len()
+        ));
+    }
+    for name in &d.event_indicators {
+        match d.vars.iter().find(|v| &v.name == name) {
+            Some(v) if v.ty == "Real" && v.causality == "local" && v.variability == "continuous" => {}
+            _ => fail(format!("event indicator {name} must be a local continuous Real variable")),
+        }
+    }
     // ModelStructure: Outputs lists exactly the outputs, in index order; InitialUnknowns the outputs
-    // whose initial is approx or calculated (FMI 2.0, section 2.2.8; no calculated parameters here).
+    // whose initial is approx or calculated, and the states and derivatives that are calculated
+    // (FMI 2.0, section 2.2.8; no calculated parameters here).
     let output_indices: Vec<usize> =
         d.vars.iter().enumerate().filter(|(_, v)| v.causality == "output").map(|(i, _)| i + 1).collect();
     let listed: Vec<usize> = d.outputs.iter().map(|(i, _)| *i).collect();
@@ -206,7 +268,11 @@ fn check(path: &Path, d: &Description, identifier: &str) {
         .vars
         .iter()
         .enumerate()
-        .filter(|(_, v)| v.causality == "output" && v.initial.as_deref().unwrap_or("calculated") != "exact")
+        .filter(|(i, v)| {
+            let calculated = v.initial.as_deref().unwrap_or("calculated") != "exact";
+            let state_or_derivative = v.derivative.is_some() || states.contains(&(i + 1));
+            calculated && (v.causality == "output" || state_or_derivative)
+        })
         .map(|(i, _)| i + 1)
         .collect();
     if d.initial_unknowns != initial_expected {
@@ -214,11 +280,12 @@ fn check(path: &Path, d: &Description, identifier: &str) {
     }
     let inputs: BTreeSet<usize> =
         d.vars.iter().enumerate().filter(|(_, v)| v.causality == "input").map(|(i, _)| i + 1).collect();
-    for (index, deps) in &d.outputs {
+    // The knowns an output or a derivative may depend on: inputs, and in Model Exchange states.
+    for (index, deps) in d.outputs.iter().chain(&d.derivatives) {
         for dep in deps.as_deref().unwrap_or("").split_whitespace() {
-            let dep: usize = dep.parse().unwrap_or_else(|_| fail(format!("output {index}: bad dependency {dep}")));
-            if !inputs.contains(&dep) {
-                fail(format!("output {index} depends on {dep}, which is not an input"));
+            let dep: usize = dep.parse().unwrap_or_else(|_| fail(format!("unknown {index}: bad dependency {dep}")));
+            if !inputs.contains(&dep) && !states.contains(&dep) {
+                fail(format!("unknown {index} depends on {dep}, which is neither an input nor a state"));
             }
         }
     }
@@ -285,10 +352,10 @@ fn generate(module: &str, guid: &str, token: &str, d: &Description, out: &mut St
         }
         writeln!(out, "    }}").unwrap();
         let out_name = format!("{enum_name}Out");
-        writeln!(out, "    /// The {ty} outputs.").unwrap();
+        writeln!(out, "    /// The {ty} outputs and local variables (computed, not settable).").unwrap();
         writeln!(out, "    #[derive(Clone, Copy, Debug, PartialEq, Eq)]").unwrap();
         writeln!(out, "    pub enum {out_name} {{").unwrap();
-        for v in vars.iter().filter(|v| v.causality == "output") {
+        for v in vars.iter().filter(|v| v.causality == "output" || v.causality == "local") {
             writeln!(out, "        {},", v.name).unwrap();
         }
         writeln!(out, "    }}").unwrap();
@@ -297,6 +364,7 @@ fn generate(module: &str, guid: &str, token: &str, d: &Description, out: &mut St
             let causality = match v.causality.as_str() {
                 "input" => "Input",
                 "output" => "Output",
+                "local" => "Local",
                 _ => "Parameter",
             };
             let variability = match v.variability.as_str() {
@@ -324,7 +392,7 @@ fn generate(module: &str, guid: &str, token: &str, d: &Description, out: &mut St
         writeln!(out, "        fn split(self) -> crate::vars::Split<{in_name}, {enum_name}Out> {{").unwrap();
         writeln!(out, "            match self {{").unwrap();
         for v in &vars {
-            if v.causality == "output" {
+            if v.causality == "output" || v.causality == "local" {
                 writeln!(out, "                Self::{0} => crate::vars::Split::Output({enum_name}Out::{0}),", v.name).unwrap();
             } else {
                 writeln!(out, "                Self::{0} => crate::vars::Split::Settable({in_name}::{0}),", v.name).unwrap();
@@ -391,6 +459,21 @@ fn generate(module: &str, guid: &str, token: &str, d: &Description, out: &mut St
         writeln!(out, "        }}").unwrap();
         writeln!(out, "    }}").unwrap();
     }
+    // Model Exchange: the state vector's variables (ordered as ModelStructure/Derivatives), their
+    // derivatives, and the event indicators (ordered as listed).
+    let real_name = |index: usize| d.vars[index - 1].name.clone();
+    let list = |names: Vec<String>| names.iter().map(|n| format!("Real::{n}")).collect::<Vec<_>>().join(", ");
+    let derivatives: Vec<String> = d.derivatives.iter().map(|(i, _)| real_name(*i)).collect();
+    let states: Vec<String> =
+        d.derivatives.iter().map(|(i, _)| real_name(d.vars[i - 1].derivative.expect("checked"))).collect();
+    writeln!(out, "    /// The FMU offers Model Exchange (the XML has a ModelExchange element).").unwrap();
+    writeln!(out, "    pub const MODEL_EXCHANGE: bool = {};", d.model_exchange.is_some()).unwrap();
+    writeln!(out, "    /// The continuous states, in the order of the state vector.").unwrap();
+    writeln!(out, "    pub const CONTINUOUS_STATES: &[Real] = &[{}];", list(states)).unwrap();
+    writeln!(out, "    /// Their derivatives, in the same order.").unwrap();
+    writeln!(out, "    pub const STATE_DERIVATIVES: &[Real] = &[{}];", list(derivatives)).unwrap();
+    writeln!(out, "    /// The event indicators, in the order of the indicator vector.").unwrap();
+    writeln!(out, "    pub const EVENT_INDICATORS: &[Real] = &[{}];", list(d.event_indicators.clone())).unwrap();
     writeln!(out, "}}").unwrap();
 }
 

@@ -84,6 +84,22 @@ const CO_SIMULATION: &[(&str, Option<&str>)] = &[
     ("providesDirectionalDerivative", Some("providesDirectionalDerivatives")),
 ];
 
+/// FMI 3.0, section 3.3.1 (Model Exchange capability flags). `completedIntegratorStepNotNeeded`
+/// turns around into `needsCompletedIntegratorStep` (its value is negated, see [`NEGATED`]).
+const MODEL_EXCHANGE: &[(&str, Option<&str>)] = &[
+    ("modelIdentifier", Some("modelIdentifier")),
+    ("needsExecutionTool", Some("needsExecutionTool")),
+    ("completedIntegratorStepNotNeeded", Some(NEGATED)),
+    ("canBeInstantiatedOnlyOncePerProcess", Some("canBeInstantiatedOnlyOncePerProcess")),
+    ("canNotUseMemoryManagementFunctions", None),
+    ("canGetAndSetFMUstate", Some("canGetAndSetFMUState")),
+    ("canSerializeFMUstate", Some("canSerializeFMUState")),
+    ("providesDirectionalDerivative", Some("providesDirectionalDerivatives")),
+];
+
+/// The 3.0 flag whose value is the negation of its 2.0 counterpart's.
+const NEGATED: &str = "needsCompletedIntegratorStep";
+
 const SCALAR_VARIABLE: &[(&str, Option<&str>)] = &[
     ("name", Some("name")),
     ("valueReference", Some("valueReference")),
@@ -101,6 +117,9 @@ const TYPE_ATTRIBUTES: &[(&str, Option<&str>)] = &[
     ("nominal", Some("nominal")),
     ("quantity", Some("quantity")),
     ("displayUnit", Some("displayUnit")),
+    ("reinit", Some("reinit")),
+    // A variable index in 2.0, a value reference in 3.0: translated where it is mapped.
+    ("derivative", Some("derivative")),
 ];
 
 /// The value reference of `time`, the independent variable FMI 3.0 requires (the 2.0 source uses
@@ -113,10 +132,18 @@ const VERBATIM: &[&str] = &["UnitDefinitions", "Unit", "BaseUnit", "LogCategorie
 /// The FMI 3.0 text of the FMI 2.0 text `fmi2` (placeholders such as `@GUID@` carry over, the
 /// GUID's becoming the instantiationToken's).
 pub fn derive_fmi3(fmi2: &str) -> Result<String, String> {
+    // The variables' (name, value reference) by 1-based index, first: ModelStructure, derivative
+    // attributes and the event indicators refer to them by index or name.
+    let names_vrs = variables(fmi2)?;
+    let vr_of = |index: &str| -> Result<String, String> {
+        let i: usize = index.parse().map_err(|_| format!("bad variable index {index}"))?;
+        names_vrs.get(i.wrapping_sub(1)).map(|(_, vr)| vr.clone()).ok_or_else(|| format!("index {i} names no variable"))
+    };
     let mut reader = Reader::from_str(fmi2);
     let mut out = String::from("<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n");
-    // value references by 1-based variable index, for the ModelStructure's Unknown elements
     let mut vrs: Vec<String> = vec![];
+    // ModelStructure/EventIndicator lines, written at the end of the ModelStructure.
+    let mut event_indicators: Vec<String> = vec![];
     let mut variable: Option<Vec<(String, String)>> = None;
     let mut section = String::new();
     let mut depth = 0usize;
@@ -129,7 +156,15 @@ pub fn derive_fmi3(fmi2: &str) -> Result<String, String> {
             Event::End(e) => {
                 let name = String::from_utf8_lossy(e.name().as_ref()).into_owned();
                 match name.as_str() {
-                    "ScalarVariable" | "Outputs" | "InitialUnknowns" => {}
+                    "ScalarVariable" | "Outputs" | "Derivatives" | "InitialUnknowns" | "VendorAnnotations" | "Tool"
+                    | "EventIndicators" => {}
+                    "ModelStructure" => {
+                        for line in event_indicators.drain(..) {
+                            out.push_str(&format!("{}{line}\n", indent(depth)));
+                        }
+                        depth -= 1;
+                        out.push_str(&format!("{}</{name}>\n", indent(depth)));
+                    }
                     _ => {
                         depth -= 1;
                         out.push_str(&format!("{}</{name}>\n", indent(depth)));
@@ -158,7 +193,36 @@ pub fn derive_fmi3(fmi2: &str) -> Result<String, String> {
             }
             "CoSimulation" if empty => Some(tag(&name, &mapped(&name, a, CO_SIMULATION)?, true)),
             "CoSimulation" => return Err("CoSimulation with child elements is not mapped to FMI 3.0".into()),
-            "ModelExchange" => return Err("ModelExchange in the source is not mapped to FMI 3.0 yet".into()),
+            "ModelExchange" if empty => {
+                let m = mapped(&name, a, MODEL_EXCHANGE)?
+                    .into_iter()
+                    .map(|(k, v)| {
+                        if k != NEGATED {
+                            return Ok((k, v));
+                        }
+                        match v.as_str() {
+                            "true" => Ok((k, "false".to_string())),
+                            "false" => Ok((k, "true".to_string())),
+                            other => Err(format!("completedIntegratorStepNotNeeded = {other:?} is no Boolean")),
+                        }
+                    })
+                    .collect::<Result<Vec<_>, String>>()?;
+                Some(tag(&name, &m, true))
+            }
+            "ModelExchange" => return Err("ModelExchange with child elements is not mapped to FMI 3.0".into()),
+            // Our own annotation: the event indicators by name, which FMI 3.0 lists by value
+            // reference in the ModelStructure. Any other tool's annotation has no mapping.
+            "VendorAnnotations" | "EventIndicators" if !empty => continue,
+            "Tool" if !empty && a.iter().any(|(k, v)| k == "name" && v == "clutch-fmu") && a.len() == 1 => continue,
+            "EventIndicator" if empty => {
+                let wanted = a.iter().find(|(k, _)| k == "name").map(|(_, v)| v.clone()).ok_or("EventIndicator without name")?;
+                if a.len() != 1 {
+                    return Err("EventIndicator: only the attribute name has an FMI 3.0 mapping".into());
+                }
+                let (_, vr) = names_vrs.iter().find(|(n, _)| *n == wanted).ok_or_else(|| format!("event indicator {wanted} names no variable"))?;
+                event_indicators.push(tag("EventIndicator", &[("valueReference".to_string(), vr.clone())], true));
+                continue;
+            }
             n if VERBATIM.contains(&n) => Some(tag(n, &a, empty)),
             "ModelVariables" if !empty => {
                 // FMI 3.0 requires exactly one independent variable; 2.0 has it implicitly.
@@ -186,7 +250,10 @@ pub fn derive_fmi3(fmi2: &str) -> Result<String, String> {
             }
             "Real" | "Integer" | "Boolean" => {
                 let mut m = variable.take().ok_or_else(|| format!("{name} outside a ScalarVariable"))?;
-                m.extend(mapped(&name, a, TYPE_ATTRIBUTES)?);
+                for (k, v) in mapped(&name, a, TYPE_ATTRIBUTES)? {
+                    let v = if k == "derivative" { vr_of(&v)? } else { v };
+                    m.push((k, v));
+                }
                 let ty = match name.as_str() {
                     "Real" => "Float64",
                     "Integer" => "Int32",
@@ -195,15 +262,11 @@ pub fn derive_fmi3(fmi2: &str) -> Result<String, String> {
                 out.push_str(&format!("{}{}\n", indent(depth), tag(ty, &m, true)));
                 continue;
             }
-            "Outputs" | "InitialUnknowns" => {
+            "Outputs" | "Derivatives" | "InitialUnknowns" => {
                 section = name.clone();
                 continue;
             }
             "Unknown" => {
-                let vr_of = |index: &str| -> Result<String, String> {
-                    let i: usize = index.parse().map_err(|_| format!("bad Unknown index {index}"))?;
-                    vrs.get(i.wrapping_sub(1)).cloned().ok_or_else(|| format!("Unknown index {i} names no variable"))
-                };
                 let mut m = vec![];
                 for (k, v) in a {
                     match k.as_str() {
@@ -217,6 +280,7 @@ pub fn derive_fmi3(fmi2: &str) -> Result<String, String> {
                 }
                 let element = match section.as_str() {
                     "Outputs" => "Output",
+                    "Derivatives" => "ContinuousStateDerivative",
                     "InitialUnknowns" => "InitialUnknown",
                     other => return Err(format!("Unknown in section {other:?} has no FMI 3.0 mapping")),
                 };
@@ -232,8 +296,28 @@ pub fn derive_fmi3(fmi2: &str) -> Result<String, String> {
             }
         }
     }
+    if !event_indicators.is_empty() {
+        return Err("event indicators listed, but no ModelStructure to put them in".into());
+    }
     if vrs.iter().any(|v| v == TIME_VR) {
         return Err(format!("value reference {TIME_VR} is reserved for the FMI 3.0 independent variable time"));
     }
     Ok(out)
+}
+
+/// (name, valueReference) of every ScalarVariable, in order.
+fn variables(fmi2: &str) -> Result<Vec<(String, String)>, String> {
+    let mut reader = Reader::from_str(fmi2);
+    let mut out = vec![];
+    loop {
+        match reader.read_event().map_err(|e| format!("XML error: {e}"))? {
+            Event::Start(e) | Event::Empty(e) if e.name().as_ref() == b"ScalarVariable" => {
+                let a = attrs(&e)?;
+                let get = |k: &str| a.iter().find(|(n, _)| n == k).map(|(_, v)| v.clone());
+                out.push((get("name").ok_or("ScalarVariable without name")?, get("valueReference").ok_or("ScalarVariable without valueReference")?));
+            }
+            Event::Eof => return Ok(out),
+            _ => {}
+        }
+    }
 }

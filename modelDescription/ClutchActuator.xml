@@ -11,7 +11,16 @@
   version="@VERSION@"
   generationTool="clutch-fmu build.rs"
   variableNamingConvention="flat"
-  numberOfEventIndicators="0">
+  numberOfEventIndicators="4">
+  <ModelExchange
+    modelIdentifier="ClutchActuator"
+    needsExecutionTool="false"
+    completedIntegratorStepNotNeeded="true"
+    canBeInstantiatedOnlyOncePerProcess="false"
+    canNotUseMemoryManagementFunctions="true"
+    canGetAndSetFMUstate="true"
+    canSerializeFMUstate="true"
+    providesDirectionalDerivative="false"/>
   <CoSimulation
     modelIdentifier="ClutchActuator"
     needsExecutionTool="false"
@@ -29,6 +38,7 @@
     <Unit name="1/s"><BaseUnit s="-1"/></Unit>
     <Unit name="m"><BaseUnit m="1"/></Unit>
     <Unit name="m/s"><BaseUnit m="1" s="-1"/></Unit>
+    <Unit name="m/s2"><BaseUnit m="1" s="-2"/></Unit>
     <Unit name="m2"><BaseUnit m="2"/></Unit>
     <Unit name="m3"><BaseUnit m="3"/></Unit>
     <Unit name="s"><BaseUnit s="1"/></Unit>
@@ -41,6 +51,7 @@
     <Unit name="1/m"><BaseUnit m="-1"/></Unit>
     <Unit name="Pa"><BaseUnit kg="1" m="-1" s="-2"/></Unit>
     <Unit name="J"><BaseUnit kg="1" m="2" s="-2"/></Unit>
+    <Unit name="W"><BaseUnit kg="1" m="2" s="-3"/></Unit>
     <Unit name="J/(kg.K)"><BaseUnit m="2" s="-2" K="-1"/></Unit>
   </UnitDefinitions>
   <LogCategories>
@@ -51,15 +62,27 @@
     <Category name="logAll" description="Every call into the FMU"/>
   </LogCategories>
   <DefaultExperiment startTime="0" stopTime="3" stepSize="0.001"/>
+  <!-- The event indicators, in the order of the vector fmi2GetEventIndicators fills (FMI 2.0 has
+       no element for them; the FMI 3.0 description lists them as ModelStructure/EventIndicator). -->
+  <VendorAnnotations>
+    <Tool name="clutch-fmu">
+      <EventIndicators>
+        <EventIndicator name="z_lower_stop"/>
+        <EventIndicator name="z_upper_stop"/>
+        <EventIndicator name="z_reversal"/>
+        <EventIndicator name="z_release"/>
+      </EventIndicators>
+    </Tool>
+  </VendorAnnotations>
   <ModelVariables>
     <ScalarVariable name="valve_supply" valueReference="200" description="Supply valve command: open connects the chamber to the supply PS (effective after valve_delay)" causality="input" variability="discrete"><Boolean start="false"/></ScalarVariable>
     <ScalarVariable name="valve_exhaust" valueReference="201" description="Exhaust valve command: open vents the chamber to ambient P0 (effective after valve_delay)" causality="input" variability="discrete"><Boolean start="false"/></ScalarVariable>
     <ScalarVariable name="position" valueReference="1" description="Piston position as the sensor reports it (quantisation and noise applied if set) [m]" causality="output" variability="continuous" initial="calculated"><Real unit="m"/></ScalarVariable>
-    <ScalarVariable name="velocity" valueReference="2" description="Piston velocity x2 [m/s]" causality="output" variability="continuous" initial="calculated"><Real unit="m/s"/></ScalarVariable>
+    <ScalarVariable name="velocity" valueReference="2" description="Piston velocity x2 [m/s]: continuous state, x1' (reset to 0 at an end stop or a velocity reversal)" causality="output" variability="continuous" initial="calculated"><Real unit="m/s" derivative="8" reinit="true"/></ScalarVariable>
     <ScalarVariable name="pressure" valueReference="3" description="Absolute chamber pressure as the sensor reports it (noise applied if set) [Pa]" causality="output" variability="continuous" initial="calculated"><Real unit="Pa"/></ScalarVariable>
-    <ScalarVariable name="x3" valueReference="4" description="Accumulated air x3 = p*V = m*R*T0 [J] (eq. 2)" causality="output" variability="continuous" initial="calculated"><Real unit="J"/></ScalarVariable>
+    <ScalarVariable name="x3" valueReference="4" description="Accumulated air x3 = p*V = m*R*T0 [J] (eq. 2): continuous state" causality="output" variability="continuous" initial="calculated"><Real unit="J"/></ScalarVariable>
     <ScalarVariable name="mass_flow" valueReference="5" description="Net mass flow into the chamber [kg/s] (x3' = R*T0*mass_flow)" causality="output" variability="continuous" initial="calculated"><Real unit="kg/s"/></ScalarVariable>
-    <ScalarVariable name="position_true" valueReference="6" description="True piston position x1 [m]" causality="output" variability="continuous" initial="calculated"><Real unit="m"/></ScalarVariable>
+    <ScalarVariable name="position_true" valueReference="6" description="True piston position x1 [m]: continuous state (set to the stop when the piston reaches one)" causality="output" variability="continuous" initial="calculated"><Real unit="m" reinit="true"/></ScalarVariable>
     <ScalarVariable name="pressure_true" valueReference="7" description="True absolute chamber pressure x3/V(x1) [Pa]" causality="output" variability="continuous" initial="calculated"><Real unit="Pa"/></ScalarVariable>
     <ScalarVariable name="A" valueReference="20" description="Actuator piston area [m2] (appendix)" causality="parameter" variability="fixed" initial="exact"><Real unit="m2" start="0.0123" min="0"/></ScalarVariable>
     <ScalarVariable name="P0" valueReference="21" description="Ambient pressure [Pa] (appendix)" causality="parameter" variability="fixed" initial="exact"><Real unit="Pa" start="109500" min="0"/></ScalarVariable>
@@ -89,17 +112,31 @@
     <ScalarVariable name="tolerance" valueReference="45" description="Integrator error tolerance per step (adaptive Dormand-Prince 5(4)), relative to the stroke, the stroke per 10 ms and PS*V(stroke); in 1e-12 ... 1e-3" causality="parameter" variability="fixed" initial="exact"><Real unit="1" start="1e-9" min="1e-12" max="1e-3"/></ScalarVariable>
     <ScalarVariable name="flow_model" valueReference="110" description="Valve flow model: 0 ideal (w = +/-Umax, eq. 2), 1 compressible orifice flow" causality="parameter" variability="fixed" initial="exact"><Integer start="1" min="0" max="1"/></ScalarVariable>
     <ScalarVariable name="noise_seed" valueReference="111" description="Seed of the sensor noise (reproducible)" causality="parameter" variability="fixed" initial="exact"><Integer start="0" min="0"/></ScalarVariable>
+    <ScalarVariable name="der_x2" valueReference="8" description="Piston acceleration x2' [m/s2] (eq. 2; 0 while the piston is held at a stop or by stiction)" causality="local" variability="continuous" initial="calculated"><Real unit="m/s2" derivative="4"/></ScalarVariable>
+    <ScalarVariable name="der_x3" valueReference="9" description="x3' = R*T0*mass_flow [W] (eq. 2)" causality="local" variability="continuous" initial="calculated"><Real unit="W" derivative="6"/></ScalarVariable>
+    <ScalarVariable name="z_lower_stop" valueReference="10" description="Event indicator: x1 while moving freely (the piston reaches the lower stop where it turns negative), else 1 [m]" causality="local" variability="continuous" initial="calculated"><Real unit="m"/></ScalarVariable>
+    <ScalarVariable name="z_upper_stop" valueReference="11" description="Event indicator: stroke - x1 while moving freely (the upper stop), else 1 [m]" causality="local" variability="continuous" initial="calculated"><Real unit="m"/></ScalarVariable>
+    <ScalarVariable name="z_reversal" valueReference="12" description="Event indicator: x2 in the sliding direction while moving with Coulomb friction (the velocity reverses where it turns negative), else 1 [m/s]" causality="local" variability="continuous" initial="calculated"><Real unit="m/s"/></ScalarVariable>
+    <ScalarVariable name="z_release" valueReference="13" description="Event indicator: static_friction minus the net force away from the stop (or its magnitude when stuck) while held (the piston is released where it turns negative), else 1 [N]" causality="local" variability="continuous" initial="calculated"><Real unit="N"/></ScalarVariable>
   </ModelVariables>
   <ModelStructure>
+    <!-- No output depends on an input (no direct feedthrough); in Model Exchange they depend on
+         the states x1 (index 8), x2 (4) and x3 (6). -->
     <Outputs>
-      <Unknown index="3" dependencies=""/>
-      <Unknown index="4" dependencies=""/>
-      <Unknown index="5" dependencies=""/>
-      <Unknown index="6" dependencies=""/>
-      <Unknown index="7" dependencies=""/>
-      <Unknown index="8" dependencies=""/>
-      <Unknown index="9" dependencies=""/>
+      <Unknown index="3" dependencies="8"/>
+      <Unknown index="4" dependencies="4"/>
+      <Unknown index="5" dependencies="6 8"/>
+      <Unknown index="6" dependencies="6"/>
+      <Unknown index="7" dependencies="6 8"/>
+      <Unknown index="8" dependencies="8"/>
+      <Unknown index="9" dependencies="6 8"/>
     </Outputs>
+    <!-- The order of the state vector: x1, x2, x3. -->
+    <Derivatives>
+      <Unknown index="4" dependencies="4"/>
+      <Unknown index="38" dependencies="4 6 8"/>
+      <Unknown index="39" dependencies="6 8"/>
+    </Derivatives>
     <InitialUnknowns>
       <Unknown index="3"/>
       <Unknown index="4"/>
@@ -108,6 +145,8 @@
       <Unknown index="7"/>
       <Unknown index="8"/>
       <Unknown index="9"/>
+      <Unknown index="38"/>
+      <Unknown index="39"/>
     </InitialUnknowns>
   </ModelStructure>
 </fmiModelDescription>

@@ -1,12 +1,13 @@
-//! The FMI 3.0 Co-Simulation face of the layer: the C types of fmi3PlatformTypes.h and
+//! The FMI 3.0 face of the layer (Co-Simulation and Model Exchange): the C types of fmi3PlatformTypes.h and
 //! fmi3FunctionTypes.h it needs, and one generic body per fmi3 function, mapped onto the shared
 //! functions of [`crate::layer`] (state machine, checks, logging, FMU-state bytes), so both
 //! versions behave the same by construction. [`crate::export_fmi3!`] emits the C symbols.
 //!
-//! The 3.0 instance states map onto the layer's: Step Mode is `StepComplete`; Event Mode,
-//! Configuration Mode and Intermediate Update Mode are never entered (no event mode, no
-//! structural parameters, no intermediate update), so their functions return fmi3Error with a
-//! message. Types map one to one: Float64 = Real, Int32 = Integer, Boolean = Boolean; the FMUs
+//! The 3.0 instance states map onto the layer's: Step Mode is `StepComplete`; Event Mode and
+//! Continuous-Time Mode are the layer's Model Exchange states (a Co-Simulation instance never
+//! enters Event Mode: eventModeUsed is refused); Configuration Mode and Intermediate Update Mode
+//! are never entered (no structural parameters, no intermediate update), so their functions
+//! return fmi3Error with a message. Types map one to one: Float64 = Real, Int32 = Integer, Boolean = Boolean; the FMUs
 //! have no variable of any other type, so those getters and setters know no value reference.
 //!
 //! # Safety
@@ -106,6 +107,16 @@ pub(crate) fn name_of(fmi2_name: &'static str) -> &'static str {
         "fmi2SerializedFMUstateSize" => "fmi3SerializedFMUStateSize",
         "fmi2SerializeFMUstate" => "fmi3SerializeFMUState",
         "fmi2DeSerializeFMUstate" => "fmi3DeserializeFMUState",
+        "fmi2EnterEventMode" => "fmi3EnterEventMode",
+        "fmi2NewDiscreteStates" => "fmi3UpdateDiscreteStates",
+        "fmi2EnterContinuousTimeMode" => "fmi3EnterContinuousTimeMode",
+        "fmi2CompletedIntegratorStep" => "fmi3CompletedIntegratorStep",
+        "fmi2SetTime" => "fmi3SetTime",
+        "fmi2SetContinuousStates" => "fmi3SetContinuousStates",
+        "fmi2GetDerivatives" => "fmi3GetContinuousStateDerivatives",
+        "fmi2GetEventIndicators" => "fmi3GetEventIndicators",
+        "fmi2GetContinuousStates" => "fmi3GetContinuousStates",
+        "fmi2GetNominalsOfContinuousStates" => "fmi3GetNominalsOfContinuousStates",
         other => other,
     }
 }
@@ -154,15 +165,41 @@ pub unsafe fn instantiate_co_simulation<M: Fmi3Model>(
     };
     // Intermediate variables are never offered (providesIntermediateUpdate = false), so a
     // requested list is simply never served; event mode would change the state machine.
-    let precondition = if event_mode_used != FMI3_FALSE {
-        Err("eventModeUsed = true, but this FMU has no event mode (hasEventMode = false)".to_string())
+    let interface = if event_mode_used != FMI3_FALSE {
+        Err("eventModeUsed = true, but this FMU has no event mode in Co-Simulation (hasEventMode = false)".to_string())
     } else {
-        Ok(())
+        Ok(l::Interface::CoSimulation)
     };
-    l::instantiate_for::<M>(host, "fmi3InstantiateCoSimulation", name, token, resource_path, precondition)
+    l::instantiate_for::<M>(host, "fmi3InstantiateCoSimulation", name, token, resource_path, interface)
 }
 
-/// Model Exchange and Scheduled Execution are not offered: NULL, with the reason in the log.
+/// fmi3InstantiateModelExchange: the instance of a model that offers it, else NULL with the
+/// reason in the log.
+pub unsafe fn instantiate_model_exchange<M: Fmi3Model>(
+    name: fmi3String,
+    token: fmi3String,
+    resource_path: fmi3String,
+    logging_on: fmi3Boolean,
+    env: fmi3InstanceEnvironment,
+    log_message: fmi3LogMessageCallback,
+) -> fmi3Instance {
+    let Some(_) = log_message else { return std::ptr::null_mut() };
+    let host = Host {
+        face: Face::Fmi3,
+        sink: Sink::Fmi3(log_message),
+        env,
+        logging_on: logging_on != FMI3_FALSE,
+        token: (M::INSTANTIATION_TOKEN, "instantiationToken", "instantiationToken"),
+    };
+    let interface = if M::MODEL_EXCHANGE {
+        Ok(l::Interface::ModelExchange)
+    } else {
+        Err(format!("{} supports Co-Simulation only", M::MODEL_IDENTIFIER))
+    };
+    l::instantiate_for::<M>(host, "fmi3InstantiateModelExchange", name, token, resource_path, interface)
+}
+
+/// Scheduled Execution is not offered: NULL, with the reason in the log.
 pub unsafe fn instantiate_other<M: Fmi3Model>(
     func: &str,
     name: fmi3String,
@@ -179,7 +216,7 @@ pub unsafe fn instantiate_other<M: Fmi3Model>(
         logging_on: logging_on != FMI3_FALSE,
         token: (M::INSTANTIATION_TOKEN, "instantiationToken", "instantiationToken"),
     };
-    let refused = Err(format!("{} supports Co-Simulation only", M::MODEL_IDENTIFIER));
+    let refused = Err(format!("{} does not offer Scheduled Execution", M::MODEL_IDENTIFIER));
     l::instantiate_for::<M>(host, func, name, token, std::ptr::null(), refused)
 }
 
@@ -226,6 +263,57 @@ pub unsafe fn do_step<M: Model>(
         let status = l::step(inst, t, h)?;
         *last_successful_time = t + h;
         Ok(status)
+    }))
+}
+
+/// fmi3UpdateDiscreteStates: one pass handles everything due (discreteStatesNeedUpdate false).
+pub unsafe fn update_discrete_states<M: Model>(
+    c: fmi3Instance,
+    need_update: *mut fmi3Boolean,
+    terminate: *mut fmi3Boolean,
+    nominals_changed: *mut fmi3Boolean,
+    values_changed: *mut fmi3Boolean,
+    next_time_defined: *mut fmi3Boolean,
+    next_time: *mut f64,
+) -> fmi3Status {
+    let outputs_ok = || {
+        for (p, what) in [
+            (need_update, "discreteStatesNeedUpdate"),
+            (terminate, "terminateSimulation"),
+            (nominals_changed, "nominalsOfContinuousStatesChanged"),
+            (values_changed, "valuesOfContinuousStatesChanged"),
+            (next_time_defined, "nextEventTimeDefined"),
+        ] {
+            l::out_ptr(p, what)?;
+        }
+        l::out_ptr(next_time, "nextEventTime").map(|_| ())
+    };
+    st(l::update_discrete_states::<M>(c, outputs_ok, |u| {
+        *need_update = FMI3_FALSE;
+        *terminate = FMI3_FALSE;
+        *nominals_changed = FMI3_FALSE;
+        *values_changed = u.states_changed.into();
+        *next_time_defined = u.next_time_event.is_some().into();
+        *next_time = u.next_time_event.unwrap_or(0.0);
+    }))
+}
+
+pub unsafe fn completed_integrator_step<M: Model>(c: fmi3Instance, enter_event_mode: *mut fmi3Boolean, terminate: *mut fmi3Boolean) -> fmi3Status {
+    st(l::completed_integrator_step::<M>(c, || {
+        let e = l::out_ptr(enter_event_mode, "enterEventMode")?;
+        let t = l::out_ptr(terminate, "terminateSimulation")?;
+        *e = FMI3_FALSE;
+        *t = FMI3_FALSE;
+        Ok(())
+    }))
+}
+
+/// fmi3GetNumberOfContinuousStates / fmi3GetNumberOfEventIndicators: facts of the model, known
+/// in every state.
+pub unsafe fn number_of<M: Model>(c: fmi3Instance, func: &'static str, n: *mut usize, value: usize) -> fmi3Status {
+    st(l::call::<M>(c, func, allowed::ALL_BUT_FATAL, |_| {
+        *l::out_ptr(n, "the count")? = value;
+        Ok(fmi2Status::OK)
     }))
 }
 
@@ -338,8 +426,9 @@ pub unsafe fn deserialize_fmu_state<M: Model>(c: fmi3Instance, bytes: *const fmi
     st(l::deserialize_fmu_state::<M>(c, bytes as *const c_char, size, s))
 }
 
-/// Exports the complete FMI 3.0 C API for one [`Fmi3Model`]: Co-Simulation works, every other
-/// function answers fmi3Error with the reason (importers such as fmpy bind every symbol).
+/// Exports the complete FMI 3.0 C API for one [`Fmi3Model`]: Co-Simulation, and Model Exchange
+/// for a model that offers it; every other function answers fmi3Error with the reason (importers
+/// such as fmpy bind every symbol).
 #[macro_export]
 macro_rules! export_fmi3 {
     ($model:ty) => {
@@ -353,7 +442,9 @@ macro_rules! export_fmi3 {
             type VR = fmi3ValueReference;
             const GET: u16 = f::GET_MASK;
             const SET: u16 = f::SET_MASK;
-            const NO_ME: &str = "Model Exchange functions: this FMU offers Co-Simulation only";
+            fn st3(s: $crate::fmi2::fmi2Status) -> S {
+                s.into()
+            }
             const NO_EVENTS: &str = "this FMU has no event mode (hasEventMode = false)";
             const NO_CLOCKS: &str = "this FMU has no clocks";
             const NO_CONFIG: &str = "this FMU has no structural parameters (no configuration mode)";
@@ -387,13 +478,13 @@ macro_rules! export_fmi3 {
             pub unsafe extern "C" fn fmi3InstantiateModelExchange(
                 name: fmi3String,
                 token: fmi3String,
-                _resources: fmi3String,
+                resources: fmi3String,
                 _visible: fmi3Boolean,
                 logging_on: fmi3Boolean,
                 env: fmi3InstanceEnvironment,
                 log: fmi3LogMessageCallback,
             ) -> I {
-                f::instantiate_other::<M>("fmi3InstantiateModelExchange", name, token, logging_on, env, log)
+                f::instantiate_model_exchange::<M>(name, token, resources, logging_on, env, log)
             }
             #[no_mangle]
             pub unsafe extern "C" fn fmi3InstantiateScheduledExecution(
@@ -424,7 +515,8 @@ macro_rules! export_fmi3 {
             }
             #[no_mangle]
             pub unsafe extern "C" fn fmi3EnterEventMode(c: I) -> S {
-                f::unsupported::<M>(c, "fmi3EnterEventMode", NO_EVENTS)
+                // Model Exchange only: a Co-Simulation instance has no event mode.
+                st3($crate::layer::enter_event_mode::<M>(c))
             }
             #[no_mangle]
             pub unsafe extern "C" fn fmi3Terminate(c: I) -> S {
@@ -600,54 +692,54 @@ macro_rules! export_fmi3 {
             #[no_mangle]
             pub unsafe extern "C" fn fmi3UpdateDiscreteStates(
                 c: I,
-                _a: *mut fmi3Boolean,
-                _b: *mut fmi3Boolean,
-                _c: *mut fmi3Boolean,
-                _d: *mut fmi3Boolean,
-                _e: *mut fmi3Boolean,
-                _f: *mut f64,
+                a: *mut fmi3Boolean,
+                b: *mut fmi3Boolean,
+                cc: *mut fmi3Boolean,
+                d: *mut fmi3Boolean,
+                e: *mut fmi3Boolean,
+                ff: *mut f64,
             ) -> S {
-                f::unsupported::<M>(c, "fmi3UpdateDiscreteStates", NO_EVENTS)
+                f::update_discrete_states::<M>(c, a, b, cc, d, e, ff)
             }
             #[no_mangle]
             pub unsafe extern "C" fn fmi3EnterContinuousTimeMode(c: I) -> S {
-                f::unsupported::<M>(c, "fmi3EnterContinuousTimeMode", NO_ME)
+                st3($crate::layer::enter_continuous_time_mode::<M>(c))
             }
             #[no_mangle]
-            pub unsafe extern "C" fn fmi3CompletedIntegratorStep(c: I, _no_set: fmi3Boolean, _enter_event: *mut fmi3Boolean, _terminate: *mut fmi3Boolean) -> S {
-                f::unsupported::<M>(c, "fmi3CompletedIntegratorStep", NO_ME)
+            pub unsafe extern "C" fn fmi3CompletedIntegratorStep(c: I, _no_set: fmi3Boolean, enter_event: *mut fmi3Boolean, terminate: *mut fmi3Boolean) -> S {
+                f::completed_integrator_step::<M>(c, enter_event, terminate)
             }
             #[no_mangle]
-            pub unsafe extern "C" fn fmi3SetTime(c: I, _t: f64) -> S {
-                f::unsupported::<M>(c, "fmi3SetTime", NO_ME)
+            pub unsafe extern "C" fn fmi3SetTime(c: I, t: f64) -> S {
+                st3($crate::layer::set_time::<M>(c, t))
             }
             #[no_mangle]
-            pub unsafe extern "C" fn fmi3SetContinuousStates(c: I, _x: *const f64, _n: usize) -> S {
-                f::unsupported::<M>(c, "fmi3SetContinuousStates", NO_ME)
+            pub unsafe extern "C" fn fmi3SetContinuousStates(c: I, x: *const f64, n: usize) -> S {
+                st3($crate::layer::set_continuous_states::<M>(c, x, n))
             }
             #[no_mangle]
-            pub unsafe extern "C" fn fmi3GetContinuousStateDerivatives(c: I, _dx: *mut f64, _n: usize) -> S {
-                f::unsupported::<M>(c, "fmi3GetContinuousStateDerivatives", NO_ME)
+            pub unsafe extern "C" fn fmi3GetContinuousStateDerivatives(c: I, dx: *mut f64, n: usize) -> S {
+                st3($crate::layer::get_vector::<M>(c, "fmi2GetDerivatives", $crate::layer::Vector::Derivatives, dx, n))
             }
             #[no_mangle]
-            pub unsafe extern "C" fn fmi3GetEventIndicators(c: I, _z: *mut f64, _n: usize) -> S {
-                f::unsupported::<M>(c, "fmi3GetEventIndicators", NO_ME)
+            pub unsafe extern "C" fn fmi3GetEventIndicators(c: I, z: *mut f64, n: usize) -> S {
+                st3($crate::layer::get_vector::<M>(c, "fmi2GetEventIndicators", $crate::layer::Vector::EventIndicators, z, n))
             }
             #[no_mangle]
-            pub unsafe extern "C" fn fmi3GetContinuousStates(c: I, _x: *mut f64, _n: usize) -> S {
-                f::unsupported::<M>(c, "fmi3GetContinuousStates", NO_ME)
+            pub unsafe extern "C" fn fmi3GetContinuousStates(c: I, x: *mut f64, n: usize) -> S {
+                st3($crate::layer::get_vector::<M>(c, "fmi2GetContinuousStates", $crate::layer::Vector::States, x, n))
             }
             #[no_mangle]
-            pub unsafe extern "C" fn fmi3GetNominalsOfContinuousStates(c: I, _x: *mut f64, _n: usize) -> S {
-                f::unsupported::<M>(c, "fmi3GetNominalsOfContinuousStates", NO_ME)
+            pub unsafe extern "C" fn fmi3GetNominalsOfContinuousStates(c: I, x: *mut f64, n: usize) -> S {
+                st3($crate::layer::get_vector::<M>(c, "fmi2GetNominalsOfContinuousStates", $crate::layer::Vector::Nominals, x, n))
             }
             #[no_mangle]
-            pub unsafe extern "C" fn fmi3GetNumberOfEventIndicators(c: I, _n: *mut usize) -> S {
-                f::unsupported::<M>(c, "fmi3GetNumberOfEventIndicators", NO_ME)
+            pub unsafe extern "C" fn fmi3GetNumberOfEventIndicators(c: I, n: *mut usize) -> S {
+                f::number_of::<M>(c, "fmi3GetNumberOfEventIndicators", n, <M as $crate::layer::Model>::EVENT_INDICATORS)
             }
             #[no_mangle]
-            pub unsafe extern "C" fn fmi3GetNumberOfContinuousStates(c: I, _n: *mut usize) -> S {
-                f::unsupported::<M>(c, "fmi3GetNumberOfContinuousStates", NO_ME)
+            pub unsafe extern "C" fn fmi3GetNumberOfContinuousStates(c: I, n: *mut usize) -> S {
+                f::number_of::<M>(c, "fmi3GetNumberOfContinuousStates", n, <M as $crate::layer::Model>::CONTINUOUS_STATES)
             }
             #[no_mangle]
             pub unsafe extern "C" fn fmi3DoStep(

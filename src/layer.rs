@@ -30,6 +30,11 @@ pub trait Model: Clone + 'static {
     const MODEL_IDENTIFIER: &'static str;
     const GUID: &'static str;
     const LOG_CATEGORIES: &'static [&'static str];
+    /// Model Exchange: offered or not, and the sizes of the state and indicator vectors (all from
+    /// the XML, through the generated tables).
+    const MODEL_EXCHANGE: bool;
+    const CONTINUOUS_STATES: usize;
+    const EVENT_INDICATORS: usize;
 
     /// A model holding the XML's start values (fmi2Instantiate and fmi2Reset).
     fn new() -> Self;
@@ -80,6 +85,41 @@ pub trait Model: Clone + 'static {
     fn save(&self, w: &mut Writer);
     /// The exact inverse of `save`; must validate what it reads.
     fn load(&mut self, r: &mut Reader) -> Result<(), StateError>;
+
+    // Model Exchange (called only if MODEL_EXCHANGE, after the layer checked the state machine
+    // and that every slice has the length of its vector).
+    fn set_time(&mut self, _t: f64) -> Result<(), String> {
+        Err(NO_MODEL_EXCHANGE.into())
+    }
+    fn continuous_states(&self, _x: &mut [f64]) -> Result<(), String> {
+        Err(NO_MODEL_EXCHANGE.into())
+    }
+    /// The values arrive checked finite.
+    fn set_continuous_states(&mut self, _x: &[f64]) -> Result<(), String> {
+        Err(NO_MODEL_EXCHANGE.into())
+    }
+    fn derivatives(&self, _dx: &mut [f64]) -> Result<(), String> {
+        Err(NO_MODEL_EXCHANGE.into())
+    }
+    fn event_indicators(&self, _z: &mut [f64]) -> Result<(), String> {
+        Err(NO_MODEL_EXCHANGE.into())
+    }
+    fn nominals(&self, _x: &mut [f64]) -> Result<(), String> {
+        Err(NO_MODEL_EXCHANGE.into())
+    }
+    /// Event Mode: take the discrete inputs, apply what is due at the current time.
+    fn update_discrete_states(&mut self, _log: &Log) -> Result<EventUpdate, String> {
+        Err(NO_MODEL_EXCHANGE.into())
+    }
+}
+
+const NO_MODEL_EXCHANGE: &str = "this model offers Co-Simulation only";
+
+/// What an event update tells the host (fmi2EventInfo, the results of fmi3UpdateDiscreteStates).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct EventUpdate {
+    pub states_changed: bool,
+    pub next_time_event: Option<f64>,
 }
 
 /// Writes a binding's getter and setter of its settable variables of one type from one list of
@@ -115,7 +155,8 @@ pub fn with_start_values<M: Model>(mut m: M) -> M {
     m
 }
 
-/// The standard's instance states (FMI 2.0 CS state machine).
+/// The standard's instance states: the FMI 2.0 Co-Simulation and Model Exchange state machines
+/// (FMI 2.0, sections 4.2.4 and 3.2.3; FMI 3.0 maps onto them, see crate::fmi3).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 #[repr(u8)]
 pub enum State {
@@ -127,6 +168,10 @@ pub enum State {
     Terminated = 6,
     Error = 7,
     Fatal = 8,
+    /// Model Exchange: discrete changes (events) are handled.
+    EventMode = 9,
+    /// Model Exchange: the host's solver integrates the continuous states.
+    ContinuousTimeMode = 10,
 }
 
 impl State {
@@ -135,9 +180,29 @@ impl State {
     }
     fn from_u8(b: u8) -> Option<State> {
         use State::*;
-        [Instantiated, InitializationMode, StepComplete, StepFailed, StepCanceled, Terminated, Error, Fatal]
+        [Instantiated, InitializationMode, StepComplete, StepFailed, StepCanceled, Terminated, Error, Fatal, EventMode, ContinuousTimeMode]
             .into_iter()
             .find(|s| *s as u8 == b)
+    }
+}
+
+/// Which interface an instance was created for: it decides the state after initialisation and
+/// which functions apply.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Interface {
+    CoSimulation,
+    ModelExchange,
+}
+
+impl Interface {
+    /// The states an instance of this interface can be in (a restored FMU state must be one).
+    fn has(self, s: State) -> bool {
+        use State::*;
+        match s {
+            StepComplete | StepFailed | StepCanceled => self == Interface::CoSimulation,
+            EventMode | ContinuousTimeMode => self == Interface::ModelExchange,
+            _ => true,
+        }
     }
 }
 
@@ -150,13 +215,19 @@ pub(crate) mod allowed {
         | StepFailed.bit()
         | StepCanceled.bit()
         | Terminated.bit()
-        | Error.bit();
+        | Error.bit()
+        | EventMode.bit()
+        | ContinuousTimeMode.bit();
     pub const INSTANTIATED: u16 = Instantiated.bit();
     pub const INIT: u16 = InitializationMode.bit();
     pub const STEP_COMPLETE: u16 = StepComplete.bit();
-    pub const TERMINATE: u16 = StepComplete.bit() | StepFailed.bit();
+    pub const TERMINATE: u16 = StepComplete.bit() | StepFailed.bit() | EventMode.bit() | ContinuousTimeMode.bit();
     pub const GET: u16 = ALL_BUT_FATAL & !Instantiated.bit();
-    pub const SET: u16 = Instantiated.bit() | InitializationMode.bit() | StepComplete.bit();
+    pub const SET: u16 =
+        Instantiated.bit() | InitializationMode.bit() | StepComplete.bit() | EventMode.bit() | ContinuousTimeMode.bit();
+    pub const EVENT_MODE: u16 = EventMode.bit();
+    pub const CONTINUOUS_TIME_MODE: u16 = ContinuousTimeMode.bit();
+    pub const SET_TIME: u16 = EventMode.bit() | ContinuousTimeMode.bit();
     pub const STATUS: u16 = StepComplete.bit() | StepFailed.bit() | StepCanceled.bit() | Terminated.bit();
     pub const OUTPUT_DERIVATIVES: u16 = StepComplete.bit() | StepFailed.bit() | StepCanceled.bit() | Terminated.bit() | Error.bit();
     /// fmi2CancelStep is only legal while an asynchronous step is in progress, which never happens here.
@@ -277,6 +348,7 @@ const INSTANCE_MAGIC: u64 = 0x434c_5554_4348_464d; // "CLUTCHFM"
 pub struct Instance<M: Model> {
     magic: u64,
     face: Face,
+    interface: Interface,
     log: Log,
     core: Snapshot<M>,
     /// FMU states handed out by fmi2GetFMUstate/fmi2DeSerializeFMUstate and not yet freed: a
@@ -406,12 +478,13 @@ pub unsafe fn instantiate<M: Model>(
         logging_on: logging_on != FMI2_FALSE,
         token: (M::GUID, "fmuGUID", "GUID"),
     };
-    let type_ok = if fmu_type == FMI2_CO_SIMULATION {
-        Ok(())
-    } else {
-        Err(format!("{} supports Co-Simulation only (fmuType {fmu_type})", M::MODEL_IDENTIFIER))
+    let interface = match fmu_type {
+        FMI2_CO_SIMULATION => Ok(Interface::CoSimulation),
+        FMI2_MODEL_EXCHANGE if M::MODEL_EXCHANGE => Ok(Interface::ModelExchange),
+        FMI2_MODEL_EXCHANGE => Err(format!("{} supports Co-Simulation only (fmuType fmi2ModelExchange)", M::MODEL_IDENTIFIER)),
+        other => Err(format!("fmuType {other} is neither fmi2ModelExchange (0) nor fmi2CoSimulation (1)")),
     };
-    instantiate_for::<M>(host, "fmi2Instantiate", name, guid, resource_location, type_ok)
+    instantiate_for::<M>(host, "fmi2Instantiate", name, guid, resource_location, interface)
 }
 
 /// What differs between the standards' instantiation calls.
@@ -426,14 +499,15 @@ pub(crate) struct Host {
 }
 
 /// The instantiation both faces share: name and token checks, the logger, a fresh instance.
-/// `precondition` is the caller's own argument check, reported through the new logger.
+/// `interface` is the caller's own argument check (the interface asked for, or why it is refused),
+/// reported through the new logger.
 pub(crate) unsafe fn instantiate_for<M: Model>(
     host: Host,
     func: &str,
     name: fmi2String,
     token: fmi2String,
     resource_location: fmi2String,
-    precondition: Result<(), String>,
+    interface: Result<Interface, String>,
 ) -> fmi2Component {
     let instance_name = if name.is_null() { String::new() } else { CStr::from_ptr(name).to_string_lossy().into_owned() };
     let log = Log {
@@ -449,7 +523,7 @@ pub(crate) unsafe fn instantiate_for<M: Model>(
         if name.is_null() || instance_name.trim().is_empty() {
             return Err("instanceName must be a non-empty string".into());
         }
-        precondition?;
+        let interface = interface?;
         let given = str_arg(token, arg)?;
         if given != expected {
             return Err(format!(
@@ -473,6 +547,7 @@ pub(crate) unsafe fn instantiate_for<M: Model>(
         Ok(Box::new(Instance {
             magic: INSTANCE_MAGIC,
             face: host.face,
+            interface,
             log: log.clone(),
             core: Snapshot { state: State::Instantiated, start_time: 0.0, stop_time: None, time: 0.0, model: M::new() },
             saved: Vec::new(),
@@ -588,7 +663,11 @@ pub(crate) fn enter_initialization<M: Model>(inst: &mut Instance<M>) -> Result<f
 pub unsafe fn exit_initialization_mode<M: Model>(c: fmi2Component) -> fmi2Status {
     call::<M>(c, "fmi2ExitInitializationMode", allowed::INIT, |inst| {
         inst.core.model.exit_initialization(inst.core.start_time, &inst.log)?;
-        inst.core.state = State::StepComplete;
+        inst.core.state = match inst.interface {
+            Interface::CoSimulation => State::StepComplete,
+            // The standard's initial event iteration follows (fmi2NewDiscreteStates).
+            Interface::ModelExchange => State::EventMode,
+        };
         Ok(fmi2Status::OK)
     })
 }
@@ -715,9 +794,14 @@ pub(crate) unsafe fn set<M: Model, V: Var, T: Copy>(
             let v = resolved::<V>(vr)?;
             let meta = v.meta();
             let Some(s) = v.settable() else {
-                return Err(format!("{} is an output and cannot be set", meta.name));
+                let what = if meta.causality == Causality::Local { "a local variable" } else { "an output" };
+                return Err(format!("{} is {what} and cannot be set", meta.name));
             };
             let after_init = !matches!(inst.core.state, State::Instantiated | State::InitializationMode);
+            // In Continuous-Time Mode FMI allows only continuous inputs to be set; both models'
+            // inputs are discrete. fmpy's CVode root function sets every input at every call,
+            // so a discrete input is accepted there but only taken at the next Event Mode
+            // (fmi2NewDiscreteStates), where the standard says it changes.
             if after_init && meta.causality == Causality::Parameter && meta.variability == Variability::Fixed {
                 return Err(format!("{} is a fixed parameter and cannot be set after initialisation", meta.name));
             }
@@ -866,7 +950,7 @@ pub unsafe fn get_directional_derivative<M: Model>(
     })
 }
 
-pub(crate) fn out_ptr<T>(p: *mut T, what: &str) -> Result<*mut T, String> {
+pub fn out_ptr<T>(p: *mut T, what: &str) -> Result<*mut T, String> {
     if p.is_null() {
         Err(format!("{what} is NULL"))
     } else {
@@ -1056,6 +1140,9 @@ pub unsafe fn deserialize_fmu_state<M: Model>(
         }
         let data = std::slice::from_raw_parts(bytes as *const u8, size);
         let snap = deserialize_snapshot::<M>(data).map_err(|e| e.0)?;
+        if !inst.interface.has(snap.state) {
+            return Err(format!("the serialized state is in state {:?}, which a {:?} instance cannot be in", snap.state, inst.interface));
+        }
         if (*state).is_null() {
             let p = Box::into_raw(Box::new(snap));
             inst.saved.push(p);
@@ -1065,6 +1152,132 @@ pub unsafe fn deserialize_fmu_state<M: Model>(
         } else {
             return Err("*FMUstate is neither NULL nor a state of this instance".into());
         }
+        Ok(fmi2Status::OK)
+    })
+}
+
+// ---------------------------------------------------------------------------------------------
+// Model Exchange (FMI 2.0 section 3.2; the fmi3 face maps its calls onto these)
+// ---------------------------------------------------------------------------------------------
+
+/// The body of a Model Exchange call: the state check (in [`call`]), then the interface.
+unsafe fn me_call<M: Model>(
+    c: fmi2Component,
+    func: &'static str,
+    allowed: u16,
+    body: impl FnOnce(&mut Instance<M>) -> Result<fmi2Status, String>,
+) -> fmi2Status {
+    call::<M>(c, func, allowed, |inst| {
+        if inst.interface != Interface::ModelExchange {
+            return Err("this is a Model Exchange function, and the instance was created for Co-Simulation".into());
+        }
+        body(inst)
+    })
+}
+
+/// The vectors of a Model Exchange model a host reads.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Vector {
+    States,
+    Derivatives,
+    EventIndicators,
+    Nominals,
+}
+
+/// A vector of `n` values at `p` that must be the model's vector of `expected` values.
+fn vector_len(what: &str, n: usize, expected: usize, null: bool) -> Result<(), String> {
+    if n != expected {
+        return Err(format!("{what} has {n} elements, but the model has {expected}"));
+    }
+    if null && n > 0 {
+        return Err(format!("{what} is NULL with {n} elements"));
+    }
+    Ok(())
+}
+
+pub unsafe fn get_vector<M: Model>(c: fmi2Component, func: &'static str, which: Vector, v: *mut f64, n: usize) -> fmi2Status {
+    // The nominals are known from the parameters alone, so already when instantiated.
+    let allowed = if which == Vector::Nominals { allowed::ALL_BUT_FATAL } else { allowed::GET };
+    me_call::<M>(c, func, allowed, |inst| {
+        let (what, expected) = match which {
+            Vector::EventIndicators => ("the event indicator vector", M::EVENT_INDICATORS),
+            _ => ("the state vector", M::CONTINUOUS_STATES),
+        };
+        vector_len(what, n, expected, v.is_null())?;
+        if n == 0 {
+            return Ok(fmi2Status::OK);
+        }
+        prepare_get(inst)?;
+        let out = std::slice::from_raw_parts_mut(v, n);
+        let m = &inst.core.model;
+        match which {
+            Vector::States => m.continuous_states(out),
+            Vector::Derivatives => m.derivatives(out),
+            Vector::EventIndicators => m.event_indicators(out),
+            Vector::Nominals => m.nominals(out),
+        }?;
+        Ok(fmi2Status::OK)
+    })
+}
+
+pub unsafe fn set_continuous_states<M: Model>(c: fmi2Component, x: *const f64, n: usize) -> fmi2Status {
+    me_call::<M>(c, "fmi2SetContinuousStates", allowed::CONTINUOUS_TIME_MODE, |inst| {
+        vector_len("the state vector", n, M::CONTINUOUS_STATES, x.is_null())?;
+        let x = if n == 0 { &[][..] } else { std::slice::from_raw_parts(x, n) };
+        if let Some((i, v)) = x.iter().enumerate().find(|(_, v)| !v.is_finite()) {
+            return Err(format!("x[{i}] = {v} is not a valid state (NaN and Inf are refused)"));
+        }
+        inst.core.model.set_continuous_states(x)?;
+        Ok(fmi2Status::OK)
+    })
+}
+
+pub unsafe fn set_time<M: Model>(c: fmi2Component, t: f64) -> fmi2Status {
+    me_call::<M>(c, "fmi2SetTime", allowed::SET_TIME, |inst| {
+        if !t.is_finite() {
+            return Err(format!("time {t} is not finite"));
+        }
+        inst.core.model.set_time(t)?;
+        inst.core.time = t;
+        Ok(fmi2Status::OK)
+    })
+}
+
+pub unsafe fn enter_event_mode<M: Model>(c: fmi2Component) -> fmi2Status {
+    me_call::<M>(c, "fmi2EnterEventMode", allowed::CONTINUOUS_TIME_MODE, |inst| {
+        inst.core.state = State::EventMode;
+        Ok(fmi2Status::OK)
+    })
+}
+
+pub unsafe fn enter_continuous_time_mode<M: Model>(c: fmi2Component) -> fmi2Status {
+    me_call::<M>(c, "fmi2EnterContinuousTimeMode", allowed::EVENT_MODE, |inst| {
+        inst.core.state = State::ContinuousTimeMode;
+        Ok(fmi2Status::OK)
+    })
+}
+
+/// fmi2NewDiscreteStates / fmi3UpdateDiscreteStates: `outputs_ok` checks the face's result
+/// pointers before anything changes, `write` hands the result over. One pass handles
+/// everything due, so the host never needs to iterate.
+pub unsafe fn update_discrete_states<M: Model>(
+    c: fmi2Component,
+    outputs_ok: impl FnOnce() -> Result<(), String>,
+    write: impl FnOnce(EventUpdate),
+) -> fmi2Status {
+    me_call::<M>(c, "fmi2NewDiscreteStates", allowed::EVENT_MODE, |inst| {
+        outputs_ok()?;
+        let update = inst.core.model.update_discrete_states(&inst.log)?;
+        write(update);
+        Ok(fmi2Status::OK)
+    })
+}
+
+/// fmi2CompletedIntegratorStep: nothing to do after a step (completedIntegratorStepNotNeeded);
+/// `write` sets the face's "enter event mode" and "terminate" results to false.
+pub unsafe fn completed_integrator_step<M: Model>(c: fmi2Component, write: impl FnOnce() -> Result<(), String>) -> fmi2Status {
+    me_call::<M>(c, "fmi2CompletedIntegratorStep", allowed::CONTINUOUS_TIME_MODE, |_| {
+        write()?;
         Ok(fmi2Status::OK)
     })
 }

@@ -21,7 +21,7 @@ pub mod generated {
     include!(concat!(env!("OUT_DIR"), "/variables.rs"));
 }
 
-/// Exports the complete FMI 2.0 Co-Simulation C API for one [`layer::Model`].
+/// Exports the complete FMI 2.0 C API (Co-Simulation and Model Exchange) for one [`layer::Model`].
 #[macro_export]
 macro_rules! export_fmi2 {
     ($model:ty) => {
@@ -178,6 +178,71 @@ macro_rules! export_fmi2 {
             #[no_mangle]
             pub unsafe extern "C" fn fmi2GetBooleanStatus(c: fmi2Component, kind: fmi2StatusKind, v: *mut fmi2Boolean) -> fmi2Status {
                 l::get_boolean_status::<M>(c, kind, v)
+            }
+            // Model Exchange (a Co-Simulation-only model refuses fmi2ModelExchange at instantiation).
+            #[no_mangle]
+            pub unsafe extern "C" fn fmi2EnterEventMode(c: fmi2Component) -> fmi2Status {
+                l::enter_event_mode::<M>(c)
+            }
+            #[no_mangle]
+            pub unsafe extern "C" fn fmi2NewDiscreteStates(c: fmi2Component, info: *mut fmi2EventInfo) -> fmi2Status {
+                l::update_discrete_states::<M>(
+                    c,
+                    || l::out_ptr(info, "fmi2EventInfo").map(|_| ()),
+                    |u| {
+                        *info = fmi2EventInfo {
+                            newDiscreteStatesNeeded: FMI2_FALSE,
+                            terminateSimulation: FMI2_FALSE,
+                            nominalsOfContinuousStatesChanged: FMI2_FALSE,
+                            valuesOfContinuousStatesChanged: u.states_changed.into(),
+                            nextEventTimeDefined: u.next_time_event.is_some().into(),
+                            nextEventTime: u.next_time_event.unwrap_or(0.0),
+                        }
+                    },
+                )
+            }
+            #[no_mangle]
+            pub unsafe extern "C" fn fmi2EnterContinuousTimeMode(c: fmi2Component) -> fmi2Status {
+                l::enter_continuous_time_mode::<M>(c)
+            }
+            #[no_mangle]
+            pub unsafe extern "C" fn fmi2CompletedIntegratorStep(
+                c: fmi2Component,
+                _no_set_prior: fmi2Boolean,
+                enter_event_mode: *mut fmi2Boolean,
+                terminate: *mut fmi2Boolean,
+            ) -> fmi2Status {
+                l::completed_integrator_step::<M>(c, || {
+                    let e = l::out_ptr(enter_event_mode, "enterEventMode")?;
+                    let t = l::out_ptr(terminate, "terminateSimulation")?;
+                    *e = FMI2_FALSE;
+                    *t = FMI2_FALSE;
+                    Ok(())
+                })
+            }
+            #[no_mangle]
+            pub unsafe extern "C" fn fmi2SetTime(c: fmi2Component, t: fmi2Real) -> fmi2Status {
+                l::set_time::<M>(c, t)
+            }
+            #[no_mangle]
+            pub unsafe extern "C" fn fmi2SetContinuousStates(c: fmi2Component, x: *const fmi2Real, nx: usize) -> fmi2Status {
+                l::set_continuous_states::<M>(c, x, nx)
+            }
+            #[no_mangle]
+            pub unsafe extern "C" fn fmi2GetDerivatives(c: fmi2Component, dx: *mut fmi2Real, nx: usize) -> fmi2Status {
+                l::get_vector::<M>(c, "fmi2GetDerivatives", l::Vector::Derivatives, dx, nx)
+            }
+            #[no_mangle]
+            pub unsafe extern "C" fn fmi2GetEventIndicators(c: fmi2Component, z: *mut fmi2Real, nz: usize) -> fmi2Status {
+                l::get_vector::<M>(c, "fmi2GetEventIndicators", l::Vector::EventIndicators, z, nz)
+            }
+            #[no_mangle]
+            pub unsafe extern "C" fn fmi2GetContinuousStates(c: fmi2Component, x: *mut fmi2Real, nx: usize) -> fmi2Status {
+                l::get_vector::<M>(c, "fmi2GetContinuousStates", l::Vector::States, x, nx)
+            }
+            #[no_mangle]
+            pub unsafe extern "C" fn fmi2GetNominalsOfContinuousStates(c: fmi2Component, x: *mut fmi2Real, nx: usize) -> fmi2Status {
+                l::get_vector::<M>(c, "fmi2GetNominalsOfContinuousStates", l::Vector::Nominals, x, nx)
             }
             #[no_mangle]
             pub unsafe extern "C" fn fmi2GetStringStatus(c: fmi2Component, kind: fmi2StatusKind, v: *mut fmi2String) -> fmi2Status {

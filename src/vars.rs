@@ -5,6 +5,8 @@ pub enum Causality {
     Input,
     Output,
     Parameter,
+    /// A computed variable that is no output (state derivatives, event indicators).
+    Local,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]

@@ -18,7 +18,7 @@
 //! integrated here.
 
 use crate::integrator::quantize;
-use crate::{static_force, Contact, Plant, PlantError};
+use crate::{static_force, Contact, Event, Plant, PlantError};
 
 /// Number of continuous states: x1 [m], x2 [m/s], x3 [J].
 pub const CONTINUOUS_STATES: usize = 3;
@@ -117,7 +117,7 @@ impl Plant {
         self.apply_due_events_until(|e| reached(e, t));
         let mut states_changed = false;
         let mut n = 0;
-        while let Some(ev) = self.crossed(&self.y) {
+        while let Some(ev) = self.crossed_at_event() {
             n += 1;
             if n > MAX_TRANSITIONS_PER_EVENT {
                 return Err(PlantError::TooManyEvents);
@@ -130,16 +130,54 @@ impl Plant {
         Ok(EventUpdate { states_changed, next_time_event: self.next_time_event() })
     }
 
-    /// The next time event after the current time: a pending valve command, the end of a valve
-    /// ramp, or (with sensor noise on) the next sensor sample.
+    /// The next time event after the current time (as of the last event update): a pending valve
+    /// command, the end of a valve ramp, or (with sensor noise on) the next sensor sample. Only
+    /// times the host has not reached yet count (see `reached`), so a host is never sent to now.
     pub fn next_time_event(&self) -> Option<f64> {
-        let mut te = self.next_breakpoint();
+        let t = self.t;
         let p = &self.p;
-        if (p.position_noise > 0.0 || p.pressure_noise > 0.0) && p.sensor_period > 0.0 {
-            let next_sample = (self.sensor_index() as f64 + 1.0) * p.sensor_period;
-            te = te.min(next_sample);
+        let ahead = |te: f64| !reached(te, t);
+        let mut candidates = [f64::INFINITY; 4];
+        if let Some(e) = self.pending.iter().find(|e| ahead(e.time)) {
+            candidates[0] = e.time;
         }
+        for (i, v) in [&self.supply, &self.exhaust].into_iter().enumerate() {
+            let end = v.ramp_end(p.valve_open_time, p.valve_close_time);
+            if ahead(end) {
+                candidates[1 + i] = end;
+            }
+        }
+        if (p.position_noise > 0.0 || p.pressure_noise > 0.0) && p.sensor_period > 0.0 {
+            let k = self.sensor_index() as f64;
+            let next = [k + 1.0, k + 2.0].map(|j| j * p.sensor_period).into_iter().find(|&s| ahead(s));
+            candidates[3] = next.unwrap_or(f64::INFINITY);
+        }
+        let te = candidates.into_iter().fold(f64::INFINITY, f64::min);
         te.is_finite().then_some(te)
+    }
+
+    /// The contact event at the current state, if any: the integrator's `crossed`, and also an
+    /// indicator exactly zero with the state moving on across it. A root finder such as CVode's
+    /// ends on the root itself, often to the last bit (x1 = stroke exactly), where `crossed`,
+    /// which sees the integrator's steps cross, sees nothing yet.
+    fn crossed_at_event(&self) -> Option<Event> {
+        if let Some(ev) = self.crossed(&self.y) {
+            return Some(ev);
+        }
+        let [x1, x2, x3, _] = self.y;
+        let d = self.deriv(self.t, &self.y);
+        let f = static_force(&self.p, x1, x3);
+        let fs = self.p.static_friction;
+        // While held, x1 is fixed and the net force changes with the air alone: f' = A·x3'/V.
+        let event = match self.contact {
+            Contact::Free if x1 == 0.0 && x2 < 0.0 => Some(Event::LowerStop),
+            Contact::Free if x1 == self.p.stroke && x2 > 0.0 => Some(Event::UpperStop),
+            Contact::Free => (self.dir != 0.0 && self.dir * x2 == 0.0 && self.dir * d[1] < 0.0).then_some(Event::Reversal),
+            Contact::Lower => (f == fs && d[2] > 0.0).then_some(Event::Release),
+            Contact::Upper => (-f == fs && d[2] < 0.0).then_some(Event::Release),
+            Contact::Stuck => (f.abs() == fs && f * d[2] > 0.0).then_some(Event::Release),
+        };
+        event
     }
 
     /// The integrator's step from the committed point no longer applies.

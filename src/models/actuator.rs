@@ -1,13 +1,19 @@
 //! ClutchActuator: binds the `clutch-plant` crate to the FMI layer.
 //!
-//! The valve inputs are handed to the plant at the start of each step, as commands given at the
-//! current communication point; the plant applies its dead time and integrates across the step.
+//! Co-Simulation: the valve inputs are handed to the plant at the start of each step, as commands
+//! given at the current communication point; the plant applies its dead time and integrates
+//! across the step.
+//!
+//! Model Exchange: the host's solver integrates the plant's states (the plant's Model Exchange
+//! facade: the same right-hand side, contact and dead-time code); the valve inputs are handed to
+//! the plant in Event Mode, as commands given at the event's time.
 
 use crate::generated::actuator::{
     Boolean, BooleanIn, BooleanOut, Integer, IntegerIn, IntegerOut, Real, RealIn, RealOut, GUID, LOG_CATEGORIES,
     MODEL_IDENTIFIER,
 };
-use crate::layer::{Log, Model};
+use crate::generated::actuator::{CONTINUOUS_STATES, EVENT_INDICATORS, MODEL_EXCHANGE};
+use crate::layer::{EventUpdate, Log, Model};
 use crate::persist_struct;
 use crate::state_bytes::{Persist, Reader, StateError, Writer};
 use clutch_plant as cp;
@@ -51,6 +57,9 @@ impl Model for Actuator {
     const MODEL_IDENTIFIER: &'static str = MODEL_IDENTIFIER;
     const GUID: &'static str = GUID;
     const LOG_CATEGORIES: &'static [&'static str] = LOG_CATEGORIES;
+    const MODEL_EXCHANGE: bool = MODEL_EXCHANGE;
+    const CONTINUOUS_STATES: usize = CONTINUOUS_STATES.len();
+    const EVENT_INDICATORS: usize = EVENT_INDICATORS.len();
 
     fn new() -> Self {
         crate::layer::with_start_values(Actuator {
@@ -91,10 +100,17 @@ impl Model for Actuator {
                 RealOut::position | RealOut::position_true => self.position_start,
                 RealOut::pressure | RealOut::pressure_true => p,
                 RealOut::x3 => x3,
-                RealOut::velocity | RealOut::mass_flow => 0.0,
+                RealOut::velocity | RealOut::mass_flow | RealOut::der_x2 | RealOut::der_x3 => 0.0,
+                RealOut::z_lower_stop | RealOut::z_upper_stop | RealOut::z_reversal | RealOut::z_release => 1.0,
             };
         };
         match v {
+            RealOut::der_x2 => pl.derivatives()[1],
+            RealOut::der_x3 => pl.derivatives()[2],
+            RealOut::z_lower_stop => pl.event_indicators()[0],
+            RealOut::z_upper_stop => pl.event_indicators()[1],
+            RealOut::z_reversal => pl.event_indicators()[2],
+            RealOut::z_release => pl.event_indicators()[3],
             RealOut::position => pl.measured_position(),
             RealOut::velocity => pl.x2(),
             RealOut::pressure => pl.measured_pressure(),
@@ -142,6 +158,52 @@ impl Model for Actuator {
         plant.advance(h).map_err(|e| e.to_string())
     }
 
+    fn set_time(&mut self, t: f64) -> Result<(), String> {
+        self.plant_mut()?.set_time(t).map_err(|e| e.to_string())
+    }
+
+    fn continuous_states(&self, x: &mut [f64]) -> Result<(), String> {
+        x.copy_from_slice(&self.plant()?.continuous_states());
+        Ok(())
+    }
+
+    fn set_continuous_states(&mut self, x: &[f64]) -> Result<(), String> {
+        let x: [f64; cp::CONTINUOUS_STATES] = x.try_into().map_err(|_| "the state vector has the wrong length")?;
+        self.plant_mut()?.set_continuous_states(x).map_err(|e| e.to_string())
+    }
+
+    fn derivatives(&self, dx: &mut [f64]) -> Result<(), String> {
+        dx.copy_from_slice(&self.plant()?.derivatives());
+        Ok(())
+    }
+
+    fn event_indicators(&self, z: &mut [f64]) -> Result<(), String> {
+        z.copy_from_slice(&self.plant()?.event_indicators());
+        Ok(())
+    }
+
+    fn nominals(&self, x: &mut [f64]) -> Result<(), String> {
+        // Known from the parameters, before the plant is built.
+        let plant = match &self.plant {
+            Some(p) => p.clone(),
+            None => self.build(0.0)?,
+        };
+        x.copy_from_slice(&plant.state_nominals());
+        Ok(())
+    }
+
+    fn update_discrete_states(&mut self, log: &Log) -> Result<EventUpdate, String> {
+        let (supply, exhaust) = (self.valve_supply, self.valve_exhaust);
+        let plant = self.plant_mut()?;
+        let before = plant.contact();
+        plant.set_valves(supply, exhaust);
+        let u = plant.update_discrete_states().map_err(|e| e.to_string())?;
+        if plant.contact() != before {
+            log.event(|| format!("t = {}: contact {:?} -> {:?} at x1 = {} m", plant.time(), before, plant.contact(), plant.x1()));
+        }
+        Ok(EventUpdate { states_changed: u.states_changed, next_time_event: u.next_time_event })
+    }
+
     fn save(&self, w: &mut Writer) {
         self.plant.as_ref().map(cp::Plant::state).put(w);
     }
@@ -160,9 +222,30 @@ impl Model for Actuator {
     }
 }
 
+impl Actuator {
+    fn plant(&self) -> Result<&cp::Plant, String> {
+        self.plant.as_ref().ok_or_else(|| "the plant was not initialised".into())
+    }
+    fn plant_mut(&mut self) -> Result<&mut cp::Plant, String> {
+        self.plant.as_mut().ok_or_else(|| "the plant was not initialised".into())
+    }
+}
+
+// The XML's state and indicator vectors are the plant's (checked element by element below).
+const _: () = assert!(CONTINUOUS_STATES.len() == cp::CONTINUOUS_STATES && EVENT_INDICATORS.len() == cp::EVENT_INDICATORS);
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The XML orders the state vector x1, x2, x3 as the plant does, with x1' = x2, and the
+    /// indicators as the plant's event_indicators.
+    #[test]
+    fn xml_vectors_are_the_plant_vectors() {
+        assert_eq!(CONTINUOUS_STATES, &[Real::position_true, Real::velocity, Real::x3]);
+        assert_eq!(crate::generated::actuator::STATE_DERIVATIVES, &[Real::velocity, Real::der_x2, Real::der_x3]);
+        assert_eq!(EVENT_INDICATORS, &[Real::z_lower_stop, Real::z_upper_stop, Real::z_reversal, Real::z_release]);
+    }
 
     /// The XML's start values are the plant crate's documented defaults.
     #[test]

@@ -220,6 +220,9 @@ impl Model for Controller {
     const MODEL_IDENTIFIER: &'static str = MODEL_IDENTIFIER;
     const GUID: &'static str = GUID;
     const LOG_CATEGORIES: &'static [&'static str] = LOG_CATEGORIES;
+    const MODEL_EXCHANGE: bool = crate::generated::controller::MODEL_EXCHANGE;
+    const CONTINUOUS_STATES: usize = crate::generated::controller::CONTINUOUS_STATES.len();
+    const EVENT_INDICATORS: usize = crate::generated::controller::EVENT_INDICATORS.len();
 
     fn new() -> Self {
         crate::layer::with_start_values(Controller {
