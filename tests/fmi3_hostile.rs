@@ -78,6 +78,16 @@ api3! {
     fmi3SerializeFMUState: fn(Inst, *mut c_void, *mut u8, usize) -> St;
     fmi3DeserializeFMUState: fn(Inst, *const u8, usize, *mut *mut c_void) -> St;
     fmi3SetDebugLogging: fn(Inst, u8, usize, *const *const c_char) -> St;
+    fmi3EnterContinuousTimeMode: fn(Inst) -> St;
+    fmi3CompletedIntegratorStep: fn(Inst, u8, *mut u8, *mut u8) -> St;
+    fmi3SetTime: fn(Inst, f64) -> St;
+    fmi3SetContinuousStates: fn(Inst, *const f64, usize) -> St;
+    fmi3GetContinuousStateDerivatives: fn(Inst, *mut f64, usize) -> St;
+    fmi3GetEventIndicators: fn(Inst, *mut f64, usize) -> St;
+    fmi3GetContinuousStates: fn(Inst, *mut f64, usize) -> St;
+    fmi3GetNominalsOfContinuousStates: fn(Inst, *mut f64, usize) -> St;
+    fmi3GetNumberOfContinuousStates: fn(Inst, *mut usize) -> St;
+    fmi3GetNumberOfEventIndicators: fn(Inst, *mut usize) -> St;
 }
 
 struct Fmu {
@@ -120,6 +130,15 @@ impl<'a> I<'a> {
             (f.api.fmi3InstantiateCoSimulation)(name.as_ptr(), token.as_ptr(), std::ptr::null(), 0, 1, 0, 0, std::ptr::null(), 0, env, Some(record), std::ptr::null())
         };
         assert!(!c.is_null());
+        I { f, c, log }
+    }
+    /// A Model Exchange instance (the actuator offers it).
+    fn model_exchange(f: &'a Fmu) -> I<'a> {
+        let log = Box::new(Sink::default());
+        let (name, token) = (CString::new("hostile-me").unwrap(), CString::new(f.token.as_str()).unwrap());
+        let env = &*log as *const Sink as *mut c_void;
+        let c = unsafe { (f.api.fmi3InstantiateModelExchange)(name.as_ptr(), token.as_ptr(), std::ptr::null(), 0, 1, env, Some(record)) };
+        assert!(!c.is_null(), "{:?}", log.0.lock().unwrap());
         I { f, c, log }
     }
     fn init(&self) {
@@ -174,6 +193,8 @@ fn instantiation_refuses_what_it_cannot_serve() {
     let wrong = CString::new("{00000000-0000-0000-0000-000000000000}").unwrap();
     let empty = CString::new("  ").unwrap();
     let api = &f.api;
+    let controller = load(CONTROLLER);
+    let controller_token = CString::new(controller.token.as_str()).unwrap();
     let cs = |name: *const c_char, token: *const c_char, event_mode: u8, logger: Option<Logger>| unsafe {
         (api.fmi3InstantiateCoSimulation)(name, token, std::ptr::null(), 0, 0, event_mode, 0, std::ptr::null(), 0, env, logger, std::ptr::null())
     };
@@ -184,13 +205,16 @@ fn instantiation_refuses_what_it_cannot_serve() {
         ("wrong token", cs(name.as_ptr(), wrong.as_ptr(), 0, Some(record))),
         ("event mode", cs(name.as_ptr(), good.as_ptr(), 1, Some(record))),
         ("NULL logger", cs(name.as_ptr(), good.as_ptr(), 0, None)),
-        ("Model Exchange", unsafe { (api.fmi3InstantiateModelExchange)(name.as_ptr(), good.as_ptr(), std::ptr::null(), 0, 0, env, Some(record)) }),
+        ("Model Exchange of the controller", unsafe {
+            (controller.api.fmi3InstantiateModelExchange)(name.as_ptr(), controller_token.as_ptr(), std::ptr::null(), 0, 0, env, Some(record))
+        }),
+        ("Model Exchange, wrong token", unsafe { (api.fmi3InstantiateModelExchange)(name.as_ptr(), wrong.as_ptr(), std::ptr::null(), 0, 0, env, Some(record)) }),
     ] {
         assert!(c.is_null(), "{what}: instantiated");
     }
     let log = log.0.lock().unwrap();
     let msgs: Vec<&str> = log.iter().map(|(_, _, m)| m.as_str()).collect();
-    assert_eq!(log.len(), 6, "one error line per refusal with a logger: {msgs:?}");
+    assert_eq!(log.len(), 7, "one error line per refusal with a logger: {msgs:?}");
     assert!(log.iter().all(|(s, _, _)| *s == ERROR));
     for part in ["instanceName", "instantiationToken", "instantiationToken mismatch", "hasEventMode", "Co-Simulation only"] {
         assert!(msgs.iter().any(|m| m.contains(part)), "no message about {part}: {msgs:?}");
@@ -231,7 +255,8 @@ fn wrong_states_null_pointers_and_bad_references_are_errors() {
         ("fmi3GetFMUState", Box::new(|| unsafe { (api.fmi3GetFMUState)(i.c, std::ptr::null_mut()) }), "NULL"),
         ("fmi3SetFMUState", Box::new(|| unsafe { (api.fmi3SetFMUState)(i.c, std::ptr::null_mut()) }), "not a state of this instance"),
         ("fmi3SetDebugLogging", Box::new(|| unsafe { (api.fmi3SetDebugLogging)(i.c, 1, 2, std::ptr::null()) }), "NULL"),
-        ("fmi3EnterEventMode", Box::new(|| unsafe { (api.fmi3EnterEventMode)(i.c) }), "no event mode"),
+        ("fmi3EnterEventMode", Box::new(|| unsafe { (api.fmi3EnterEventMode)(i.c) }), "illegal call sequence"),
+        ("fmi3GetContinuousStates", Box::new(|| unsafe { (api.fmi3GetContinuousStates)(i.c, v.borrow_mut().as_mut_ptr(), 0) }), "created for Co-Simulation"),
     ];
     for (func, call, what) in cases {
         i.refused(call(), func, what);
@@ -247,6 +272,74 @@ fn wrong_states_null_pointers_and_bad_references_are_errors() {
         assert!(out[0] <= 1);
     }
     assert_eq!(i.step(0.0, 1e-3), OK);
+    assert!(i.log.0.lock().unwrap().iter().all(|(s, _, _)| *s != FATAL));
+}
+
+#[test]
+fn model_exchange_entry_points_refuse_bad_calls() {
+    let f = load(ACTUATOR);
+    let api = &f.api;
+    let (mut a, mut b, mut c, mut d, mut e, mut t_next) = (9u8, 9u8, 9u8, 9u8, 9u8, -1.0);
+    unsafe {
+        assert_eq!((api.fmi3SetContinuousStates)(std::ptr::null_mut(), [0.0; 3].as_ptr(), 3), ERROR);
+        assert_eq!((api.fmi3GetContinuousStateDerivatives)(std::ptr::null_mut(), [0.0; 3].as_mut_ptr(), 3), ERROR);
+    }
+    let i = I::model_exchange(&f);
+    let mut update = |i: &I| unsafe { (api.fmi3UpdateDiscreteStates)(i.c, &mut a, &mut b, &mut c, &mut d, &mut e, &mut t_next) };
+    // Counts are facts of the model, in every state.
+    let (mut nx, mut nz) = (0usize, 0usize);
+    unsafe {
+        assert_eq!((api.fmi3GetNumberOfContinuousStates)(i.c, &mut nx), OK);
+        assert_eq!((api.fmi3GetNumberOfEventIndicators)(i.c, &mut nz), OK);
+    }
+    assert_eq!((nx, nz), (3, 4));
+    let reset = |i: &I| unsafe { assert_eq!((api.fmi3Reset)(i.c), OK) };
+    // Wrong states.
+    i.refused(unsafe { (api.fmi3GetContinuousStateDerivatives)(i.c, [0.0; 3].as_mut_ptr(), 3) }, "fmi3GetContinuousStateDerivatives", "illegal call sequence");
+    reset(&i);
+    i.init(); // Event Mode
+    i.refused(unsafe { (api.fmi3SetContinuousStates)(i.c, [0.01, 0.0, 50.0].as_ptr(), 3) }, "fmi3SetContinuousStates", "illegal call sequence");
+    reset(&i);
+    i.init();
+    i.refused(i.step(0.0, 1e-3), "fmi3DoStep", "illegal call sequence");
+    reset(&i);
+    i.init();
+    i.refused(unsafe { (api.fmi3UpdateDiscreteStates)(i.c, &mut 0, std::ptr::null_mut(), &mut 0, &mut 0, &mut 0, &mut 0.0) }, "fmi3UpdateDiscreteStates", "NULL");
+    reset(&i);
+    // In Continuous-Time Mode: sizes, NULL, NaN.
+    type Call<'x> = Box<dyn Fn(&I) -> St + 'x>;
+    let cases: Vec<(&str, Call, &str)> = vec![
+        ("fmi3SetContinuousStates", Box::new(|i| unsafe { (api.fmi3SetContinuousStates)(i.c, [0.0; 2].as_ptr(), 2) }), "has 2 elements, but the model has 3"),
+        ("fmi3SetContinuousStates", Box::new(|i| unsafe { (api.fmi3SetContinuousStates)(i.c, std::ptr::null(), 3) }), "NULL"),
+        ("fmi3SetContinuousStates", Box::new(|i| unsafe { (api.fmi3SetContinuousStates)(i.c, [f64::NAN, 0.0, 50.0].as_ptr(), 3) }), "NaN"),
+        ("fmi3GetContinuousStateDerivatives", Box::new(|i| unsafe { (api.fmi3GetContinuousStateDerivatives)(i.c, [0.0; 4].as_mut_ptr(), 4) }), "has 4 elements"),
+        ("fmi3GetEventIndicators", Box::new(|i| unsafe { (api.fmi3GetEventIndicators)(i.c, [0.0; 3].as_mut_ptr(), 3) }), "has 3 elements, but the model has 4"),
+        ("fmi3GetNominalsOfContinuousStates", Box::new(|i| unsafe { (api.fmi3GetNominalsOfContinuousStates)(i.c, std::ptr::null_mut(), 3) }), "NULL"),
+        ("fmi3SetTime", Box::new(|i| unsafe { (api.fmi3SetTime)(i.c, f64::INFINITY) }), "not finite"),
+        ("fmi3CompletedIntegratorStep", Box::new(|i| unsafe { (api.fmi3CompletedIntegratorStep)(i.c, 1, std::ptr::null_mut(), std::ptr::null_mut()) }), "NULL"),
+        ("fmi3GetNumberOfEventIndicators", Box::new(|i| unsafe { (api.fmi3GetNumberOfEventIndicators)(i.c, std::ptr::null_mut()) }), "NULL"),
+    ];
+    for (func, call, what) in &cases {
+        i.init();
+        assert_eq!(update(&i), OK);
+        unsafe { assert_eq!((api.fmi3EnterContinuousTimeMode)(i.c), OK) };
+        i.refused(call(&i), func, what);
+        reset(&i);
+    }
+    // A normal start afterwards: the initial event update, then the states and indicators.
+    i.init();
+    assert_eq!(update(&i), OK);
+    unsafe {
+        assert_eq!((api.fmi3EnterContinuousTimeMode)(i.c), OK);
+        let mut x = [0.0; 3];
+        assert_eq!((api.fmi3GetContinuousStates)(i.c, x.as_mut_ptr(), 3), OK);
+        assert_eq!((x[0], x[1]), (0.01, 0.0));
+        let (mut enter, mut terminate) = (9u8, 9u8);
+        assert_eq!((api.fmi3CompletedIntegratorStep)(i.c, 1, &mut enter, &mut terminate), OK);
+        assert_eq!((enter, terminate), (0, 0));
+        assert_eq!((api.fmi3EnterEventMode)(i.c), OK);
+        assert_eq!((api.fmi3Terminate)(i.c), OK);
+    }
     assert!(i.log.0.lock().unwrap().iter().all(|(s, _, _)| *s != FATAL));
 }
 

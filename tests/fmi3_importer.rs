@@ -14,7 +14,6 @@ mod common;
 use common::{ModelDescription, ACTUATOR, CONTROLLER};
 use fmi::fmi2::import::Fmi2Import;
 use fmi::fmi2::instance::{CoSimulation as _, Common as _};
-use fmi::fmi3::import::Fmi3Import;
 use fmi::fmi3::{CoSimulation as _, Common as _, Fmi3Model, GetSet as _};
 use fmi::traits::FmiImport;
 
@@ -73,55 +72,10 @@ fn loop_fmi2() -> Trace {
     trace
 }
 
-/// The 3.0 archive of `id` as the importer reads it: as packaged if it can, else a copy with
-/// the BaseUnit exponent attribute K lowered (and nothing else changed).
-fn import3(id: &str, dir: &std::path::Path) -> Fmi3Import {
-    use std::io::{Read, Write};
-    let path = common::fmu_path(&format!("fmi3/{id}"));
-    let err = match fmi::import::from_path::<Fmi3Import>(&path) {
-        Ok(imp) => return imp,
-        Err(e) => format!("{e:?}"),
-    };
-    let known = [("BaseUnit", "K"), ("FmiFloat64", "unit")];
-    assert!(known.iter().any(|(e, a)| err.contains(&format!("UnknownField {{ name: \"{e}\", field: \"{a}\" }}"))), "{id}: {err}");
-    let mut zin = zip::ZipArchive::new(std::fs::File::open(&path).unwrap()).unwrap();
-    let copy = dir.join(format!("{id}.fmu"));
-    let mut zout = zip::ZipWriter::new(std::fs::File::create(&copy).unwrap());
-    for i in 0..zin.len() {
-        let mut f = zin.by_index(i).unwrap();
-        let name = f.name().to_string();
-        let mut data = vec![];
-        f.read_to_end(&mut data).unwrap();
-        if name == "modelDescription.xml" {
-            let xml = String::from_utf8(data).unwrap().replace(" K=\"", " k=\"");
-            data = drop_float64_units(&xml).into_bytes();
-        }
-        zout.start_file(name, zip::write::SimpleFileOptions::default()).unwrap();
-        zout.write_all(&data).unwrap();
-    }
-    zout.finish().unwrap();
-    fmi::import::from_path::<Fmi3Import>(&copy).unwrap_or_else(|e| panic!("{id}: {e:?}"))
-}
-
-/// `xml` without the unit attributes of its Float64 elements.
-fn drop_float64_units(xml: &str) -> String {
-    xml.lines()
-        .map(|l| {
-            if !l.trim_start().starts_with("<Float64 ") {
-                return l.to_string();
-            }
-            let Some(at) = l.find(" unit=\"") else { return l.to_string() };
-            let end = at + 7 + l[at + 7..].find('"').unwrap() + 1;
-            format!("{}{}", &l[..at], &l[end..])
-        })
-        .collect::<Vec<_>>()
-        .join("\n")
-}
-
 fn loop_fmi3() -> Trace {
     let dir = tempfile::tempdir().unwrap();
-    let ci = import3(CONTROLLER, dir.path());
-    let pi = import3(ACTUATOR, dir.path());
+    let ci = common::import3(CONTROLLER, dir.path());
+    let pi = common::import3(ACTUATOR, dir.path());
     // the importer's own parse of the 3.0 description
     assert_eq!(ci.model_description().fmi_version, "3.0");
     let token = &ci.model_description().instantiation_token;

@@ -169,20 +169,27 @@ fn every_variable_of_the_shipped_xml_is_gettable() {
         let outputs: Vec<usize> = md.vars.iter().filter(|v| v.causality == "output").map(|v| v.index).collect();
         let listed: Vec<usize> = md.outputs.iter().map(|(i, _)| *i).collect();
         assert_eq!(listed, outputs, "{id}: ModelStructure/Outputs must list every output, in order");
+        // No direct feedthrough: no output depends on an input (in Model Exchange they depend
+        // on states, which are outputs or locals).
         for (i, deps) in &md.outputs {
-            assert_eq!(deps.as_deref(), Some(""), "{id}: output {i}: no direct feedthrough is declared as dependencies=\"\"");
+            let deps = deps.as_deref().unwrap_or_else(|| panic!("{id}: output {i} declares its dependencies"));
+            for d in deps.split_whitespace() {
+                let d: usize = d.parse().unwrap();
+                assert_ne!(md.vars[d - 1].causality, "input", "{id}: output {i} depends on the input {d}");
+            }
         }
-        // For Co-Simulation: InitialUnknowns = outputs with initial="calculated"/"approx" (no
-        // calculated parameters here).
+        // InitialUnknowns = outputs with initial="calculated"/"approx" and (Model Exchange) the
+        // calculated state derivatives, which are locals here (no calculated parameters).
         let expected_iu: Vec<usize> = md
             .vars
             .iter()
-            .filter(|v| v.causality == "output" && v.initial.as_deref() != Some("exact"))
+            .filter(|v| (v.causality == "output" || v.derivative.is_some()) && v.initial.as_deref() != Some("exact"))
             .map(|v| v.index)
             .collect();
         let iu: Vec<usize> = md.initial_unknowns.iter().map(|(i, _)| *i).collect();
         assert_eq!(iu, expected_iu, "{id}: InitialUnknowns");
-        assert_eq!(md.derivatives, 0);
+        let (states, me) = if id == ACTUATOR { (3, Some(ACTUATOR.to_string())) } else { (0, None) };
+        assert_eq!((md.derivatives, &md.model_exchange), (states, &me), "{id}: Model Exchange");
 
         let mut inst = imp.instantiate_cs("sanity", false, true).expect("instantiate");
         inst.setup_experiment(None, 0.0, None).unwrap();

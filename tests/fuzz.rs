@@ -1002,7 +1002,7 @@ fn api_sequence(l: &Loaded, seed: u64, pool: &mut Vec<Vec<u8>>, stats: &mut Stat
     let cres = CString::new(resources.clone()).unwrap();
     let desc = format!(
         "fmi2Instantiate({name:?}, {}, guid {}, resources {}, loggingOn {logging_on})",
-        if ty_ok { "CS" } else { "ME" },
+        if ty_ok { "CS" } else { "fmuType 7" },
         if guid_ok { "ok" } else { guid.as_str() },
         if null_res { "NULL" } else { resources.as_str() }
     );
@@ -1011,7 +1011,9 @@ fn api_sequence(l: &Loaded, seed: u64, pool: &mut Vec<Vec<u8>>, stats: &mut Stat
         instantiate_raw(
             api,
             cname.as_ptr(),
-            if ty_ok { CO_SIMULATION } else { MODEL_EXCHANGE },
+            // The sequences below follow the Co-Simulation state machine, so the invalid type is
+            // neither interface (the actuator's Model Exchange: tests/model_exchange_hostile.rs).
+            if ty_ok { CO_SIMULATION } else { 7 },
             cguid.as_ptr(),
             if null_res { std::ptr::null() } else { cres.as_ptr() },
             true,

@@ -292,10 +292,15 @@ fn instantiate_checks_guid_logger_name_and_type() {
             }
             let r = instantiate_raw(&l.api, null, CO_SIMULATION, guid.as_ptr(), res.as_ptr(), true, true);
             assert!(r.c.is_null(), "{id}: a NULL instance name must give NULL");
-            // Model Exchange is not supported.
+            // Model Exchange: the actuator offers it, the controller does not.
             let r = instantiate_raw(&l.api, name.as_ptr(), MODEL_EXCHANGE, guid.as_ptr(), res.as_ptr(), true, true);
-            assert!(r.c.is_null(), "{id}: fmi2ModelExchange must give NULL (Co-Simulation only)");
-            assert!(r.sink.all().iter().any(|m| m.text.contains("Co-Simulation")));
+            if id == CONTROLLER {
+                assert!(r.c.is_null(), "{id}: fmi2ModelExchange must give NULL (Co-Simulation only)");
+                assert!(r.sink.all().iter().any(|m| m.text.contains("Co-Simulation only")));
+            } else {
+                assert!(!r.c.is_null(), "{id}: fmi2ModelExchange must be accepted: {}", r.sink.texts());
+                drop(Inst::from_raw(&l.api, r, "me"));
+            }
             // Unknown fmuType value.
             let r = instantiate_raw(&l.api, name.as_ptr(), 7, guid.as_ptr(), res.as_ptr(), true, true);
             assert!(r.c.is_null(), "{id}: fmuType 7 must give NULL");

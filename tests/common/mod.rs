@@ -143,6 +143,8 @@ pub struct VarInfo {
     pub start: Option<String>,
     pub min: Option<f64>,
     pub max: Option<f64>,
+    /// The index of the state this variable is the derivative of.
+    pub derivative: Option<usize>,
 }
 
 #[derive(Clone, Debug, Default)]
@@ -157,6 +159,8 @@ pub struct ModelDescription {
     pub outputs: Vec<(usize, Option<String>)>,
     pub initial_unknowns: Vec<(usize, Option<String>)>,
     pub derivatives: usize,
+    /// The ModelExchange element's modelIdentifier (the actuator offers Model Exchange).
+    pub model_exchange: Option<String>,
 }
 
 impl ModelDescription {
@@ -205,7 +209,7 @@ impl ModelDescription {
                     md.model_identifier = get("modelIdentifier").expect("modelIdentifier");
                     md.cs_attrs = attrs.clone();
                 }
-                "ModelExchange" => panic!("the FMUs are Co-Simulation only"),
+                "ModelExchange" => md.model_exchange = Some(get("modelIdentifier").expect("modelIdentifier")),
                 "LogCategories" | "Outputs" | "InitialUnknowns" | "Derivatives" | "ModelVariables" if !empty => {
                     section = name.clone()
                 }
@@ -232,6 +236,7 @@ impl ModelDescription {
                         start: get("start"),
                         min: get("min").map(|v| v.parse().expect("min")),
                         max: get("max").map(|v| v.parse().expect("max")),
+                        derivative: get("derivative").map(|v| v.parse().expect("derivative")),
                     });
                 }
                 "Unknown" => {
@@ -262,6 +267,55 @@ impl ModelDescription {
     pub fn cs_flag(&self, k: &str) -> bool {
         self.cs_attrs.iter().any(|(a, v)| a == k && v == "true")
     }
+}
+
+// ---------------------------------------------------------------------------------------------
+// The FMI 3.0 archives through the `fmi` crate's importer: fmi-schema 0.8 refuses two things of
+// the FMI 3.0 schema our descriptions use (see tests/fmi3_importer.rs).
+
+/// The 3.0 archive of `id` as the importer reads it: as packaged if it can, else a copy with
+/// the BaseUnit exponent attribute K lowered (and nothing else changed).
+pub fn import3(id: &str, dir: &std::path::Path) -> fmi::fmi3::import::Fmi3Import {
+    use std::io::{Read, Write};
+    let path = fmu_path(&format!("fmi3/{id}"));
+    let err = match fmi::import::from_path::<fmi::fmi3::import::Fmi3Import>(&path) {
+        Ok(imp) => return imp,
+        Err(e) => format!("{e:?}"),
+    };
+    let known = [("BaseUnit", "K"), ("FmiFloat64", "unit")];
+    assert!(known.iter().any(|(e, a)| err.contains(&format!("UnknownField {{ name: \"{e}\", field: \"{a}\" }}"))), "{id}: {err}");
+    let mut zin = zip::ZipArchive::new(std::fs::File::open(&path).unwrap()).unwrap();
+    let copy = dir.join(format!("{id}.fmu"));
+    let mut zout = zip::ZipWriter::new(std::fs::File::create(&copy).unwrap());
+    for i in 0..zin.len() {
+        let mut f = zin.by_index(i).unwrap();
+        let name = f.name().to_string();
+        let mut data = vec![];
+        f.read_to_end(&mut data).unwrap();
+        if name == "modelDescription.xml" {
+            let xml = String::from_utf8(data).unwrap().replace(" K=\"", " k=\"");
+            data = drop_float64_units(&xml).into_bytes();
+        }
+        zout.start_file(name, zip::write::SimpleFileOptions::default()).unwrap();
+        zout.write_all(&data).unwrap();
+    }
+    zout.finish().unwrap();
+    fmi::import::from_path::<fmi::fmi3::import::Fmi3Import>(&copy).unwrap_or_else(|e| panic!("{id}: {e:?}"))
+}
+
+/// `xml` without the unit attributes of its Float64 elements.
+pub fn drop_float64_units(xml: &str) -> String {
+    xml.lines()
+        .map(|l| {
+            if !l.trim_start().starts_with("<Float64 ") {
+                return l.to_string();
+            }
+            let Some(at) = l.find(" unit=\"") else { return l.to_string() };
+            let end = at + 7 + l[at + 7..].find('"').unwrap() + 1;
+            format!("{}{}", &l[..at], &l[end..])
+        })
+        .collect::<Vec<_>>()
+        .join("\n")
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -430,6 +484,28 @@ api! {
     fmi2GetIntegerStatus: fn(Comp, c_int, *mut c_int) -> Status;
     fmi2GetBooleanStatus: fn(Comp, c_int, *mut c_int) -> Status;
     fmi2GetStringStatus: fn(Comp, c_int, *mut *const c_char) -> Status;
+    fmi2EnterEventMode: fn(Comp) -> Status;
+    fmi2NewDiscreteStates: fn(Comp, *mut EventInfo) -> Status;
+    fmi2EnterContinuousTimeMode: fn(Comp) -> Status;
+    fmi2CompletedIntegratorStep: fn(Comp, c_int, *mut c_int, *mut c_int) -> Status;
+    fmi2SetTime: fn(Comp, f64) -> Status;
+    fmi2SetContinuousStates: fn(Comp, *const f64, usize) -> Status;
+    fmi2GetDerivatives: fn(Comp, *mut f64, usize) -> Status;
+    fmi2GetEventIndicators: fn(Comp, *mut f64, usize) -> Status;
+    fmi2GetContinuousStates: fn(Comp, *mut f64, usize) -> Status;
+    fmi2GetNominalsOfContinuousStates: fn(Comp, *mut f64, usize) -> Status;
+}
+
+/// fmi2EventInfo.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default)]
+pub struct EventInfo {
+    pub new_discrete_states_needed: c_int,
+    pub terminate_simulation: c_int,
+    pub nominals_changed: c_int,
+    pub values_changed: c_int,
+    pub next_event_time_defined: c_int,
+    pub next_event_time: f64,
 }
 
 /// An unpacked FMU with its library loaded.
