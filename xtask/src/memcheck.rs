@@ -5,8 +5,11 @@
 //!    of the C API through the raw symbols), built with `cargo test --release --no-run`;
 //! 2. the FMI 3.0 hostile-host tests (tests/fmi3_hostile.rs: the fmi3 entry points misused, and
 //!    corrupted states) against the 3.0 archives, built the same way;
-//! 3. a short fmpy co-simulation of the closed loop (tests/python/cosim.py, 0.3 s) with the venv's
-//!    Python, PYTHONMALLOC=malloc so that valgrind sees Python's allocations.
+//! 3. the Model Exchange entry points misused (tests/model_exchange_hostile.rs, FMI 2.0; the 3.0
+//!    ones are in run 2), built the same way;
+//! 4. a short fmpy co-simulation of the closed loop (tests/python/cosim.py, 0.3 s) and the plant
+//!    as Model Exchange under fmpy's CVode (0.1 s) with the venv's Python, PYTHONMALLOC=malloc so
+//!    that valgrind sees Python's allocations.
 //!
 //! Both under `valgrind --tool=memcheck --leak-check=full --errors-for-leak-kinds=definite`. The
 //! log is parsed rather than trusting the exit code: Python, numpy and the dynamic loader have
@@ -243,15 +246,31 @@ pub fn memcheck(root: &Path) -> Result<(), String> {
     let t0 = Instant::now();
     let mut cmd = Command::new(&exe);
     cmd.current_dir(root).args(["--test-threads=1", "--skip", "fuzz"]);
-    valgrind(&dir, "fmi3_hostile", cmd, "test result: ok. 3 passed")?;
+    valgrind(&dir, "fmi3_hostile", cmd, "test result: ok. 4 passed")?;
     let log = logs(&dir, "fmi3_hostile")?;
     loaded_both(&log, "the FMI 3.0 hostile-host tests")?;
     let r = parse(&log, true);
     lines.push(judge("FMI 3.0 hostile host (tests/fmi3_hostile.rs)", &r, t0.elapsed().as_secs_f64(), &mut failures));
 
-    // 3. An fmpy co-simulation of the closed loop.
+    // 3. The Model Exchange entry points misused (FMI 2.0 face).
+    let exe = test_executable(root, "model_exchange_hostile")?;
+    let t0 = Instant::now();
+    let mut cmd = Command::new(&exe);
+    cmd.current_dir(root).args(["--test-threads=1"]);
+    valgrind(&dir, "model_exchange_hostile", cmd, "test result: ok. 3 passed")?;
+    let log = logs(&dir, "model_exchange_hostile")?;
+    loaded_both(&log, "the Model Exchange hostile-host tests")?;
+    let r = parse(&log, true);
+    lines.push(judge("Model Exchange hostile host (tests/model_exchange_hostile.rs)", &r, t0.elapsed().as_secs_f64(), &mut failures));
+
+    // 4. An fmpy co-simulation of the closed loop, and the plant as Model Exchange under CVode.
     let py = super::python()?;
-    let script = "import cosim; res = cosim.cosimulate(t_end=0.3); assert len(res.t) == 301; print('cosimulate ok')";
+    let script = "import cosim, fmpy\n\
+        res = cosim.cosimulate(t_end=0.3); assert len(res.t) == 301\n\
+        me = fmpy.simulate_fmu(str(cosim.ACTUATOR_FMU), fmi_type='ModelExchange', solver='CVode', stop_time=0.1,\n\
+            output_interval=1e-3, record_events=False, input=cosim.valve_input([(0, True, False), (0.05, False, True)]))\n\
+        assert len(me) == 101 and me['position_true'].max() > 0.0101\n\
+        print('cosimulate ok')";
     let t0 = Instant::now();
     let mut cmd = Command::new(&py);
     cmd.current_dir(root.join("tests/python")).args(["-c", script]).env("PYTHONMALLOC", "malloc");
@@ -259,7 +278,7 @@ pub fn memcheck(root: &Path) -> Result<(), String> {
     let log = logs(&dir, "python")?;
     loaded_both(&log, "the fmpy co-simulation")?;
     let r = parse(&log, false);
-    lines.push(judge("fmpy co-simulation (cosim.cosimulate, 0.3 s)", &r, t0.elapsed().as_secs_f64(), &mut failures));
+    lines.push(judge("fmpy co-simulation (cosim.cosimulate, 0.3 s) and Model Exchange (0.1 s)", &r, t0.elapsed().as_secs_f64(), &mut failures));
 
     println!("memcheck summary:\n  {}", lines.join("\n  "));
     if failures.is_empty() {
