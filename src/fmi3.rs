@@ -658,7 +658,7 @@ macro_rules! export_fmi3 {
                 f::unsupported::<M>(c, "fmi3GetIntervalDecimal", NO_CLOCKS)
             }
             #[no_mangle]
-            pub unsafe extern "C" fn fmi3GetIntervalFraction(c: I, _vr: *const VR, _n: usize, _c: *mut u64, _r: *mut u64, _q: *mut fmi3IntervalQualifier) -> S {
+            pub unsafe extern "C" fn fmi3GetIntervalFraction(c: I, _vr: *const VR, _n: usize, _counter: *mut u64, _r: *mut u64, _q: *mut fmi3IntervalQualifier) -> S {
                 f::unsupported::<M>(c, "fmi3GetIntervalFraction", NO_CLOCKS)
             }
             #[no_mangle]
@@ -666,7 +666,7 @@ macro_rules! export_fmi3 {
                 f::unsupported::<M>(c, "fmi3GetShiftDecimal", NO_CLOCKS)
             }
             #[no_mangle]
-            pub unsafe extern "C" fn fmi3GetShiftFraction(c: I, _vr: *const VR, _n: usize, _c: *mut u64, _r: *mut u64) -> S {
+            pub unsafe extern "C" fn fmi3GetShiftFraction(c: I, _vr: *const VR, _n: usize, _counter: *mut u64, _r: *mut u64) -> S {
                 f::unsupported::<M>(c, "fmi3GetShiftFraction", NO_CLOCKS)
             }
             #[no_mangle]
@@ -674,7 +674,7 @@ macro_rules! export_fmi3 {
                 f::unsupported::<M>(c, "fmi3SetIntervalDecimal", NO_CLOCKS)
             }
             #[no_mangle]
-            pub unsafe extern "C" fn fmi3SetIntervalFraction(c: I, _vr: *const VR, _n: usize, _c: *const u64, _r: *const u64) -> S {
+            pub unsafe extern "C" fn fmi3SetIntervalFraction(c: I, _vr: *const VR, _n: usize, _counter: *const u64, _r: *const u64) -> S {
                 f::unsupported::<M>(c, "fmi3SetIntervalFraction", NO_CLOCKS)
             }
             #[no_mangle]
@@ -682,7 +682,7 @@ macro_rules! export_fmi3 {
                 f::unsupported::<M>(c, "fmi3SetShiftDecimal", NO_CLOCKS)
             }
             #[no_mangle]
-            pub unsafe extern "C" fn fmi3SetShiftFraction(c: I, _vr: *const VR, _n: usize, _c: *const u64, _r: *const u64) -> S {
+            pub unsafe extern "C" fn fmi3SetShiftFraction(c: I, _vr: *const VR, _n: usize, _counter: *const u64, _r: *const u64) -> S {
                 f::unsupported::<M>(c, "fmi3SetShiftFraction", NO_CLOCKS)
             }
             #[no_mangle]

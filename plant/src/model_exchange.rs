@@ -169,15 +169,14 @@ impl Plant {
         let f = static_force(&self.p, x1, x3);
         let fs = self.p.static_friction;
         // While held, x1 is fixed and the net force changes with the air alone: f' = A·x3'/V.
-        let event = match self.contact {
+        match self.contact {
             Contact::Free if x1 == 0.0 && x2 < 0.0 => Some(Event::LowerStop),
             Contact::Free if x1 == self.p.stroke && x2 > 0.0 => Some(Event::UpperStop),
             Contact::Free => (self.dir != 0.0 && self.dir * x2 == 0.0 && self.dir * d[1] < 0.0).then_some(Event::Reversal),
             Contact::Lower => (f == fs && d[2] > 0.0).then_some(Event::Release),
             Contact::Upper => (-f == fs && d[2] < 0.0).then_some(Event::Release),
             Contact::Stuck => (f.abs() == fs && f * d[2] > 0.0).then_some(Event::Release),
-        };
-        event
+        }
     }
 
     /// The integrator's step from the committed point no longer applies.
