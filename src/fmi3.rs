@@ -138,6 +138,19 @@ fn st(s: fmi2Status) -> fmi3Status {
     s.into()
 }
 
+/// What the layer needs of a 3.0 host to instantiate; None without a logger (no error could be
+/// reported; the standard makes it mandatory).
+fn host<M: Fmi3Model>(logging_on: fmi3Boolean, env: fmi3InstanceEnvironment, log_message: fmi3LogMessageCallback) -> Option<Host> {
+    log_message?;
+    Some(Host {
+        face: Face::Fmi3,
+        sink: Sink::Fmi3(log_message),
+        env,
+        logging_on: logging_on != FMI3_FALSE,
+        token: (M::INSTANTIATION_TOKEN, "instantiationToken", "instantiationToken"),
+    })
+}
+
 // The C call's own twelve arguments; bundling them would only rename them.
 #[allow(clippy::too_many_arguments)]
 pub unsafe fn instantiate_co_simulation<M: Fmi3Model>(
@@ -154,15 +167,7 @@ pub unsafe fn instantiate_co_simulation<M: Fmi3Model>(
     log_message: fmi3LogMessageCallback,
     _intermediate_update: fmi3IntermediateUpdateCallback,
 ) -> fmi3Instance {
-    // Without a logger no error could be reported; the standard makes it mandatory.
-    let Some(_) = log_message else { return std::ptr::null_mut() };
-    let host = Host {
-        face: Face::Fmi3,
-        sink: Sink::Fmi3(log_message),
-        env,
-        logging_on: logging_on != FMI3_FALSE,
-        token: (M::INSTANTIATION_TOKEN, "instantiationToken", "instantiationToken"),
-    };
+    let Some(host) = host::<M>(logging_on, env, log_message) else { return std::ptr::null_mut() };
     // Intermediate variables are never offered (providesIntermediateUpdate = false), so a
     // requested list is simply never served; event mode would change the state machine.
     let interface = if event_mode_used != FMI3_FALSE {
@@ -183,14 +188,7 @@ pub unsafe fn instantiate_model_exchange<M: Fmi3Model>(
     env: fmi3InstanceEnvironment,
     log_message: fmi3LogMessageCallback,
 ) -> fmi3Instance {
-    let Some(_) = log_message else { return std::ptr::null_mut() };
-    let host = Host {
-        face: Face::Fmi3,
-        sink: Sink::Fmi3(log_message),
-        env,
-        logging_on: logging_on != FMI3_FALSE,
-        token: (M::INSTANTIATION_TOKEN, "instantiationToken", "instantiationToken"),
-    };
+    let Some(host) = host::<M>(logging_on, env, log_message) else { return std::ptr::null_mut() };
     let interface = if M::MODEL_EXCHANGE {
         Ok(l::Interface::ModelExchange)
     } else {
@@ -208,14 +206,7 @@ pub unsafe fn instantiate_other<M: Fmi3Model>(
     env: fmi3InstanceEnvironment,
     log_message: fmi3LogMessageCallback,
 ) -> fmi3Instance {
-    let Some(_) = log_message else { return std::ptr::null_mut() };
-    let host = Host {
-        face: Face::Fmi3,
-        sink: Sink::Fmi3(log_message),
-        env,
-        logging_on: logging_on != FMI3_FALSE,
-        token: (M::INSTANTIATION_TOKEN, "instantiationToken", "instantiationToken"),
-    };
+    let Some(host) = host::<M>(logging_on, env, log_message) else { return std::ptr::null_mut() };
     let refused = Err(format!("{} does not offer Scheduled Execution", M::MODEL_IDENTIFIER));
     l::instantiate_for::<M>(host, func, name, token, std::ptr::null(), refused)
 }
