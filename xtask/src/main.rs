@@ -402,13 +402,21 @@ mod tests {
     #[test]
     fn readme_tables_name_every_variable() {
         let readme = std::fs::read_to_string(root().join("README.md")).unwrap();
+        let model_exchange = std::fs::read_to_string(root().join("docs/model-exchange.md")).unwrap();
         for f in FMUS {
             let mut reader = quick_xml::Reader::from_str(f.xml);
             loop {
                 match reader.read_event().unwrap() {
                     quick_xml::events::Event::Start(e) if e.name().as_ref() == b"ScalarVariable" => {
                         let name = e.try_get_attribute("name").unwrap().unwrap().unescape_value().unwrap().into_owned();
-                        assert!(readme.contains(&format!("| `{name}` |")), "README lacks {} variable {name}", f.identifier);
+                        let local = e.try_get_attribute("causality").unwrap().is_some_and(|c| c.value.as_ref() == b"local");
+                        if local {
+                            // The Model Exchange internals (state derivatives, event indicators)
+                            // are a solver's business: documented with Model Exchange.
+                            assert!(model_exchange.contains(&format!("`{name}`")), "docs/model-exchange.md lacks {} variable {name}", f.identifier);
+                        } else {
+                            assert!(readme.contains(&format!("| `{name}` |")), "README lacks {} variable {name}", f.identifier);
+                        }
                     }
                     quick_xml::events::Event::Eof => break,
                     _ => {}
