@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-from fmpy import extract, read_model_description
+from fmpy import extract, read_model_description, simulate_fmu
 from fmpy.fmi2 import FMU2Slave
 from fmpy.fmi3 import FMU3Slave
 
@@ -400,17 +400,31 @@ def write_csv(res: Result, path) -> None:
 
 
 def main(argv=None) -> int:
-    """`python -m clutchsim.master [--t-end T] [--step H]`: the clutch sequence in closed loop with the
-    FMUs' defaults; prints the samples run (cargo xtask memcheck runs this under valgrind)."""
+    """`python -m clutchsim.master [--t-end T] [--step H] [--model-exchange T]`: the clutch sequence in
+    closed loop with the FMUs' defaults, and optionally the plant alone as Model Exchange under fmpy's
+    CVode for T s (supply open, then exhaust); prints what ran (cargo xtask memcheck runs this under
+    valgrind)."""
     import argparse
 
     ap = argparse.ArgumentParser(description=main.__doc__.split(":")[0])
     ap.add_argument("--t-end", type=float, default=3.0)
     ap.add_argument("--step", type=float, default=1e-3)
+    ap.add_argument("--model-exchange", type=float, default=0.0, metavar="T")
     a = ap.parse_args(argv)
     res = cosimulate(t_end=a.t_end, h=a.step)
     print(f"cosimulate ok: {len(res.t)} samples to t = {res.t[-1]:g} s, "
           f"{int(res['switch_count'][-1])} valve switches")
+    if a.model_exchange > 0:
+        from .actuator import valve_input
+
+        me = simulate_fmu(str(ACTUATOR_FMU), fmi_type="ModelExchange", solver="CVode", stop_time=a.model_exchange,
+                          output_interval=a.step, record_events=False,
+                          input=valve_input([(0.0, True, False), (a.model_exchange / 2, False, True)]))
+        moved = me["position_true"].max() - me["position_true"][0]
+        if not moved > 0:
+            print("model exchange FAILED: the piston did not move with the supply valve open")
+            return 1
+        print(f"model exchange ok: {len(me)} samples, moved {moved * 1e3:.3f} mm")
     return 0
 
 

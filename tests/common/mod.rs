@@ -135,6 +135,8 @@ pub struct VarInfo {
     pub start: Option<String>,
     pub min: Option<f64>,
     pub max: Option<f64>,
+    /// The index of the state this variable is the derivative of.
+    pub derivative: Option<usize>,
 }
 
 #[derive(Clone, Debug)]
@@ -151,6 +153,8 @@ pub struct ModelDescription {
     pub outputs: Vec<(usize, Option<String>)>,
     pub initial_unknowns: Vec<(usize, Option<String>)>,
     pub derivatives: usize,
+    /// The ModelExchange element's modelIdentifier (the actuator offers Model Exchange).
+    pub model_exchange: Option<String>,
 }
 
 impl ModelDescription {
@@ -182,11 +186,13 @@ impl ModelDescription {
                     start: v.start().map(str::to_string),
                     min: number(v, "min"),
                     max: number(v, "max"),
+                    derivative: v.type_attr("derivative").map(|x| x.parse().expect("derivative is a variable index")),
                 })
                 .collect(),
             outputs: unknowns(&md.outputs),
             initial_unknowns: unknowns(&md.initial_unknowns),
             derivatives: md.derivatives.len(),
+            model_exchange: md.model_exchange.as_ref().map(|i| i.model_identifier.clone()),
             shared: md,
         }
     }
@@ -209,6 +215,56 @@ impl ModelDescription {
 // The raw C API and the closed loop: the one FMI host (tools/cosim-host's library)
 
 pub use cosim_host::*;
+
+// The FMI 3.0 archives through the `fmi` crate's importer: fmi-schema 0.8 refuses two things of
+// the FMI 3.0 schema our descriptions use (see tests/fmi3_importer.rs).
+
+/// The 3.0 archive of `id` as the importer reads it: as packaged if it can, else a copy with
+/// the BaseUnit exponent attribute K lowered (and nothing else changed).
+pub fn import3(id: &str, dir: &std::path::Path) -> fmi::fmi3::import::Fmi3Import {
+    use std::io::{Read, Write};
+    let path = fmu_path(&format!("fmi3/{id}"));
+    let err = match fmi::import::from_path::<fmi::fmi3::import::Fmi3Import>(&path) {
+        Ok(imp) => return imp,
+        Err(e) => format!("{e:?}"),
+    };
+    let known = [("BaseUnit", "K"), ("FmiFloat64", "unit")];
+    assert!(known.iter().any(|(e, a)| err.contains(&format!("UnknownField {{ name: \"{e}\", field: \"{a}\" }}"))), "{id}: {err}");
+    let mut zin = zip::ZipArchive::new(std::fs::File::open(&path).unwrap()).unwrap();
+    let copy = dir.join(format!("{id}.fmu"));
+    let mut zout = zip::ZipWriter::new(std::fs::File::create(&copy).unwrap());
+    for i in 0..zin.len() {
+        let mut f = zin.by_index(i).unwrap();
+        let name = f.name().to_string();
+        let mut data = vec![];
+        f.read_to_end(&mut data).unwrap();
+        if name == "modelDescription.xml" {
+            let xml = String::from_utf8(data).unwrap().replace(" K=\"", " k=\"");
+            data = drop_float64_units(&xml).into_bytes();
+        }
+        zout.start_file(name, zip::write::SimpleFileOptions::default()).unwrap();
+        zout.write_all(&data).unwrap();
+    }
+    zout.finish().unwrap();
+    fmi::import::from_path::<fmi::fmi3::import::Fmi3Import>(&copy).unwrap_or_else(|e| panic!("{id}: {e:?}"))
+}
+
+/// `xml` without the unit attributes of its Float64 elements.
+pub fn drop_float64_units(xml: &str) -> String {
+    xml.lines()
+        .map(|l| {
+            if !l.trim_start().starts_with("<Float64 ") {
+                return l.to_string();
+            }
+            let Some(at) = l.find(" unit=\"") else { return l.to_string() };
+            let end = at + 7 + l[at + 7..].find('"').unwrap() + 1;
+            format!("{}{}", &l[..at], &l[end..])
+        })
+        .collect::<Vec<_>>()
+        .join("\n")
+}
+
+// ---------------------------------------------------------------------------------------------
 
 /// An unpacked FMU with its library loaded.
 pub struct Loaded {

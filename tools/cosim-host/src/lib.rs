@@ -239,6 +239,28 @@ api! {
     fmi2GetIntegerStatus: fn(Comp, c_int, *mut c_int) -> Status;
     fmi2GetBooleanStatus: fn(Comp, c_int, *mut c_int) -> Status;
     fmi2GetStringStatus: fn(Comp, c_int, *mut *const c_char) -> Status;
+    fmi2EnterEventMode: fn(Comp) -> Status;
+    fmi2NewDiscreteStates: fn(Comp, *mut EventInfo) -> Status;
+    fmi2EnterContinuousTimeMode: fn(Comp) -> Status;
+    fmi2CompletedIntegratorStep: fn(Comp, c_int, *mut c_int, *mut c_int) -> Status;
+    fmi2SetTime: fn(Comp, f64) -> Status;
+    fmi2SetContinuousStates: fn(Comp, *const f64, usize) -> Status;
+    fmi2GetDerivatives: fn(Comp, *mut f64, usize) -> Status;
+    fmi2GetEventIndicators: fn(Comp, *mut f64, usize) -> Status;
+    fmi2GetContinuousStates: fn(Comp, *mut f64, usize) -> Status;
+    fmi2GetNominalsOfContinuousStates: fn(Comp, *mut f64, usize) -> Status;
+}
+
+/// fmi2EventInfo.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default)]
+pub struct EventInfo {
+    pub new_discrete_states_needed: c_int,
+    pub terminate_simulation: c_int,
+    pub nominals_changed: c_int,
+    pub values_changed: c_int,
+    pub next_event_time_defined: c_int,
+    pub next_event_time: f64,
 }
 
 /// The result of one raw fmi2Instantiate call, with the callback struct and sink kept alive.
