@@ -11,9 +11,7 @@
 #[path = "build/fmi3_xml.rs"]
 mod fmi3_xml;
 
-use quick_xml::events::{BytesStart, Event};
-use quick_xml::Reader;
-use std::collections::{BTreeMap, BTreeSet};
+use std::collections::BTreeSet;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
@@ -56,115 +54,58 @@ struct Description {
     event_indicators: Vec<String>,
 }
 
-fn attrs(e: &BytesStart) -> BTreeMap<String, String> {
-    e.attributes()
-        .map(|a| {
-            let a = a.expect("malformed attribute");
-            let key = String::from_utf8_lossy(a.key.as_ref()).into_owned();
-            let value = a.unescape_value().expect("bad attribute value").into_owned();
-            (key, value)
-        })
-        .collect()
-}
-
+/// The build's view of the one reader's description (tools/model-description).
 fn parse(path: &Path, text: &str) -> Description {
-    let mut reader = Reader::from_str(text);
-    let mut d = Description {
-        model_identifier: String::new(),
-        categories: vec![],
-        units: BTreeSet::new(),
-        vars: vec![],
-        outputs: vec![],
-        initial_unknowns: vec![],
-        has_default_experiment: false,
-        model_exchange: None,
-        derivatives: vec![],
-        number_of_event_indicators: 0,
-        event_indicators: vec![],
-    };
-    let mut section = String::new();
-    let mut current: Option<Var> = None;
-    loop {
-        let ev = reader.read_event().unwrap_or_else(|e| panic!("{}: XML error: {e}", path.display()));
-        let (e, is_empty) = match &ev {
-            Event::Start(e) => (e.clone(), false),
-            Event::Empty(e) => (e.clone(), true),
-            Event::End(e) => {
-                let name = String::from_utf8_lossy(e.name().as_ref()).into_owned();
-                if name == "ScalarVariable" {
-                    d.vars.push(current.take().expect("unbalanced ScalarVariable"));
-                }
-                if ["ModelVariables", "Outputs", "Derivatives", "InitialUnknowns", "UnitDefinitions", "LogCategories"]
-                    .contains(&name.as_str())
-                {
-                    section.clear();
-                }
-                continue;
+    let md = model_description::ModelDescription::parse(text).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let root = &md.root;
+    // FMI 2.0 has no element for event indicators: the source lists them, in the order of the
+    // indicator vector, as EventIndicator elements under its VendorAnnotations.
+    fn event_indicators(e: &model_description::Element, out: &mut Vec<String>) {
+        for c in &e.children {
+            if c.name == "EventIndicator" {
+                out.push(c.attr("name").expect("EventIndicator without name").to_string());
             }
-            Event::Eof => break,
-            _ => continue,
-        };
-        let name = String::from_utf8_lossy(e.name().as_ref()).into_owned();
-        let a = attrs(&e);
-        match name.as_str() {
-            "fmiModelDescription" => {
-                if let Some(n) = a.get("numberOfEventIndicators") {
-                    d.number_of_event_indicators = n.parse().expect("numberOfEventIndicators must be an unsigned integer");
-                }
-            }
-            "CoSimulation" => d.model_identifier = a["modelIdentifier"].clone(),
-            "ModelExchange" => d.model_exchange = Some(a["modelIdentifier"].clone()),
-            "EventIndicator" => d.event_indicators.push(a["name"].clone()),
-            "DefaultExperiment" => d.has_default_experiment = true,
-            "Category" => d.categories.push(a["name"].clone()),
-            "Unit" => {
-                d.units.insert(a["name"].clone());
-            }
-            // An empty section element (`<Outputs/>`) opens no section.
-            "ModelVariables" | "Outputs" | "Derivatives" | "InitialUnknowns" | "UnitDefinitions" | "LogCategories" if !is_empty => {
-                section = name.clone();
-            }
-            "ScalarVariable" => {
-                let get = |k: &str| a.get(k).cloned();
-                current = Some(Var {
-                    name: a["name"].clone(),
-                    vr: a["valueReference"].parse().expect("valueReference must be an unsigned integer"),
-                    description: get("description").unwrap_or_default(),
-                    causality: get("causality").unwrap_or_else(|| "local".into()),
-                    variability: get("variability").unwrap_or_else(|| "continuous".into()),
-                    initial: get("initial"),
-                    ty: String::new(),
-                    start: None,
-                    min: None,
-                    max: None,
-                    unit: None,
-                    derivative: None,
-                });
-                assert!(!is_empty, "ScalarVariable {} has no type element", a["name"]);
-            }
-            "Real" | "Integer" | "Boolean" | "String" | "Enumeration" => {
-                if let Some(v) = current.as_mut() {
-                    v.ty = name.clone();
-                    v.start = a.get("start").cloned();
-                    v.min = a.get("min").cloned();
-                    v.max = a.get("max").cloned();
-                    v.unit = a.get("unit").cloned();
-                    v.derivative = a.get("derivative").map(|i| i.parse().expect("derivative must be a variable index"));
-                }
-            }
-            "Unknown" => {
-                let index: usize = a["index"].parse().expect("Unknown index must be an integer");
-                match section.as_str() {
-                    "Outputs" => d.outputs.push((index, a.get("dependencies").cloned())),
-                    "Derivatives" => d.derivatives.push((index, a.get("dependencies").cloned())),
-                    "InitialUnknowns" => d.initial_unknowns.push(index),
-                    other => panic!("{}: Unknown element in unexpected section {other:?}", path.display()),
-                }
-            }
-            _ => {}
+            event_indicators(c, out);
         }
     }
-    d
+    let mut indicators = vec![];
+    event_indicators(root, &mut indicators);
+    let unknowns = |l: &[model_description::Unknown]| l.iter().map(|u| (u.index, u.dependencies.clone())).collect();
+    Description {
+        model_identifier: md.co_simulation.as_ref().map(|i| i.model_identifier.clone()).unwrap_or_default(),
+        categories: md.log_categories.clone(),
+        units: md.units.iter().cloned().collect(),
+        vars: md
+            .variables
+            .iter()
+            .map(|v| {
+                let t = |k: &str| v.type_attr(k).map(str::to_string);
+                Var {
+                    name: v.name.clone(),
+                    vr: v.value_reference,
+                    description: v.description.clone(),
+                    causality: v.causality.clone(),
+                    variability: v.variability.clone(),
+                    initial: v.initial.clone(),
+                    ty: v.ty.name().to_string(),
+                    start: t("start"),
+                    min: t("min"),
+                    max: t("max"),
+                    unit: t("unit"),
+                    derivative: t("derivative").map(|i| i.parse().expect("derivative must be a variable index")),
+                }
+            })
+            .collect(),
+        outputs: unknowns(&md.outputs),
+        initial_unknowns: md.initial_unknowns.iter().map(|u| u.index).collect(),
+        has_default_experiment: md.default_experiment.is_some(),
+        model_exchange: md.model_exchange.as_ref().map(|i| i.model_identifier.clone()),
+        derivatives: unknowns(&md.derivatives),
+        number_of_event_indicators: root
+            .attr("numberOfEventIndicators")
+            .map_or(0, |n| n.parse().expect("numberOfEventIndicators must be an unsigned integer")),
+        event_indicators: indicators,
+    }
 }
 
 /// The checks that keep the description honest (fmpy's validator runs on the archive as well).
