@@ -367,3 +367,26 @@ fn a_step_over_several_samples_is_said_once() {
     assert_eq!(lines[0].status, OK);
     assert!(lines[0].text.contains("for 10 samples"), "{:?}", lines[0].text);
 }
+
+/// Both valves commanded open together is legal input (the plant takes both flows), but no
+/// controller gives it: the plant says so once per instance, and not for one valve at a time.
+#[test]
+fn both_valves_open_is_said_once() {
+    let l = Loaded::new(ACTUATOR);
+    let (supply, exhaust) = (l.vr("valve_supply"), l.vr("valve_exhaust"));
+    let said = |i: &Inst| i.sink.all().into_iter().filter(|l| l.text.contains("both commanded open")).collect::<Vec<_>>();
+    let i = initialised(&l, "one-valve");
+    for (k, v) in [[true, false], [false, true], [false, false]].iter().enumerate() {
+        i.must("set valves", i.set_boolean(&[supply, exhaust], v));
+        i.must("doStep", i.do_step(k as f64 * 1e-3, 1e-3));
+    }
+    assert!(said(&i).is_empty(), "one valve at a time: {:?}", said(&i));
+    let i = initialised(&l, "both-valves");
+    for (k, v) in [[true, true], [false, false], [true, true]].iter().enumerate() {
+        i.must("set valves", i.set_boolean(&[supply, exhaust], v));
+        i.must("doStep", i.do_step(k as f64 * 1e-3, 1e-3));
+    }
+    let lines = said(&i);
+    assert_eq!(lines.len(), 1, "said once: {lines:?}");
+    assert_eq!(lines[0].status, OK);
+}

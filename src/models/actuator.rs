@@ -38,6 +38,9 @@ pub struct Actuator {
     valve_supply: bool,
     valve_exhaust: bool,
     plant: Option<cp::Plant>,
+    /// The host has been told that it commanded both valves open (said once per instance; not
+    /// part of the FMU state).
+    told_both_open: bool,
 }
 
 impl Actuator {
@@ -70,6 +73,7 @@ impl Model for Actuator {
             valve_supply: false,
             valve_exhaust: false,
             plant: None,
+            told_both_open: false,
         })
     }
 
@@ -148,14 +152,13 @@ impl Model for Actuator {
         Ok(())
     }
 
-    fn do_step(&mut self, _t: f64, h: f64, _log: &Log) -> Result<(), String> {
-        let plant = self.plant.as_mut().ok_or("the plant was not initialised")?;
+    fn do_step(&mut self, _t: f64, h: f64, log: &Log) -> Result<(), String> {
         // Bounded work: refuse a step that could take hours.
         if h > MAX_COMMUNICATION_STEP {
             return Err(format!("a step of {h:e} s is longer than {MAX_COMMUNICATION_STEP:e} s, the most the plant integrates per step"));
         }
-        plant.set_valves(self.valve_supply, self.valve_exhaust);
-        plant.advance(h).map_err(|e| e.to_string())
+        self.apply_valves(log)?;
+        self.plant_mut()?.advance(h).map_err(|e| e.to_string())
     }
 
     fn set_time(&mut self, t: f64) -> Result<(), String> {
@@ -193,10 +196,9 @@ impl Model for Actuator {
     }
 
     fn update_discrete_states(&mut self, log: &Log) -> Result<EventUpdate, String> {
-        let (supply, exhaust) = (self.valve_supply, self.valve_exhaust);
+        let before = self.plant()?.contact();
+        self.apply_valves(log)?;
         let plant = self.plant_mut()?;
-        let before = plant.contact();
-        plant.set_valves(supply, exhaust);
         let u = plant.update_discrete_states().map_err(|e| e.to_string())?;
         if plant.contact() != before {
             log.event(|| format!("t = {}: contact {:?} -> {:?} at x1 = {} m", plant.time(), before, plant.contact(), plant.x1()));
@@ -223,6 +225,25 @@ impl Model for Actuator {
 }
 
 impl Actuator {
+    /// The valve inputs to the plant. Both open at once is no command the controller gives
+    /// (its valve driver never opens both); the plant takes it as it physically is, supply and
+    /// exhaust flowing together, and says so once.
+    fn apply_valves(&mut self, log: &Log) -> Result<(), String> {
+        let (supply, exhaust) = (self.valve_supply, self.valve_exhaust);
+        if supply && exhaust && !self.told_both_open {
+            self.told_both_open = true;
+            let t = self.plant()?.time();
+            log.event(|| {
+                format!(
+                    "t = {t} s: valve_supply and valve_exhaust are both commanded open; the plant takes both flows \
+                     at once (a controller opens at most one; said once)"
+                )
+            });
+        }
+        self.plant_mut()?.set_valves(supply, exhaust);
+        Ok(())
+    }
+
     fn plant(&self) -> Result<&cp::Plant, String> {
         self.plant.as_ref().ok_or_else(|| "the plant was not initialised".into())
     }
