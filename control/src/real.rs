@@ -59,8 +59,9 @@ pub trait Real:
     /// x solving a·x = b for a symmetric positive definite 3x3 `a` (rows), by nalgebra's
     /// U·D·Uᵀ factorisation; None if `a` is not positive definite (a pivot of D not > 0).
     /// Not Cholesky: its three square roots are software on the M4F (libm; the FPU's
-    /// VSQRT is not reachable through nalgebra), and cost 160 of the solve's 205
-    /// instructions there; U·D·Uᵀ needs none and solves in 88.
+    /// VSQRT is not reachable through nalgebra) and were most of its cost there (measured
+    /// once under QEMU with a throwaway bench, not kept: 205 instructions per Cholesky solve,
+    /// 88 with U·D·Uᵀ; the PIL's worst step guards the whole).
     fn spd_solve3(a: [[Self; 3]; 3], b: [Self; 3]) -> Option<[Self; 3]>;
     /// |x|.
     fn abs(self) -> Self;
@@ -123,13 +124,23 @@ macro_rules! impl_real {
                 let [r0, r1, r2] = a;
                 let m = nalgebra::Matrix3::from_rows(&[r0.into(), r1.into(), r2.into()]);
                 let f = nalgebra::linalg::UDU::new(m)?;
-                // U is unit upper triangular: its solves do not divide by zero.
-                if !f.d.iter().all(|d| *d > 0.0) {
+                let (u, d) = (&f.u, &f.d);
+                if !(d.x > 0.0 && d.y > 0.0 && d.z > 0.0) {
                     return None;
                 }
-                let y = f.u.solve_upper_triangular(&nalgebra::Vector3::from(b))?;
-                let x = f.u.tr_solve_upper_triangular(&y.component_div(&f.d))?;
-                Some([x.x, x.y, x.z])
+                // U·y = b and Uᵀ·x = y/d by substitution, written out operation for operation
+                // as nalgebra's solve_upper_triangular and tr_solve_upper_triangular compute
+                // them (the same bits), because those reach its shape assertions (panic
+                // machinery) through dynamic views. U's diagonal is 1 but for u33 = p33·(1/p33).
+                let [b0, b1, b2] = b;
+                let y2 = b2 / u.m33;
+                let y1 = b1 - y2 * u.m23;
+                let y0 = (b0 - y2 * u.m13) - y1 * u.m12;
+                let [z0, z1, z2] = [y0 / d.x, y1 / d.y, y2 / d.z];
+                let x0 = z0 - 0.0;
+                let x1 = z1 - (0.0 + u.m12 * x0);
+                let x2 = (z2 - ((0.0 + u.m13 * x0) + u.m23 * x1)) / u.m33;
+                Some([x0, x1, x2])
             }
             #[inline]
             fn abs(self) -> Self {

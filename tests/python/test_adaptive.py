@@ -159,7 +159,8 @@ def test_adaptive_alone_on_sequences_it_was_not_tuned_on(new_sequences, figures)
     load errors not in the tuning. Measured: every hold of the second run on target (< 0.2 mm and
     < 5 switches/s while holding), worst 0.114 mm. The margin is thin on the 7 mm hold of sequence A
     (after a 2 mm retraction): with the same loads rounded to three digits, two of its holds get one
-    valve switch after arrival (5/s in the 0.2 s window, 28/30); hence the guard at 29."""
+    valve switch after arrival (5/s in the 0.2 s window, 28/30). The run is deterministic, so the
+    guard is the target itself: every hold."""
     rows = [(k, r) for k, rs in new_sequences.items() for r in rs]
     ok = sum(on_target(r) for _, r in rows)
     worst = max(r["err"] for _, r in rows)
@@ -170,4 +171,4 @@ def test_adaptive_alone_on_sequences_it_was_not_tuned_on(new_sequences, figures)
             figures(f"  miss: sequence {name}, load x {scale[0]:.3f}/{scale[1]:.3f}/{scale[2]:.3f}, "
                     f"{r['to'] * 1e3:.0f} mm: {r['err'] * 1e3:.3f} mm, {r['sw']:.0f}/s")
     assert worst < metrics.TOL, worst
-    assert ok >= 29, ok
+    assert ok == len(rows), f"{ok}/{len(rows)}"
