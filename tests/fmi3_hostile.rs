@@ -13,82 +13,9 @@
 mod common;
 
 use common::{fix_crc, fmu_path, payload_offset, Loaded, ACTUATOR, CONTROLLER};
-use std::ffi::{c_char, c_void, CStr, CString};
+use common::fmi3::{record, Api, Inst, Logger, Sink, St, ERROR, FATAL, OK};
+use std::ffi::{c_char, c_void, CString};
 use std::path::PathBuf;
-use std::sync::Mutex;
-
-type Inst = *mut c_void;
-type St = i32;
-const OK: St = 0;
-const ERROR: St = 3;
-const FATAL: St = 4;
-type Logger = unsafe extern "C" fn(*mut c_void, St, *const c_char, *const c_char);
-
-/// The log lines of one instance: (status, category, message).
-#[derive(Default)]
-struct Sink(Mutex<Vec<(St, String, String)>>);
-
-unsafe extern "C" fn record(env: *mut c_void, status: St, category: *const c_char, message: *const c_char) {
-    let s = |p: *const c_char| if p.is_null() { "<NULL>".into() } else { CStr::from_ptr(p).to_string_lossy().into_owned() };
-    (*(env as *const Sink)).0.lock().unwrap().push((status, s(category), s(message)));
-}
-
-macro_rules! api3 {
-    ($($name:ident : fn($($arg:ty),*) $(-> $ret:ty)?;)*) => {
-        #[allow(non_snake_case)]
-        struct Api {
-            _lib: libloading::Library,
-            $($name: unsafe extern "C" fn($($arg),*) $(-> $ret)?,)*
-        }
-        impl Api {
-            fn load(path: &std::path::Path) -> Api {
-                unsafe {
-                    let lib = libloading::Library::new(path).unwrap();
-                    $(let $name = *lib.get::<unsafe extern "C" fn($($arg),*) $(-> $ret)?>(concat!(stringify!($name), "\0").as_bytes())
-                        .unwrap_or_else(|e| panic!("{} does not export {}: {e}", path.display(), stringify!($name)));)*
-                    Api { _lib: lib, $($name,)* }
-                }
-            }
-        }
-    };
-}
-
-api3! {
-    fmi3InstantiateCoSimulation: fn(*const c_char, *const c_char, *const c_char, u8, u8, u8, u8, *const u32, usize, *mut c_void, Option<Logger>, *const c_void) -> Inst;
-    fmi3InstantiateModelExchange: fn(*const c_char, *const c_char, *const c_char, u8, u8, *mut c_void, Option<Logger>) -> Inst;
-    fmi3FreeInstance: fn(Inst);
-    fmi3EnterInitializationMode: fn(Inst, u8, f64, f64, u8, f64) -> St;
-    fmi3ExitInitializationMode: fn(Inst) -> St;
-    fmi3EnterEventMode: fn(Inst) -> St;
-    fmi3Reset: fn(Inst) -> St;
-    fmi3GetFloat64: fn(Inst, *const u32, usize, *mut f64, usize) -> St;
-    fmi3SetFloat64: fn(Inst, *const u32, usize, *const f64, usize) -> St;
-    fmi3SetBoolean: fn(Inst, *const u32, usize, *const u8, usize) -> St;
-    fmi3GetBoolean: fn(Inst, *const u32, usize, *mut u8, usize) -> St;
-    fmi3GetInt8: fn(Inst, *const u32, usize, *mut i8, usize) -> St;
-    fmi3GetInt32: fn(Inst, *const u32, usize, *mut i32, usize) -> St;
-    fmi3SetInt32: fn(Inst, *const u32, usize, *const i32, usize) -> St;
-    fmi3Terminate: fn(Inst) -> St;
-    fmi3UpdateDiscreteStates: fn(Inst, *mut u8, *mut u8, *mut u8, *mut u8, *mut u8, *mut f64) -> St;
-    fmi3DoStep: fn(Inst, f64, f64, u8, *mut u8, *mut u8, *mut u8, *mut f64) -> St;
-    fmi3GetFMUState: fn(Inst, *mut *mut c_void) -> St;
-    fmi3SetFMUState: fn(Inst, *mut c_void) -> St;
-    fmi3FreeFMUState: fn(Inst, *mut *mut c_void) -> St;
-    fmi3SerializedFMUStateSize: fn(Inst, *mut c_void, *mut usize) -> St;
-    fmi3SerializeFMUState: fn(Inst, *mut c_void, *mut u8, usize) -> St;
-    fmi3DeserializeFMUState: fn(Inst, *const u8, usize, *mut *mut c_void) -> St;
-    fmi3SetDebugLogging: fn(Inst, u8, usize, *const *const c_char) -> St;
-    fmi3EnterContinuousTimeMode: fn(Inst) -> St;
-    fmi3CompletedIntegratorStep: fn(Inst, u8, *mut u8, *mut u8) -> St;
-    fmi3SetTime: fn(Inst, f64) -> St;
-    fmi3SetContinuousStates: fn(Inst, *const f64, usize) -> St;
-    fmi3GetContinuousStateDerivatives: fn(Inst, *mut f64, usize) -> St;
-    fmi3GetEventIndicators: fn(Inst, *mut f64, usize) -> St;
-    fmi3GetContinuousStates: fn(Inst, *mut f64, usize) -> St;
-    fmi3GetNominalsOfContinuousStates: fn(Inst, *mut f64, usize) -> St;
-    fmi3GetNumberOfContinuousStates: fn(Inst, *mut usize) -> St;
-    fmi3GetNumberOfEventIndicators: fn(Inst, *mut usize) -> St;
-}
 
 struct Fmu {
     api: Api,
@@ -101,10 +28,9 @@ fn load(id: &str) -> Fmu {
     let dir = tempfile::tempdir().unwrap();
     zip::ZipArchive::new(std::fs::File::open(&path).unwrap()).unwrap().extract(dir.path()).unwrap();
     let xml = std::fs::read_to_string(dir.path().join("modelDescription.xml")).unwrap();
-    let key = "instantiationToken=\"";
-    let at = xml.find(key).unwrap() + key.len();
-    let token = xml[at..at + xml[at..].find('"').unwrap()].to_string();
-    let api = Api::load(&dir.path().join("binaries/x86_64-linux").join(format!("{id}.so")));
+    let root = model_description::parse_tree(&xml).unwrap();
+    let token = root.attr("instantiationToken").expect("an instantiationToken").to_string();
+    let api = Api::load(&dir.path().join("binaries/x86_64-linux").join(format!("{id}.so"))).unwrap();
     Fmu { api, token, _dir: dir }
 }
 

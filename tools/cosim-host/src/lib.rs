@@ -13,6 +13,8 @@
 // forged ones on purpose).
 #![allow(non_snake_case, clippy::not_unsafe_ptr_arg_deref)]
 
+pub mod fmi3;
+
 use model_description::{ModelDescription, Type};
 use std::ffi::{c_char, c_int, c_uint, c_void, CStr, CString};
 use std::path::{Path, PathBuf};
