@@ -165,17 +165,14 @@ def run_libcosim(path, reference=REFERENCE, t_end=T_END) -> dict:
     return out
 
 
-def run_ecos(path, reference=REFERENCE, t_end=T_END) -> dict:
-    """Ecos on the .ssp file with the bound sets; the set point with set_real before each step."""
-    from ecospy import EcosLib, EcosSimulation
-
-    EcosLib.set_log_level("warn")
-    sim = EcosSimulation(ssp_path=str(path), step_size=H)
-    sim.init(parameter_set=PARAMETER_SET)
+def _ecos_record(sim, reference, t_end) -> dict:
+    """Steps an initialised Ecos simulation, the set point with set_real before each step
+    (set_real returns nothing; a miss shows in the comparison), and records the plant outputs
+    and the valve commands; then frees it."""
     n = int(round(t_end / H))
     out = {k: np.empty(n) for k in (*PLANT_OUT, "valve_supply", "valve_exhaust")}
     for k in range(n):
-        sim.set_real("controller::position_ref", reference(k * H))  # returns nothing; a miss shows below
+        sim.set_real("controller::position_ref", reference(k * H))
         sim.step()
         for s in PLANT_OUT:
             out[s][k] = sim.get_real(f"actuator::{s}")
@@ -184,6 +181,16 @@ def run_ecos(path, reference=REFERENCE, t_end=T_END) -> dict:
     sim.terminate()
     sim.free()
     return out
+
+
+def run_ecos(path, reference=REFERENCE, t_end=T_END) -> dict:
+    """Ecos on the .ssp file with the bound sets; the set point with set_real before each step."""
+    from ecospy import EcosLib, EcosSimulation
+
+    EcosLib.set_log_level("warn")
+    sim = EcosSimulation(ssp_path=str(path), step_size=H)
+    sim.init(parameter_set=PARAMETER_SET)
+    return _ecos_record(sim, reference, t_end)
 
 
 def assert_equals_jacobi(r: dict, jac, n: int):
@@ -289,18 +296,7 @@ def run_ecos_pair(fmus, reference=REFERENCE, t_end=T_END) -> dict:
         ss.make_bool_connection(f"controller::{s}", f"actuator::{s}")
     sim = EcosSimulation(structure=ss, step_size=H)
     sim.init()
-    n = int(round(t_end / H))
-    out = {k: np.empty(n) for k in (*PLANT_OUT, "valve_supply", "valve_exhaust")}
-    for k in range(n):
-        sim.set_real("controller::position_ref", reference(k * H))
-        sim.step()
-        for s in PLANT_OUT:
-            out[s][k] = sim.get_real(f"actuator::{s}")
-        for s in ("valve_supply", "valve_exhaust"):
-            out[s][k] = sim.get_bool(f"controller::{s}")
-    sim.terminate()
-    sim.free()
-    return out
+    return _ecos_record(sim, reference, t_end)
 
 
 def test_ecos_runs_the_fmi2_and_the_fmi3_pair(figures):
