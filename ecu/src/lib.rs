@@ -90,9 +90,17 @@ impl Preset {
         }
     }
 
-    /// The configuration.
+    /// The configuration: the constructor at this code's position in [`Config::PRESETS`]
+    /// (a host test checks that), called directly rather than through the list's function
+    /// pointers, so the compiler folds the preset's checks at build time (through the pointers
+    /// the default controller's boot took 2.4x the instructions and the image 15 KB more flash).
     pub fn config(self) -> Config {
-        (Config::PRESETS[self as usize].1)()
+        match self {
+            Preset::Default => Config::paper(),
+            Preset::Adaptive => Config::adaptive(),
+            Preset::PwmPid => Config::pwm_pid(),
+            Preset::AdaptivePreview => Config::adaptive_preview(),
+        }
     }
 }
 
@@ -144,6 +152,7 @@ mod tests {
     fn presets_share_the_build_time_eps_table() {
         for p in [Preset::Default, Preset::Adaptive, Preset::PwmPid, Preset::AdaptivePreview] {
             assert_eq!(p.config().params, Config::default().params, "{p:?}");
+            assert_eq!(p.config(), (Config::PRESETS[p as usize].1)(), "{p:?} is not {}", Config::PRESETS[p as usize].0);
             assert_eq!(Preset::from_u32(p as u32), Some(p));
             assert!(controller(p).is_ok());
         }
