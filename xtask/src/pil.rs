@@ -194,7 +194,7 @@ const FLASH_BUDGET: u64 = 64 * 1024;
 /// Worst-step budgets [instructions] of the f32 build per firmware preset (`clutch_ecu::Preset`
 /// code), tighter than [`STEP_BUDGET`]: what the presets cost now, with a little room, so that a
 /// change that makes the step dearer is noticed and re-budgeted on purpose. The paper's laws
-/// (default preset) and the tuned adaptive controller (measured: 1 260 and 2 930, docs/results.md).
+/// (default preset) and the tuned adaptive controller (measured: 1 260 and 2 925, docs/results.md).
 const PRESET_BUDGETS: &[(u32, &str, f64)] = &[(0, "the paper's laws", 1_300.0), (1, "the adaptive preset", 3_000.0)];
 const RAM_BUDGET: u64 = 8 * 1024;
 
