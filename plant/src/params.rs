@@ -2,7 +2,7 @@
 //! validation.
 
 use std::fmt;
-use clutch_control::params::{Appendix, APPENDIX};
+use clutch_control::Params as Paper;
 
 /// Flow law of the valves.
 #[repr(i32)]
@@ -93,7 +93,8 @@ impl Default for Params {
     /// The paper's appendix values, stroke 25 mm, orifice flow, 1 ms valve dead time, integrator
     /// tolerance 1e-9.
     fn default() -> Self {
-        let Appendix { A, P0, T0, R, M, PS, D, Kl, Ll, Ml, V0, Umax, stroke } = APPENDIX;
+        // The paper's appendix, written once in the controller crate's Params::default.
+        let Paper { A, P0, T0, R, M, PS, D, Kl, Ll, Ml, V0, Umax, stroke, .. } = Paper::default();
         Params {
             A,
             P0,

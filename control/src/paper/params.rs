@@ -79,61 +79,23 @@ pub struct Params<R = f64> {
     pub delta: R,
 }
 
-/// The actuator of the paper's appendix: the physical constants the controller is designed
-/// for ([`Params::default`]) and the plant model's nominal values (`clutch-plant`), written once
-/// for both. Field meanings and units as in [`Params`].
-#[allow(non_snake_case)]
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Appendix {
-    pub A: f64,
-    pub P0: f64,
-    pub T0: f64,
-    pub R: f64,
-    pub M: f64,
-    pub PS: f64,
-    pub D: f64,
-    pub Kl: f64,
-    pub Ll: f64,
-    pub Ml: f64,
-    pub V0: f64,
-    pub Umax: f64,
-    /// Not in the appendix: the stroke of the operating region (section II), 25 mm.
-    pub stroke: f64,
-}
-
-/// See [`Appendix`].
-pub const APPENDIX: Appendix = Appendix {
-    A: 12.3e-3,
-    P0: 1.095e5,
-    T0: 293.0,
-    R: 288.0,
-    M: 10.0,
-    PS: 9.5e5,
-    D: 2000.0,
-    Kl: 4000.0,
-    Ll: 500.0,
-    Ml: 20000.0,
-    V0: 0.148e-3,
-    Umax: 0.003,
-    stroke: 0.025,
-};
-
+/// The paper's appendix: the actuator the controller is designed for, and (`clutch-plant` takes
+/// them from here) the plant model's nominal values, written once for both.
 impl Default for Params<f64> {
     fn default() -> Self {
-        let Appendix { A, P0, T0, R, M, PS, D, Kl, Ll, Ml, V0, Umax, stroke } = APPENDIX;
         Params {
-            A,
-            P0,
-            T0,
-            R,
-            M,
-            PS,
-            D,
-            Kl,
-            Ll,
-            Ml,
-            V0,
-            Umax,
+            A: 12.3e-3,
+            P0: 1.095e5,
+            T0: 293.0,
+            R: 288.0,
+            M: 10.0,
+            PS: 9.5e5,
+            D: 2000.0,
+            Kl: 4000.0,
+            Ll: 500.0,
+            Ml: 20000.0,
+            V0: 0.148e-3,
+            Umax: 0.003,
             k: 144.4,
             b: 10.0,
             alpha1: 400.0,
@@ -142,7 +104,7 @@ impl Default for Params<f64> {
             alpha2: 3.839,
             beta2: 3.839,
             lambda2: 1.0,
-            stroke,
+            stroke: 0.025,
             Ts: 1e-3,
             delta: 300.0,
         }
