@@ -13,8 +13,6 @@
 // forged ones on purpose).
 #![allow(non_snake_case, clippy::not_unsafe_ptr_arg_deref)]
 
-pub mod fmi3;
-
 use model_description::{ModelDescription, Type};
 use std::ffi::{c_char, c_int, c_uint, c_void, CStr, CString};
 use std::path::{Path, PathBuf};
@@ -180,17 +178,19 @@ pub unsafe extern "C" fn record_logger(
     sink.lines.lock().unwrap_or_else(|e| e.into_inner()).push(line);
 }
 
+/// `Api`: the functions listed, of one loaded library, copied out as plain function pointers
+/// (the FMI 2.0 table below, the FMI 3.0 one in [`fmi3`]).
 macro_rules! api {
     ($($name:ident : fn($($arg:ty),*) $(-> $ret:ty)?;)*) => {
-        /// Every fmi2* function of one loaded library, copied out as plain function pointers.
+        /// Every function of the table, of one loaded library.
         pub struct Api {
             pub lib: Option<libloading::Library>,
-            pub path: PathBuf,
+            pub path: std::path::PathBuf,
             $(pub $name: unsafe extern "C" fn($($arg),*) $(-> $ret)?,)*
         }
         impl Api {
             /// Load the library at `path` and resolve every function (an error names the missing one).
-            pub fn load(path: &Path) -> Result<Api, String> {
+            pub fn load(path: &std::path::Path) -> Result<Api, String> {
                 unsafe {
                     let lib = libloading::Library::new(path).map_err(|e| format!("cannot load {}: {e}", path.display()))?;
                     $(
@@ -204,6 +204,8 @@ macro_rules! api {
         }
     };
 }
+
+pub mod fmi3;
 
 type VR = c_uint;
 api! {
