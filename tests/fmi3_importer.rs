@@ -11,7 +11,7 @@
 
 mod common;
 
-use common::{ModelDescription, ACTUATOR, CONTROLLER};
+use common::{ModelDescription, Wiring, ACTUATOR, CONTROLLER};
 use fmi::fmi2::import::Fmi2Import;
 use fmi::fmi2::instance::{CoSimulation as _, Common as _};
 use fmi::fmi3::{CoSimulation as _, Common as _, Fmi3Model, GetSet as _};
@@ -28,26 +28,24 @@ fn reference(t: f64) -> f64 {
     }
 }
 
-/// Value references by name, from the 2.0 description (the same in both versions: test_fmi3.py).
-fn vr(md: &ModelDescription, name: &str) -> u32 {
-    md.vr(name)
-}
-
 fn md2(imp: &Fmi2Import) -> ModelDescription {
     ModelDescription::parse(&std::fs::read_to_string(imp.archive_path().join("modelDescription.xml")).unwrap())
+}
+
+/// The loop's value references, from the 2.0 descriptions (the same in both versions:
+/// test_fmi3.py): the host's wiring and the controller's flow_cmd.
+fn wiring(ci: &Fmi2Import, pi: &Fmi2Import) -> (Wiring, u32) {
+    let (cmd, pmd) = (md2(ci), md2(pi));
+    (Wiring::new(&cmd.shared, &pmd.shared), cmd.vr("flow_cmd"))
 }
 
 /// (plant position_true, controller flow_cmd) per step, as bits.
 type Trace = Vec<(u64, u64)>;
 
-fn loop_fmi2() -> Trace {
-    let ci = fmi::import::from_path::<Fmi2Import>(&common::fmu_path(CONTROLLER)).unwrap();
-    let pi = fmi::import::from_path::<Fmi2Import>(&common::fmu_path(ACTUATOR)).unwrap();
-    let (cmd, pmd) = (md2(&ci), md2(&pi));
+fn loop_fmi2(ci: &Fmi2Import, pi: &Fmi2Import, (w, c_flow): (Wiring, u32)) -> Trace {
     let mut c = ci.instantiate_cs("controller", false, true).unwrap();
     let mut p = pi.instantiate_cs("actuator", false, true).unwrap();
-    let (c_ref, c_pos, c_pres, c_sup, c_exh, c_flow) = (vr(&cmd, "position_ref"), vr(&cmd, "position"), vr(&cmd, "pressure"), vr(&cmd, "valve_supply"), vr(&cmd, "valve_exhaust"), vr(&cmd, "flow_cmd"));
-    let (p_pos, p_pres, p_true, p_sup, p_exh) = (vr(&pmd, "position"), vr(&pmd, "pressure"), vr(&pmd, "position_true"), vr(&pmd, "valve_supply"), vr(&pmd, "valve_exhaust"));
+    let Wiring { c_ref, c_pos, c_pres, c_supply: c_sup, c_exhaust: c_exh, p_pos, p_pres, p_true, p_supply: p_sup, p_exhaust: p_exh, .. } = w;
     c.setup_experiment(None, 0.0, None).unwrap();
     p.setup_experiment(None, 0.0, None).unwrap();
     c.enter_initialization_mode().unwrap();
@@ -72,7 +70,7 @@ fn loop_fmi2() -> Trace {
     trace
 }
 
-fn loop_fmi3() -> Trace {
+fn loop_fmi3((w, c_flow): (Wiring, u32)) -> Trace {
     let dir = tempfile::tempdir().unwrap();
     let ci = common::import3(CONTROLLER, dir.path());
     let pi = common::import3(ACTUATOR, dir.path());
@@ -80,12 +78,9 @@ fn loop_fmi3() -> Trace {
     assert_eq!(ci.model_description().fmi_version, "3.0");
     let token = &ci.model_description().instantiation_token;
     assert!(token.starts_with('{') && token.len() == 38, "{token}");
-    let cmd = md2(&fmi::import::from_path::<Fmi2Import>(&common::fmu_path(CONTROLLER)).unwrap());
-    let pmd = md2(&fmi::import::from_path::<Fmi2Import>(&common::fmu_path(ACTUATOR)).unwrap());
     let mut c = ci.instantiate_cs("controller", false, true, false, false, &[]).unwrap();
     let mut p = pi.instantiate_cs("actuator", false, true, false, false, &[]).unwrap();
-    let (c_ref, c_pos, c_pres, c_sup, c_exh, c_flow) = (vr(&cmd, "position_ref"), vr(&cmd, "position"), vr(&cmd, "pressure"), vr(&cmd, "valve_supply"), vr(&cmd, "valve_exhaust"), vr(&cmd, "flow_cmd"));
-    let (p_pos, p_pres, p_true, p_sup, p_exh) = (vr(&pmd, "position"), vr(&pmd, "pressure"), vr(&pmd, "position_true"), vr(&pmd, "valve_supply"), vr(&pmd, "valve_exhaust"));
+    let Wiring { c_ref, c_pos, c_pres, c_supply: c_sup, c_exhaust: c_exh, p_pos, p_pres, p_true, p_supply: p_sup, p_exhaust: p_exh, .. } = w;
     c.enter_initialization_mode(None, 0.0, None).unwrap();
     p.enter_initialization_mode(None, 0.0, None).unwrap();
     c.exit_initialization_mode().unwrap();
@@ -114,8 +109,11 @@ fn loop_fmi3() -> Trace {
 
 #[test]
 fn closed_loop_through_the_fmi3_importer_equals_fmi2() {
-    let t3 = loop_fmi3();
-    let t2 = loop_fmi2();
+    let ci = fmi::import::from_path::<Fmi2Import>(&common::fmu_path(CONTROLLER)).unwrap();
+    let pi = fmi::import::from_path::<Fmi2Import>(&common::fmu_path(ACTUATOR)).unwrap();
+    let w = wiring(&ci, &pi);
+    let t3 = loop_fmi3(w);
+    let t2 = loop_fmi2(&ci, &pi, w);
     assert_eq!(t3, t2);
     let x_end = f64::from_bits(t3.last().unwrap().0);
     assert!((x_end - 0.016).abs() < 0.2e-3, "the loop reached the set point: {x_end}");
