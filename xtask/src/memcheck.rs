@@ -230,49 +230,56 @@ pub fn memcheck(root: &Path) -> Result<(), String> {
     let mut failures = Vec::new();
     let mut lines = Vec::new();
 
-    // 1. The bad-input harness (the table test only: about a minute under valgrind).
-    let exe = test_executable(root, "bad_inputs")?;
-    let t0 = Instant::now();
-    let mut cmd = Command::new(&exe);
-    cmd.current_dir(root).args(["--exact", "bad_inputs_harness", "--test-threads=1"]);
-    valgrind(&dir, "bad_inputs", cmd, "test result: ok. 1 passed")?;
-    let log = logs(&dir, "bad_inputs")?;
-    loaded_both(&log, "the bad-input harness")?;
-    let r = parse(&log, true);
-    lines.push(judge("bad-input harness (tests/bad_inputs.rs, bad_inputs_harness)", &r, t0.elapsed().as_secs_f64(), &mut failures));
+    // The runs borrow `lines` and `failures` until the summary below.
+    {
+        // One run under valgrind: `cmd` must print `expect`, and both FMU libraries must have been
+        // loaded (else the run checked nothing of ours); `count_all`: see `parse`.
+        let mut check = |key: &str, cmd: Command, expect: &str, what: &str, count_all: bool, label: &str| -> Result<(), String> {
+            let t0 = Instant::now();
+            valgrind(&dir, key, cmd, expect)?;
+            let log = logs(&dir, key)?;
+            loaded_both(&log, what)?;
+            let r = parse(&log, count_all);
+            lines.push(judge(label, &r, t0.elapsed().as_secs_f64(), &mut failures));
+            Ok(())
+        };
+        let test = |name: &str, args: &[&str]| -> Result<Command, String> {
+            let mut cmd = Command::new(test_executable(root, name)?);
+            cmd.current_dir(root).args(args);
+            Ok(cmd)
+        };
 
-    // 2. The FMI 3.0 face misused (the file's tests but its fuzzer, which the plain run covers).
-    let exe = test_executable(root, "fmi3_hostile")?;
-    let t0 = Instant::now();
-    let mut cmd = Command::new(&exe);
-    cmd.current_dir(root).args(["--test-threads=1", "--skip", "fuzz"]);
-    valgrind(&dir, "fmi3_hostile", cmd, "test result: ok. 4 passed")?;
-    let log = logs(&dir, "fmi3_hostile")?;
-    loaded_both(&log, "the FMI 3.0 hostile-host tests")?;
-    let r = parse(&log, true);
-    lines.push(judge("FMI 3.0 hostile host (tests/fmi3_hostile.rs)", &r, t0.elapsed().as_secs_f64(), &mut failures));
+        // 1. The bad-input harness (the table test only: about a minute under valgrind).
+        let cmd = test("bad_inputs", &["--exact", "bad_inputs_harness", "--test-threads=1"])?;
+        check("bad_inputs", cmd, "test result: ok. 1 passed", "the bad-input harness", true, "bad-input harness (tests/bad_inputs.rs, bad_inputs_harness)")?;
 
-    // 3. The Model Exchange entry points misused (FMI 2.0 face).
-    let exe = test_executable(root, "model_exchange_hostile")?;
-    let t0 = Instant::now();
-    let mut cmd = Command::new(&exe);
-    cmd.current_dir(root).args(["--test-threads=1"]);
-    valgrind(&dir, "model_exchange_hostile", cmd, "test result: ok. 3 passed")?;
-    let log = logs(&dir, "model_exchange_hostile")?;
-    loaded_both(&log, "the Model Exchange hostile-host tests")?;
-    let r = parse(&log, true);
-    lines.push(judge("Model Exchange hostile host (tests/model_exchange_hostile.rs)", &r, t0.elapsed().as_secs_f64(), &mut failures));
+        // 2. The FMI 3.0 face misused (the file's tests but its fuzzer, which the plain run covers).
+        let cmd = test("fmi3_hostile", &["--test-threads=1", "--skip", "fuzz"])?;
+        check("fmi3_hostile", cmd, "test result: ok. 4 passed", "the FMI 3.0 hostile-host tests", true, "FMI 3.0 hostile host (tests/fmi3_hostile.rs)")?;
 
-    // 4. An fmpy co-simulation of the closed loop, and the plant as Model Exchange under CVode.
-    let py = super::python()?;
-    let t0 = Instant::now();
-    let mut cmd = Command::new(&py);
-    cmd.current_dir(root).args(["-m", "clutchsim.master", "--t-end", "0.3", "--model-exchange", "0.1"]).env("PYTHONMALLOC", "malloc");
-    valgrind(&dir, "python", cmd, "model exchange ok: 101 samples")?;
-    let log = logs(&dir, "python")?;
-    loaded_both(&log, "the fmpy co-simulation")?;
-    let r = parse(&log, false);
-    lines.push(judge("fmpy co-simulation (clutchsim.master, 0.3 s) and Model Exchange (0.1 s)", &r, t0.elapsed().as_secs_f64(), &mut failures));
+        // 3. The Model Exchange entry points misused (FMI 2.0 face).
+        let cmd = test("model_exchange_hostile", &["--test-threads=1"])?;
+        check(
+            "model_exchange_hostile",
+            cmd,
+            "test result: ok. 3 passed",
+            "the Model Exchange hostile-host tests",
+            true,
+            "Model Exchange hostile host (tests/model_exchange_hostile.rs)",
+        )?;
+
+        // 4. An fmpy co-simulation of the closed loop, and the plant as Model Exchange under CVode.
+        let mut cmd = Command::new(super::python()?);
+        cmd.current_dir(root).args(["-m", "clutchsim.master", "--t-end", "0.3", "--model-exchange", "0.1"]).env("PYTHONMALLOC", "malloc");
+        check(
+            "python",
+            cmd,
+            "model exchange ok: 101 samples",
+            "the fmpy co-simulation",
+            false,
+            "fmpy co-simulation (clutchsim.master, 0.3 s) and Model Exchange (0.1 s)",
+        )?;
+    }
 
     println!("memcheck summary:\n  {}", lines.join("\n  "));
     if failures.is_empty() {
