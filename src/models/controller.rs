@@ -374,8 +374,8 @@ impl Model for Controller {
         }
         let ctrl = self.ctrl.as_mut().ok_or("the controller was not initialised")?;
         // The master sets the measurements once per communication step, so a step over several
-        // samples feeds every sample but the first stale values (10 ms steps hold the inputs for
-        // 10 samples, and the loop no longer settles). Legal FMI, so OK, but said once.
+        // samples feeds every sample but the first stale values, and the control gets coarser
+        // (docs/results.md, communication step). Legal FMI, so OK, but said once.
         if due > 1.0 && !self.told_held_inputs {
             self.told_held_inputs = true;
             log.event(|| {
