@@ -26,9 +26,6 @@ const PLANT_REALS: &[&str] = &["position", "velocity", "pressure", "x3", "mass_f
 const CONTROLLER_REALS: &[&str] = &["flow_cmd", "V1", "V2", "velocity_est", "x3_est", "eps"];
 const CONTROLLER_INTS: &[&str] = &["mode", "switch_count", "fault_code"];
 const CONTROLLER_BOOLS: &[&str] = &["valve_supply", "valve_exhaust", "fault"];
-/// The paper's appendix clutch load (eq. 17), scaled by 1 + load error in the plant only.
-const NOMINAL_LOAD: &[(&str, f64)] = &[("Kl", 4000.0), ("Ll", 500.0), ("Ml", 20000.0)];
-
 type Res<T = ()> = Result<T, String>;
 
 struct Options {
@@ -71,9 +68,11 @@ fn run(o: &Options) -> Res {
     let (ctrl_reals, ctrl_ints, ctrl_bools) =
         (vrs(&ctrl_fmu, CONTROLLER_REALS), vrs(&ctrl_fmu, CONTROLLER_INTS), vrs(&ctrl_fmu, CONTROLLER_BOOLS));
     let mut pair = Pair::instantiate(&ctrl_fmu, &act_fmu, "cosim-host");
-    // The plant's load scaled by 1 + e (the controller keeps the nominal model).
+    // The plant's load, the paper's appendix clutch load (eq. 17), scaled by 1 + e (the
+    // controller keeps the nominal model).
     if o.load_error != 0.0 {
-        for &(k, v) in NOMINAL_LOAD {
+        let nominal = clutch_plant::Params::default();
+        for (k, v) in [("Kl", nominal.Kl), ("Ll", nominal.Ll), ("Ml", nominal.Ml)] {
             pair.plant.must(k, pair.plant.set_real(&[act_fmu.vr(k)], &[v * (1.0 + o.load_error)]));
         }
     }
