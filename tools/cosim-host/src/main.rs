@@ -104,10 +104,11 @@ fn run(o: &Options) -> Res {
     }
     // The last row repeats the previous command, as clutchsim.master does.
     println!("{n:5}{} |{last}", hex(pair.plant.reals(&plant_out)));
+    // The instances log every call (the host's instances have logging on); what is worth a
+    // reader's attention is what did not return OK.
     for inst in [&pair.ctrl, &pair.plant] {
-        let log = inst.sink.texts();
-        if !log.is_empty() {
-            eprintln!("{}:\n{log}", inst.name);
+        for l in inst.sink.all().iter().filter(|l| l.status != cosim_host::OK) {
+            eprintln!("[{}] {} ({}): {}", l.instance, cosim_host::status_name(l.status), l.category, l.text);
         }
     }
     Ok(())
