@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import master, metrics, scenarios
+from . import figures, master, metrics, scenarios
 from .plots import MODE_NAMES, run_figure
 
 
@@ -49,10 +49,13 @@ def main(argv=None):
              f"load error {args.load_error:+.0%}, step {args.step * 1e3:g} ms")
     run_figure(res, title, png)
 
+    rows = metrics.segment_figures(res)
     print(title)
-    print(metrics.format_figures(metrics.segment_figures(res)))
+    print(metrics.format_figures(rows))
     problems = metrics.invariant_violations(res)
     n_switch = int(res["switch_count"][-1])
+    figures.record("clutch_sequence", title=title, step=args.step, segments=rows, switches=n_switch,
+                   t_end=float(res.t[-1]), problems=problems)
     print(f"valve switches in total: {n_switch} ({n_switch / res.t[-1]:.0f}/s); "
           f"time in modes: " + ", ".join(f"{MODE_NAMES[m]} {np.mean(res['mode'] == m):.0%}" for m in range(4)))
     print("physical checks: " + ("ok (valves never both open, no fault, inside the stroke, pressure bounds)"

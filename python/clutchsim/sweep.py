@@ -41,7 +41,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import master, metrics, scenarios
+from . import figures, master, metrics, scenarios
 from .plots import sweep_figure as figure
 
 PARAMS = ["Kl", "Ll", "Ml", "PS", "valve_delay", "law", "deactivation", "adaptive"]
@@ -363,6 +363,8 @@ def main(argv=None) -> int:
         print(f"{len(rows)} runs: 1 worker {wall1:.2f} s, 2 workers {wall2:.2f} s (cluster start "
               f"{start1:.1f} s / {start2:.1f} s not included): speed-up {wall1 / wall2:.2f}x on "
               f"{os.cpu_count()} cores; tables equal: {same}")
+        figures.record("sweep_speedup", runs=len(rows), one_worker=wall1, two_workers=wall2,
+                       cores=os.cpu_count(), tables_equal=bool(same))
         df = df2
     else:
         df, start, wall = timed_campaign(rows, a.workers, a.scheduler, a.t_end, a.step)

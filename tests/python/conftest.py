@@ -6,6 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from clutchsim import figures as figure_records
 from clutchsim import master
 
 _FIGURES: list[tuple[str, str]] = []
@@ -20,10 +21,12 @@ def pytest_sessionstart(session):
 
 @pytest.fixture
 def figures(request):
-    """figures(text): record a measured figure under the current test's name."""
+    """figures(text, **values): a measured figure under the current test's name, printed at the end;
+    the values (and the text) also go to the report's records (clutchsim.figures)."""
 
-    def add(text: str):
+    def add(text: str, **values):
         _FIGURES.append((request.node.name, text))
+        figure_records.record("pytest", test=request.node.name, text=text, **values)
 
     return add
 

@@ -46,23 +46,27 @@ def _summary(rows_by_case):
             max(r["err"] for r in rows), max(r["sw"] for r in rows), fixed, held)
 
 
+# Regression guard at the measured level (how each mechanism of the adaptive controller was measured:
+# docs/experiments/adaptive-mechanisms.md).
+ON_TARGET_GUARD = 146
+
+
 def test_adaptive_beats_the_paper_under_load_error(spread, figures):
     ok_a, n, mean_a, worst_a, sw_a, fix_a, held_a = _summary([a for a, _ in spread.values()])
     ok_p, _, mean_p, worst_p, sw_p, fix_p, _ = _summary([p for _, p in spread.values()])
     figures(f"adaptive: {ok_a}/{n} holds < 0.2 mm and < 5 switches/s while holding ({fix_a}/{n} with the fixed "
             f"0.2 s window, {held_a}/{n} from the hold's second sample); steady error mean {mean_a * 1e3:.3f} mm, "
-            f"worst {worst_a * 1e3:.3f} mm; worst switch rate while holding {sw_a:.0f}/s")
+            f"worst {worst_a * 1e3:.3f} mm; worst switch rate while holding {sw_a:.0f}/s",
+            controller="adaptive", on_target=ok_a, holds=n, mean=mean_a, worst=worst_a, guard=ON_TARGET_GUARD)
     figures(f"paper's combined law: {ok_p}/{n} ({fix_p}/{n}); mean {mean_p * 1e3:.3f} mm, worst {worst_p * 1e3:.3f} mm, "
-            f"worst {sw_p:.0f}/s")
+            f"worst {sw_p:.0f}/s", controller="paper", on_target=ok_p, holds=n, mean=mean_p, worst=worst_p)
     for i, (t0, t1, sp) in enumerate(HOLDS):
         hits = sum(on_target(a[i]) for a, _ in spread.values())
         figures(f"  {sp * 1e3:.0f} mm hold: adaptive on target in {hits}/{len(spread)} cases")
     # An order of magnitude in steady error, and several times as many holds on target.
     assert mean_a < 0.1 * mean_p, (mean_a, mean_p)
     assert ok_a >= 2.5 * max(ok_p, 1), (ok_a, ok_p)
-    # Regression guard at the measured level (146/148; how each mechanism of the adaptive
-    # controller was measured: docs/experiments/adaptive-mechanisms.md).
-    assert ok_a >= 146, ok_a
+    assert ok_a >= ON_TARGET_GUARD, ok_a
     # The steady-state half of the target holds everywhere: every hold of every case within
     # 0.2 mm (measured worst 0.148 mm; the paper's laws: up to 9 mm).
     assert worst_a < metrics.TOL, worst_a
@@ -73,7 +77,8 @@ def test_nominal_load_no_loss(spread, figures):
     a, p = spread[(1.0, 1.0, 1.0)]
     for ra, rp in zip(a, p):
         figures(f"{ra['to'] * 1e3:.0f} mm: settle adaptive {ra['settle']}, combined {rp['settle']}; "
-                f"error {ra['err'] * 1e3:.3f} / {rp['err'] * 1e3:.3f} mm")
+                f"error {ra['err'] * 1e3:.3f} / {rp['err'] * 1e3:.3f} mm",
+                to=ra["to"], adaptive=ra["settle"], combined=rp["settle"])
         assert ra["settle"] is not None and rp["settle"] is not None
         assert ra["settle"] <= 1.05 * rp["settle"] + 2e-3, (ra, rp)
         assert ra["err"] < metrics.TOL
@@ -98,7 +103,8 @@ def test_full_target_with_reference_preview(spread, spread_preview, figures):
     ok, n, mean, worst, sw, fixed, _ = _summary(list(spread_preview.values()))
     figures(f"adaptive with a 30 ms reference preview: {ok}/{n} holds < 0.2 mm and < 5 switches/s while holding "
             f"({fixed}/{n} with the fixed 0.2 s window); steady error mean {mean * 1e3:.3f} mm, worst "
-            f"{worst * 1e3:.3f} mm; worst switch rate while holding {sw:.0f}/s")
+            f"{worst * 1e3:.3f} mm; worst switch rate while holding {sw:.0f}/s",
+            controller="adaptive_preview", on_target=ok, holds=n, worst=worst)
     misses = [f"{sc} {r['to'] * 1e3:.0f} mm: {r['err'] * 1e3:.3f} mm {r['sw']:.0f}/s while holding"
               for sc, rows in spread_preview.items() for r in rows if not on_target(r)]
     assert not misses, f"{len(misses)} holds miss:\n" + "\n".join(misses)

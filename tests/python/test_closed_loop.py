@@ -68,7 +68,8 @@ def test_3mm_step_ideal(x_from, x_to, law, deact, figures):
     plant_time = actuator.plant_valve_open_time(x0, x1, 0)
     limit = 0.1 if plant_time <= 0.1 / SPEED_MARGIN else SPEED_MARGIN * max(plant_time, metrics.ideal_bound(x0, x1))
     figures(f"settle {'never' if settle is None else f'{settle * 1e3:.0f} ms'} (limit {limit * 1e3:.0f} ms; "
-            f"plant valve-open {plant_time * 1e3:.0f} ms, ideal bound {metrics.ideal_bound(x0, x1) * 1e3:.0f} ms)")
+            f"plant valve-open {plant_time * 1e3:.0f} ms, ideal bound {metrics.ideal_bound(x0, x1) * 1e3:.0f} ms)",
+            settle=settle, limit=limit, plant_time=plant_time, margin=SPEED_MARGIN, guarded=law in FAST_LAWS)
     if law in FAST_LAWS:
         assert settle is not None and settle <= limit
 
@@ -90,7 +91,8 @@ def test_full_stroke(x_from, x_to, law, deact, flow_model, figures):
     settle = metrics.settling_time(res, 0.05, res.t[-1], x1)
     bound = _bound(x0, x1, flow_model)
     figures(f"settle {'never' if settle is None else f'{settle * 1e3:.0f} ms ({settle / bound:.2f}x)'}, "
-            f"bound {bound * 1e3:.0f} ms")
+            f"bound {bound * 1e3:.0f} ms", flow_model=flow_model, settle=settle, bound=bound,
+            margin=MOVE_MARGIN[flow_model], guarded=law in FAST_LAWS)
     if law in FAST_LAWS:
         assert settle is not None and settle <= MOVE_MARGIN[flow_model] * bound, f"{settle / bound:.3f}x"
 
@@ -158,7 +160,8 @@ def test_start_states(x_from, x_to, flow_model, figures):
 @pytest.mark.parametrize("deact", [0, 1, 2, 3], ids=DEACT_IDS.get)
 def test_clutch_sequence(law, deact, flow_model, figures):
     res = master.cosimulate(controller={"law": law, "deactivation": deact}, plant={"flow_model": flow_model})
-    figures(_assert_sequence(res, law, deact, MOVE_MARGIN[flow_model]))
+    figures(_assert_sequence(res, law, deact, MOVE_MARGIN[flow_model]), law=law, deact=deact, flow_model=flow_model,
+            margin=MOVE_MARGIN[flow_model], guarded=law in FAST_LAWS, segments=metrics.segment_figures(res))
 
 
 def _assert_sequence(res, law, deact, margin=SPEED_MARGIN):
@@ -283,4 +286,5 @@ def test_half_step_bit_identical(name, figures):
 def test_load_model_error(load_error, law, deact, figures):
     res = master.cosimulate(controller={"law": law, "deactivation": deact}, plant=scenarios.scaled_load(load_error))
     _assert_physical(res)  # includes: valves never both open, no fault, inside the stroke, P0..PS
-    figures(metrics.compact_figures(metrics.segment_figures(res)))
+    rows = metrics.segment_figures(res)
+    figures(metrics.compact_figures(rows), load_error=load_error, law=law, segments=rows)

@@ -13,6 +13,7 @@
 //!   reference, controller doStep, fmi2GetReal with one variable against none), as ratios.
 
 mod export;
+mod figures;
 mod memcheck;
 mod pil;
 mod ssp;
@@ -57,6 +58,16 @@ enum Cmd {
     Pil,
     /// Run the bad-input harness and an fmpy co-simulation under valgrind memcheck
     Memcheck,
+    /// Package with the win64 DLLs, then run the closed loop under wine against linux64, to the last bit
+    Win64,
+    /// Measure again and write docs/results.md: the commands of the named sections (all without a
+    /// name), then the page from what they recorded (`python -m clutchsim.report`)
+    Report {
+        /// Sections to measure (sequence, fmpy, pil, ...; see python/clutchsim/report/sections.py), or
+        /// --render (the page from docs/results/*.json as they are) or --check (is the page that?)
+        #[arg(trailing_var_arg = true, allow_hyphen_values = true)]
+        args: Vec<String>,
+    },
     /// Package, then run a Monte Carlo or grid campaign of co-simulations on Dask (`python -m clutchsim.sweep`)
     Sweep {
         /// Arguments for `python -m clutchsim.sweep` (e.g. --runs 64 --workers 2 --scheduler tcp://host:8786)
@@ -298,6 +309,19 @@ fn sweep(args: &[String]) -> Res {
     run(Command::new(python()?).current_dir(root()).args(["-m", "clutchsim.sweep"]).args(args))
 }
 
+fn report(args: &[String]) -> Res {
+    if !args.iter().any(|a| a == "--render" || a == "--check") {
+        package(true, true)?;
+    }
+    run(Command::new(python()?).current_dir(root()).args(["-m", "clutchsim.report"]).args(args))
+}
+
+fn win64_under_wine() -> Res {
+    package(true, true)?;
+    println!("{}", win64::compare_under_wine(&root(), &target_dir())?);
+    Ok(())
+}
+
 fn demo(args: &[String]) -> Res {
     package(true, true)?;
     let py = python()?;
@@ -350,6 +374,8 @@ fn main() {
         Cmd::Pil => pil::pil(&root(), true),
         Cmd::Memcheck => package(true, true).and_then(|()| memcheck::memcheck(&root())),
         Cmd::Sweep { args } => sweep(&args),
+        Cmd::Win64 => win64_under_wine(),
+        Cmd::Report { args } => report(&args),
     };
     if let Err(e) = result {
         eprintln!("error: {e}");

@@ -231,6 +231,17 @@ pub fn pil(root: &Path, package_first: bool) -> Result<(), String> {
             f.mean, f.max, f.boot, size(f.flash), size(f.ram)
         );
     }
+    for (name, f) in &figures {
+        super::figures::record(
+            "pil_build",
+            serde_json::json!({"build": name, "mean": f.mean, "max": f.max, "boot": f.boot, "flash": f.flash, "ram": f.ram}),
+        )?;
+    }
+    let presets: Vec<_> = PRESET_BUDGETS.iter().map(|(_, what, budget)| serde_json::json!({"what": what, "budget": budget})).collect();
+    super::figures::record(
+        "pil_budgets",
+        serde_json::json!({"step": STEP_BUDGET, "flash": FLASH_BUDGET, "ram": RAM_BUDGET, "presets": presets}),
+    )?;
     if let [(_, a), (_, b)] = figures.as_slice() {
         println!("  f64/f32 ratio: mean {:.1}x, max {:.1}x", b.mean / a.mean, b.max / a.max);
     }
@@ -370,6 +381,12 @@ fn pil_build(root: &Path, b: &Build, failures: &mut Vec<String>) -> Result<Figur
                     failures.push(format!("{} build, trace {k}: worst step of {what} {worst:.0} instructions, budget {budget:.0}", b.name));
                 }
             }
+            let preset_name = clutch_control::Config::PRESETS.get(preset as usize).map_or("?", |p| p.0);
+            super::figures::record(
+                "pil_trace",
+                serde_json::json!({"build": b.name, "trace": k, "case": case.trim(), "preset": preset_name,
+                                   "samples": trace.len(), "mean": mean * instr_per_tick, "max": worst, "identical": first.is_none()}),
+            )?;
             println!(
                 "  step on the target: mean {:.0} / min {:.0} / max {:.0} instructions; overruns {}; ECU fault history 0x{:02x}",
                 mean * instr_per_tick,

@@ -322,6 +322,7 @@ pub fn compare_under_wine(root: &Path, target_dir: &Path) -> Res<String> {
     };
     let _ = std::fs::remove_dir_all(&scratch.dir);
     let mut dirs = vec![];
+    let mut dll_imports = serde_json::Map::new();
     for id in PAIR {
         let fmu = target_dir.join("fmu").join(format!("{id}.fmu"));
         let dir = scratch.dir.join(id);
@@ -331,6 +332,7 @@ pub fn compare_under_wine(root: &Path, target_dir: &Path) -> Res<String> {
                 return Err(format!("{} has no {bin} (package with the win64 binaries first)", fmu.display()));
             }
         }
+        dll_imports.insert(id.to_string(), imports(&dir.join(format!("binaries/win64/{id}.dll")))?.into());
         dirs.push(dir);
     }
 
@@ -413,6 +415,10 @@ pub fn compare_under_wine(root: &Path, target_dir: &Path) -> Res<String> {
         lines += a.lines().count() - 1;
     }
     drop(scratch);
+    crate::figures::record(
+        "win64",
+        serde_json::json!({"wine": version, "load_errors": LOAD_ERRORS, "trace_lines": lines, "identical": true, "imports": dll_imports}),
+    )?;
     Ok(format!(
         "win64 binaries under {version} identical to linux64: {} runs (load error {}), {lines} trace lines, every Real to the last bit, the valve decisions equal{shim}; prefix {prefix_secs:.1} s, Wine runs {wine_secs:.1} s, {:.1} s in all",
         LOAD_ERRORS.len(),

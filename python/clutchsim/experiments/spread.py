@@ -12,6 +12,7 @@ import os
 import sys
 from concurrent.futures import ThreadPoolExecutor
 
+from .. import figures
 from . import rust_spread
 
 
@@ -42,6 +43,8 @@ def main(argv=None) -> int:
                         worst = (h["ss_err"], (seed, case["scale"], i))
     print(f"SPREAD {ok}/{n} (while holding: {held}/{n}) worst {worst[0] * 1e3:.3f} mm at {worst[1]}; "
           f"misses per hold {miss} (err {err_miss}, sw-only {sw_miss})")
+    figures.record("rust_spread", seeds=seeds, set=os.environ.get("SET", ""), on_target=ok, holds=n,
+                   while_holding=held, worst=worst[0], misses=miss)
     return 0
 
 

@@ -15,7 +15,7 @@ import sys
 
 from tqdm import tqdm
 
-from .. import scenarios
+from .. import figures, scenarios
 from .adaptive_spread import CASES, HOLDS, holds, on_target, run_case
 
 
@@ -44,6 +44,8 @@ def main(argv=None) -> int:
         n_total += n
     print(f"TOTAL {total}/{n_total} on target ({total_held}/{n_total} from the hold's second sample); "
           f"misses per hold: {misses}")
+    figures.record("fmpy_spread", seeds=seeds, preview=preview, on_target=total, holds=n_total,
+                   from_second_sample=total_held, misses=misses)
     return 0
 
 

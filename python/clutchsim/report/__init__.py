@@ -1,0 +1,98 @@
+"""docs/results.md from the runs that measure it: `cargo xtask report [SECTION ...]`.
+
+Each section of the page names the commands that measure it (`SECTIONS` in `sections.py`). The report
+runs them with `CLUTCH_FIGURES` set (`clutchsim.figures`), keeps what they recorded, and for the Rust
+programs that print a table, what they printed, in docs/results/<section>.json with the commit and
+date of the run, and renders the page from those files. So every figure on the page comes from the
+run that wrote it, and the page shows that run's command.
+
+- `python -m clutchsim.report SECTION ...`: measure these sections again (all without a name), then
+  render;
+- `python -m clutchsim.report --render`: render from the data as it is;
+- `python -m clutchsim.report --check`: fail if docs/results.md is not what the data renders to (a test
+  of the fmpy suite runs this: the page cannot be edited by hand).
+"""
+
+from __future__ import annotations
+
+import datetime
+import json
+import os
+import shlex
+import subprocess
+import sys
+import tempfile
+import time
+
+from .. import figures
+from ..scenarios import ROOT
+from .sections import SECTIONS, render_page
+
+DATA_DIR = ROOT / "docs" / "results"
+PAGE = ROOT / "docs" / "results.md"
+
+
+def _git(*args) -> str:
+    return subprocess.run(["git", *args], cwd=ROOT, capture_output=True, text=True, check=True).stdout.strip()
+
+
+def _command_argv(run) -> list[str]:
+    """The run's command as shown on the page, made runnable: `.venv/bin/python` is this interpreter."""
+    argv = shlex.split(run.command)
+    return [sys.executable if a == ".venv/bin/python" else a for a in argv]
+
+
+def measure(name: str) -> dict:
+    """Run the section's commands; their records (and printed tables) with the commit they ran on."""
+    section = SECTIONS[name]
+    runs = []
+    for run in section.runs:
+        print(f"== report {name}: {run.env_prefix()}{run.command}", flush=True)
+        with tempfile.TemporaryDirectory() as tmp:
+            path = os.path.join(tmp, "figures.jsonl")
+            env = {**os.environ, **run.env, figures.ENV: path}
+            t0 = time.monotonic()
+            proc = subprocess.Popen(_command_argv(run), cwd=ROOT, env=env, stdout=subprocess.PIPE, text=True)
+            out = []
+            for line in proc.stdout:  # shown as it comes: long runs say what they do
+                print("  | " + line, end="", flush=True)
+                out.append(line)
+            if proc.wait() != 0:
+                raise SystemExit(f"report {name}: `{run.env_prefix()}{run.command}` failed with {proc.returncode}")
+            seconds = time.monotonic() - t0
+            records = figures.read(path) if os.path.exists(path) else []
+        if not records and not run.printed:
+            raise SystemExit(f"report {name}: `{run.command}` recorded no figure")
+        runs.append({"command": run.env_prefix() + run.command, "seconds": round(seconds, 1), "records": records,
+                     **({"printed": run.printed("".join(out))} if run.printed else {})})
+    return {"section": name, "commit": _git("rev-parse", "--short=10", "HEAD"),
+            "uncommitted_changes": bool(_git("status", "--porcelain", "--untracked-files=no")),
+            "date": datetime.date.today().isoformat(), "cores": os.cpu_count(), "runs": runs}
+
+
+def load() -> dict[str, dict]:
+    missing = [n for n in SECTIONS if not (DATA_DIR / f"{n}.json").exists()]
+    if missing:
+        raise SystemExit(f"no data for {', '.join(missing)}: run `cargo xtask report {' '.join(missing)}`")
+    return {n: json.loads((DATA_DIR / f"{n}.json").read_text()) for n in SECTIONS}
+
+
+def main(argv=None) -> int:
+    args = sys.argv[1:] if argv is None else argv
+    if "--check" in args:
+        if PAGE.read_text() != render_page(load()):
+            print(f"{PAGE} is not what docs/results/*.json render to: run `cargo xtask report --render` "
+                  "(or measure again), never edit it by hand", file=sys.stderr)
+            return 1
+        return 0
+    if "--render" not in args:
+        unknown = [a for a in args if a not in SECTIONS]
+        if unknown:
+            raise SystemExit(f"unknown section {unknown}; the sections: {', '.join(SECTIONS)}")
+        DATA_DIR.mkdir(parents=True, exist_ok=True)
+        for name in args or list(SECTIONS):
+            data = measure(name)
+            (DATA_DIR / f"{name}.json").write_text(json.dumps(data, indent=1) + "\n")
+    PAGE.write_text(render_page(load()))
+    print(f"wrote {PAGE}")
+    return 0
