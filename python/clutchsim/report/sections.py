@@ -163,7 +163,7 @@ def render_fmpy(data: dict) -> str:
     off = [s for s in holds if s["steady_error"] >= TOL]
     chatter = [s for s in off if s["switch_rate"] > 5]
     loads = sorted({abs(r["load_error"]) for r in load})
-    return f"""pytest prints every figure at the end.
+    return f"""The two test files of the suite that measure the controllers in closed loop (all of it runs in `cargo xtask test`); pytest prints every figure at the end.
 
 - **3 mm steps**, ideal valves, the laws that move across the stroke: they settle in
   {span([r['settle'] for r in fast], ms)} (the paper's 0.1 s requirement). Where the plant itself needs more
@@ -368,7 +368,7 @@ SECTIONS: dict[str, Section] = {
         Run("cargo xtask demo"),
         Run(f"{PY} -m clutchsim.demo --step 0.01 --out results/step-10ms"),
     ], render_sequence),
-    "fmpy": Section("The fmpy suite", [Run(f"{PY} -m pytest -q tests/python")], render_fmpy),
+    "fmpy": Section("The fmpy suite", [Run(f"{PY} -m pytest -q tests/python/test_closed_loop.py tests/python/test_adaptive.py")], render_fmpy),
     "fmpy_spread": Section("The adaptive controller over sensor-noise seeds", [
         Run(f"{PY} -m clutchsim.experiments.spread_fmpy --preview 11 12 13 14 15 16"),
         Run(f"{PY} -m clutchsim.experiments.spread_fmpy 11 12 13 14 15 16"),
