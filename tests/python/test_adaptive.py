@@ -62,7 +62,8 @@ def test_adaptive_beats_the_paper_under_load_error(spread, figures):
             f"worst {sw_p:.0f}/s", controller="paper", on_target=ok_p, holds=n, mean=mean_p, worst=worst_p)
     for i, (t0, t1, sp) in enumerate(HOLDS):
         hits = sum(on_target(a[i]) for a, _ in spread.values())
-        figures(f"  {sp * 1e3:.0f} mm hold: adaptive on target in {hits}/{len(spread)} cases")
+        figures(f"  {sp * 1e3:.0f} mm hold: adaptive on target in {hits}/{len(spread)} cases", hold=sp, hits=hits,
+                cases=len(spread))
     # An order of magnitude in steady error, and several times as many holds on target.
     assert mean_a < 0.1 * mean_p, (mean_a, mean_p)
     assert ok_a >= 2.5 * max(ok_p, 1), (ok_a, ok_p)
@@ -104,7 +105,7 @@ def test_full_target_with_reference_preview(spread, spread_preview, figures):
     figures(f"adaptive with a 30 ms reference preview: {ok}/{n} holds < 0.2 mm and < 5 switches/s while holding "
             f"({fixed}/{n} with the fixed 0.2 s window); steady error mean {mean * 1e3:.3f} mm, worst "
             f"{worst * 1e3:.3f} mm; worst switch rate while holding {sw:.0f}/s",
-            controller="adaptive_preview", on_target=ok, holds=n, worst=worst)
+            controller="adaptive_preview", on_target=ok, holds=n, mean=mean, worst=worst)
     misses = [f"{sc} {r['to'] * 1e3:.0f} mm: {r['err'] * 1e3:.3f} mm {r['sw']:.0f}/s while holding"
               for sc, rows in spread_preview.items() for r in rows if not on_target(r)]
     assert not misses, f"{len(misses)} holds miss:\n" + "\n".join(misses)

@@ -1,7 +1,8 @@
 """The documentation tells the truth about the FMUs' interfaces.
 
 - docs/interfaces.md is what scripts/interface-tables.py writes from modelDescription/*.xml now;
-- docs/results.md is what `cargo xtask report` renders from the recorded runs in docs/results/;
+- docs/results.md and the README's results table are what `cargo xtask report` renders from the recorded
+  runs in docs/results/;
 - every variable or parameter name quoted in README.md, docs/**/*.md and the XML descriptions exists: as a
   variable of one of the two FMUs, or (in the Markdown only) as a function, test or keyword argument of the
   code, or it is one of the few known non-variables below.
@@ -79,11 +80,12 @@ def test_interfaces_md_is_current():
 
 
 def test_results_md_is_what_its_data_renders_to():
-    """docs/results.md is written by `cargo xtask report` from docs/results/*.json, never by hand."""
+    """docs/results.md and the README's results table are written by `cargo xtask report` from
+    docs/results/*.json, never by hand."""
     from clutchsim import report
 
-    assert report.PAGE.read_text() == report.sections.render_page(report.load()), (
-        "docs/results.md is not what docs/results/*.json render to: `cargo xtask report --render` (or measure again)")
+    assert not report.stale(report.load()), (
+        "not what docs/results/*.json render to: `cargo xtask report --render` (or measure again)")
 
 
 def test_known_non_variables_are_not_variables_and_fmpy_names_exist():

@@ -9,8 +9,8 @@ run that wrote it, and the page shows that run's command.
 - `python -m clutchsim.report SECTION ...`: measure these sections again (all without a name), then
   render;
 - `python -m clutchsim.report --render`: render from the data as it is;
-- `python -m clutchsim.report --check`: fail if docs/results.md is not what the data renders to (a test
-  of the fmpy suite runs this: the page cannot be edited by hand).
+- `python -m clutchsim.report --check`: fail if docs/results.md or the README's results table is not what
+  the data renders to (tests/python/test_docs.py checks the same: neither can be edited by hand).
 """
 
 from __future__ import annotations
@@ -19,6 +19,7 @@ import datetime
 import json
 import os
 import shlex
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -26,10 +27,14 @@ import time
 
 from .. import figures
 from ..scenarios import ROOT
-from .sections import SECTIONS, render_page
+from .sections import SECTIONS, readme_table, render_page
 
 DATA_DIR = ROOT / "docs" / "results"
 PAGE = ROOT / "docs" / "results.md"
+README = ROOT / "README.md"
+# The README's results table sits between these lines.
+TABLE_START = "<!-- results table: written by `cargo xtask report` from docs/results/fmpy.json -->"
+TABLE_END = "<!-- end of the results table -->"
 
 
 def _git(*args) -> str:
@@ -60,6 +65,8 @@ def measure(name: str) -> dict:
             if proc.wait() != 0:
                 raise SystemExit(f"report {name}: `{run.env_prefix()}{run.command}` failed with {proc.returncode}")
             seconds = time.monotonic() - t0
+            for written, kept in run.keep.items():
+                shutil.copyfile(ROOT / written, ROOT / kept)
             records = figures.read(path) if os.path.exists(path) else []
         if not records and not run.printed:
             raise SystemExit(f"report {name}: `{run.command}` recorded no figure")
@@ -77,12 +84,29 @@ def load() -> dict[str, dict]:
     return {n: json.loads((DATA_DIR / f"{n}.json").read_text()) for n in SECTIONS}
 
 
+def with_readme_table(readme: str, data: dict[str, dict]) -> str:
+    head, rest = readme.split(TABLE_START + "\n", 1)
+    _, tail = rest.split(TABLE_END, 1)
+    return f"{head}{TABLE_START}\n{readme_table(data)}\n{TABLE_END}{tail}"
+
+
+def stale(data: dict[str, dict]) -> list[str]:
+    """The generated texts that are not what the data renders to."""
+    out = []
+    if PAGE.read_text() != render_page(data):
+        out.append(str(PAGE.relative_to(ROOT)))
+    if README.read_text() != with_readme_table(README.read_text(), data):
+        out.append("the results table in README.md")
+    return out
+
+
 def main(argv=None) -> int:
     args = sys.argv[1:] if argv is None else argv
     if "--check" in args:
-        if PAGE.read_text() != render_page(load()):
-            print(f"{PAGE} is not what docs/results/*.json render to: run `cargo xtask report --render` "
-                  "(or measure again), never edit it by hand", file=sys.stderr)
+        bad = stale(load())
+        if bad:
+            print(f"{' and '.join(bad)}: not what docs/results/*.json render to: run `cargo xtask report --render` "
+                  "(or measure again), never edit by hand", file=sys.stderr)
             return 1
         return 0
     if "--render" not in args:
@@ -93,6 +117,8 @@ def main(argv=None) -> int:
         for name in args or list(SECTIONS):
             data = measure(name)
             (DATA_DIR / f"{name}.json").write_text(json.dumps(data, indent=1) + "\n")
-    PAGE.write_text(render_page(load()))
-    print(f"wrote {PAGE}")
+    data = load()
+    PAGE.write_text(render_page(data))
+    README.write_text(with_readme_table(README.read_text(), data))
+    print(f"wrote {PAGE} and the results table in {README}")
     return 0

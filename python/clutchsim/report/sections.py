@@ -20,6 +20,8 @@ class Run:
     env: dict = field(default_factory=dict)
     # For a Rust program that prints a table: the part of its output the page shows.
     printed: Callable[[str], str] | None = None
+    # Files the run writes that the docs show: {written: kept in the repository}.
+    keep: dict = field(default_factory=dict)
 
     def env_prefix(self) -> str:
         return "".join(f"{k}={v} " for k, v in self.env.items())
@@ -45,8 +47,17 @@ def mm(v, digits=3) -> str:
 
 
 def span(values, fmt) -> str:
-    lo, hi = min(values), max(values)
-    return fmt(lo) if fmt(lo) == fmt(hi) else f"{fmt(lo)}-{fmt(hi)}".replace(" ms-", "-").replace("x-", "-")
+    """lo-hi in fmt, the unit written once ("64-78 ms", "0.98-1.04x")."""
+    lo, hi = fmt(min(values)), fmt(max(values))
+    if lo == hi:
+        return lo
+    number = lo.rstrip("x").split(" ")[0]
+    return f"{number}-{hi}"
+
+
+def count(v: float) -> str:
+    """An integer count with a thin space every three digits, as the docs write them (28 564)."""
+    return f"{v:,.0f}".replace(",", " ")
 
 
 def code(text: str) -> str:
@@ -137,9 +148,10 @@ Guarded: `test_clutch_sequence` (every law that moves across the stroke, every d
 models; its bounds are in the fmpy suite's section below). The milliseconds and the transition count are
 measured only.
 
-**10 ms communication steps** (the controller then holds its inputs for 10 samples and sees measurements up
-to 10 ms old; the second command): the holds end at {held}; the moves take {ratios} of the plant's own time.
-Measured only.
+### 10 ms communication steps
+
+The second command: the controller then holds its inputs for 10 samples and sees measurements up to 10 ms
+old. The holds end at {held}; the moves take {ratios} of the plant's own time. Measured only.
 """
 
 
@@ -192,7 +204,8 @@ def render_fmpy(data: dict) -> str:
 def render_adaptive_fmpy(data: dict) -> str:
     by = {r["controller"]: r for r in tests(data, "test_") if "controller" in r}
     a, p, pv = by["adaptive"], by["paper"], by["adaptive_preview"]
-    nominal = tests(data, "test_nominal_load_no_loss")
+    # the moves (the hold after the ramp starts inside the band: no settling there)
+    nominal = [r for r in tests(data, "test_nominal_load_no_loss") if r["combined"] > 0]
     settle = lambda key: " / ".join(f"{r[key] * 1e3:.0f}" for r in nominal)  # noqa: E731
     return f"""
 ### The adaptive controller in the fmpy suite
@@ -217,6 +230,29 @@ With the nominal load the adaptive controller settles as the combined law does: 
 against {settle('combined')} ms for the {' / '.join(f"{r['to'] * 1e3:.0f}" for r in nominal)} mm moves.
 Guarded within 5 % + 2 ms: `test_nominal_load_no_loss`.
 """
+
+
+def readme_table(data: dict[str, dict]) -> str:
+    """The README's results table: the presets under a load error, from the fmpy section's run."""
+    fmpy = data["fmpy"]
+    by = {r["controller"]: r for r in tests(fmpy, "test_") if "controller" in r}
+    a, p, pv = by["adaptive"], by["paper"], by["adaptive_preview"]
+    missed = [f"{r['hold'] * 1e3:.0f} mm" for r in tests(fmpy, "test_adaptive_beats") if "hold" in r and r["hits"] < r["cases"]]
+    misses = f" (misses in the {', '.join(missed)} hold{'s' if len(missed) > 1 else ''})" if missed else ""
+
+    def row(name, r, note="", bold=False):
+        count = f"{r['on_target']} / {r['holds']}"
+        return f"| {name} | {f'**{count}**' if bold else count}{note} | {mm(r['mean'])} / {mm(r['worst'])} |"
+
+    return "\n".join([
+        "| preset | holds on target | mean / worst steady error |", "|---|---|---|",
+        row("tuned, with the 30 ms preview (`adaptive_preview`)", pv, bold=pv["on_target"] == pv["holds"]),
+        row("tuned (`adaptive = true`)", a, note=misses),
+        row("the paper (FMU defaults)", p),
+        "",
+        f"Guarded by tests: every hold with the preview, and at least {a['guard']} without it "
+        f"(`{fmpy['runs'][0]['command']}`, {fmpy['commit']}, {fmpy['date']}).",
+    ])
 
 
 def render_fmpy_spread(data: dict) -> str:
@@ -256,10 +292,11 @@ controller over other spreads, below.
 
 def render_rust_spread(data: dict) -> str:
     rows = [one(data, "rust_spread", i) for i in range(len(data["runs"]))]
-    lines = ["| settings | plant seeds | holds on target | while holding | worst steady error |", "|---|---|---|---|---|"]
+    lines = ["| settings | plant seeds | holds on target, switches counted while holding | counted over the last "
+             "0.2 s instead | worst steady error |", "|---|---|---|---|---|"]
     for r in rows:
-        lines.append(f"| {r['set'] or 'adaptive preset'} | {r['seeds'][0]}-{r['seeds'][-1]} | {r['on_target']} / {r['holds']} | "
-                     f"{r['while_holding']} / {r['holds']} | {mm(r['worst'])} |")
+        lines.append(f"| {'adaptive preset' + (', ' + r['set'] if r['set'] else '')} | {r['seeds'][0]}-{r['seeds'][-1]} | "
+                     f"{r['while_holding']} / {r['holds']} | {r['on_target']} / {r['holds']} | {mm(r['worst'])} |")
     table = "\n".join(lines)
     return f"""`adaptive_cases` (the 8 corners and 3 draws of the Rust test, 5 holds each) over several plant seeds.
 Guarded over the same seeds: `target_over_twelve_plant_seeds` and
@@ -311,22 +348,23 @@ def render_pil(data: dict) -> str:
     lines = ["| trace (preset) | f32 (product), mean / max instructions | f64 (feature `f64`) |", "|---|---|---|"]
     for k, case, preset in names:
         lines.append(f"| {case} (`{preset}`) | " + " | ".join(
-            f"{cell[(b, k)]['mean']:,.0f} / {cell[(b, k)]['max']:,.0f}".replace(",", " ") for b in ("f32", "f64")) + " |")
+            f"{count(cell[(b, k)]['mean'])} / {count(cell[(b, k)]['max'])}" for b in ("f32", "f64")) + " |")
     f32, f64 = builds["f32"], builds["f64"]
-    lines.append(f"| boot (controller from the build-time eps table) | {f32['boot']:,.0f} | {f64['boot']:,.0f} |".replace(",", " "))
-    lines.append(f"| release image flash / static RAM | {f32['flash']} B / {f32['ram']} B | {f64['flash']} B / {f64['ram']} B |")
+    lines.append(f"| boot (controller from the build-time eps table) | {count(f32['boot'])} | {count(f64['boot'])} |")
+    lines.append(f"| release image flash / static RAM | {count(f32['flash'])} B / {count(f32['ram'])} B | "
+                 f"{count(f64['flash'])} B / {count(f64['ram'])} B |")
     samples = sum(r["samples"] for r in traces if r["build"] == "f32")
     same = all(r["identical"] for r in traces)
     worst = max(traces, key=lambda r: r["max"] if r["build"] == "f32" else 0)
     table = "\n".join(lines)
     identical = "are identical to the controller FMU's" if same else "DIFFER from the controller FMU's"
-    presets = "; ".join(f"{p['what']} {p['budget']:,.0f}".replace(",", " ") for p in budget["presets"])
+    presets = "; ".join(f"{p['what']} {count(p['budget'])}" for p in budget["presets"])
     return f"""Details and commands: [ecu/README.md](../ecu/README.md). The firmware computes in f32, the
 Cortex-M4F's hardware float (the FMU's `precision` = 1); the `f64` cargo feature builds the f64 controller
 (the FMU's default `precision` = 0). Each build runs under QEMU (mps2-an386, Cortex-M4) on sensor traces of
 FMU co-simulations at the matching precision and preset. Valve decisions, mode, fault flags and the bits of
 the velocity estimate and of x3 {identical} in every sample of every
-trace ({samples} per build). Guarded: `cargo xtask pil` fails on any difference. Instructions counted by
+trace ({count(samples)} per build). Guarded: `cargo xtask pil` fails on any difference. Instructions counted by
 QEMU's `-icount`, the whole 1 kHz task:
 
 {table}
@@ -334,9 +372,9 @@ QEMU's `-icount`, the whole 1 kHz task:
 At one instruction per cycle on a 100 MHz Cortex-M4F the f32 step takes at most {worst['max'] / 1e3:.1f} % of the
 1 ms period ({worst['case']}); f64 costs {f64['mean'] / f32['mean']:.1f}x on average and {f64['max'] / f32['max']:.0f}x in the
 worst sample, so it suits only a double-precision FPU (Cortex-M7). Guarded: `cargo xtask pil` fails if the
-f32 build's worst step reaches {budget['step']:,.0f} instructions, or its image {budget['flash'] // 1024} KiB flash /
+f32 build's worst step reaches {count(budget['step'])} instructions, or its image {budget['flash'] // 1024} KiB flash /
 {budget['ram'] // 1024} KiB RAM (flash = text + data, RAM = data + bss of `llvm-size`), and per preset: {presets}.
-""".replace("10,000", "10 000")
+"""
 
 
 def render_win64(data: dict) -> str:
@@ -365,7 +403,7 @@ def render_ci(data: dict) -> str:
 
 SECTIONS: dict[str, Section] = {
     "sequence": Section("The clutch sequence", [
-        Run("cargo xtask demo"),
+        Run("cargo xtask demo", keep={"results/clutch_sequence.png": "docs/clutch_sequence.png"}),
         Run(f"{PY} -m clutchsim.demo --step 0.01 --out results/step-10ms"),
     ], render_sequence),
     "fmpy": Section("The fmpy suite", [Run(f"{PY} -m pytest -q tests/python/test_closed_loop.py tests/python/test_adaptive.py")], render_fmpy),
