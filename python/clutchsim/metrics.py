@@ -7,22 +7,28 @@ from __future__ import annotations
 import numpy as np
 
 from .master import ALL_SIGNALS, Result
-from .scenarios import NOMINAL_LOAD, sequence_segments
+from .scenarios import NOMINAL_LOAD, PLANT_DEFAULTS, sequence_segments
 
-# Physical defaults of both modelDescriptions (appendix of the paper); the bounds below use them.
-STROKE = 0.025  # [m]
-P0 = 1.095e5  # ambient [Pa]
-PS = 9.5e5  # supply [Pa]
+# The plant's defaults (the paper's appendix); the bounds below use them.
+STROKE = PLANT_DEFAULTS["stroke"]  # [m]
+P0 = PLANT_DEFAULTS["P0"]  # ambient [Pa]
+PS = PLANT_DEFAULTS["PS"]  # supply [Pa]
 TOL = 0.2e-3  # the paper's accuracy requirement [m]
 
 
-def x3_rest(x1, Kl=4000.0, Ll=500.0, Ml=20000.0, A=0.0123, P0=1.095e5, V0=0.148e-3):
+def x3_rest(x1, Kl=NOMINAL_LOAD["Kl"], Ll=NOMINAL_LOAD["Ll"], Ml=NOMINAL_LOAD["Ml"], A=PLANT_DEFAULTS["A"], P0=P0,
+            V0=PLANT_DEFAULTS["V0"]):
     """Rest equilibrium x3*(x1) [J] (reading I2)."""
     fl = Kl * (1.0 - np.exp(-Ll * x1)) - Ml * x1
     return (A * x1 + V0) / A * (fl + A * P0)
 
 
-def ideal_bound(x_from, x_to, load=NOMINAL_LOAD, R=288.0, T0=293.0, Umax=0.003):
+def rest_pressure(x1):
+    """The chamber pressure at rest at x1 with the nominal load [Pa]: x3*(x1) / V(x1)."""
+    return x3_rest(x1) / (PLANT_DEFAULTS["A"] * x1 + PLANT_DEFAULTS["V0"])
+
+
+def ideal_bound(x_from, x_to, load=NOMINAL_LOAD, R=PLANT_DEFAULTS["R"], T0=PLANT_DEFAULTS["T0"], Umax=PLANT_DEFAULTS["Umax"]):
     """Physical lower bound on a transition with ideal valves: |dx3*| / (R*T0*Umax) [s]."""
     return abs(x3_rest(x_to, **load) - x3_rest(x_from, **load)) / (R * T0 * Umax)
 

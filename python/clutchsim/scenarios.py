@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import json
 import os
+import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from functools import cache
 from pathlib import Path
@@ -19,8 +20,19 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[2]
 FMU_DIR = Path(os.environ.get("CARGO_TARGET_DIR", ROOT / "target")) / "fmu"
 
-# The paper's appendix clutch load (eq. 17): what the controller assumes by default.
-NOMINAL_LOAD = {"Kl": 4000.0, "Ll": 500.0, "Ml": 20000.0}
+
+
+def _plant_defaults() -> dict[str, float]:
+    """The ClutchActuator's Real parameters and their start values, from its modelDescription source."""
+    xml = ET.parse(ROOT / "modelDescription" / "ClutchActuator.xml").getroot()
+    return {v.get("name"): float(v.find("Real").get("start")) for v in xml.iter("ScalarVariable")
+            if v.get("causality") == "parameter" and v.find("Real") is not None}
+
+
+# The plant's defaults: the paper's appendix (A, P0, T0, R, V0, Umax, PS, ...) and the stroke.
+PLANT_DEFAULTS = _plant_defaults()
+# The appendix clutch load (eq. 17): the plant's default, and what the controller assumes by default.
+NOMINAL_LOAD = {k: PLANT_DEFAULTS[k] for k in ("Kl", "Ll", "Ml")}
 
 # Noisy sensors: 10 um RMS position noise, 1 kPa RMS pressure noise, sampled every 1 ms.
 NOISY_SENSORS = {"position_noise": 10e-6, "pressure_noise": 1e3, "sensor_period": 1e-3}

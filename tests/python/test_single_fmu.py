@@ -5,9 +5,10 @@ import pytest
 from fmpy import simulate_fmu
 
 from clutchsim import actuator, master, metrics
+from clutchsim.scenarios import PLANT_DEFAULTS
 
-RT0_UMAX = 288.0 * 293.0 * 0.003  # x3 rate of one open valve with the ideal law [J/s]
-UMAX = 0.003
+UMAX = PLANT_DEFAULTS["Umax"]
+RT0_UMAX = PLANT_DEFAULTS["R"] * PLANT_DEFAULTS["T0"] * UMAX  # x3 rate of one open valve with the ideal law [J/s]
 # valve pattern: closed, supply 50 ms, closed, exhaust 50 ms, closed (the plant adds 1 ms dead time)
 PATTERN = [(0.0, False, False), (0.05, True, False), (0.10, False, False), (0.20, False, True),
            (0.25, False, False), (0.40, False, False)]
@@ -54,7 +55,7 @@ def test_actuator_valve_pattern(flow_model, figures):
 def _controller_alone(position, position_ref, pressure=None, parameters=None, stop_time=0.05):
     """ClutchController alone, inputs held constant (two rows: fmpy needs a time span)."""
     if pressure is None:
-        pressure = metrics.x3_rest(position) / (0.0123 * position + 0.148e-3)  # at rest there
+        pressure = metrics.rest_pressure(position)
     dtype = [("time", np.float64), ("position", np.float64), ("pressure", np.float64),
              ("position_ref", np.float64)]
     sig = np.array([(0.0, position, pressure, position_ref), (stop_time, position, pressure, position_ref)],
@@ -113,7 +114,7 @@ def test_controller_stuck_pressure_detector():
         f.slave.setupExperiment(startTime=0.0)
         f.slave.enterInitializationMode()
         x = 0.010
-        f.set(position=x, pressure=metrics.x3_rest(x) / (0.0123 * x + 0.148e-3), position_ref=0.016)
+        f.set(position=x, pressure=metrics.rest_pressure(x), position_ref=0.016)
         f.slave.exitInitializationMode()
         codes, supply = [], []
         for i in range(40):
