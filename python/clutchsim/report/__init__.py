@@ -78,10 +78,8 @@ def measure(name: str) -> dict:
 
 
 def load() -> dict[str, dict]:
-    missing = [n for n in SECTIONS if not (DATA_DIR / f"{n}.json").exists()]
-    if missing:
-        raise SystemExit(f"no data for {', '.join(missing)}: run `cargo xtask report {' '.join(missing)}`")
-    return {n: json.loads((DATA_DIR / f"{n}.json").read_text()) for n in SECTIONS}
+    """The data of every section measured so far (the page says which are not)."""
+    return {n: json.loads((DATA_DIR / f"{n}.json").read_text()) for n in SECTIONS if (DATA_DIR / f"{n}.json").exists()}
 
 
 def with_readme_table(readme: str, data: dict[str, dict]) -> str:

@@ -298,7 +298,7 @@ def render_rust_spread(data: dict) -> str:
         lines.append(f"| {'adaptive preset' + (', ' + r['set'] if r['set'] else '')} | {r['seeds'][0]}-{r['seeds'][-1]} | "
                      f"{r['while_holding']} / {r['holds']} | {r['on_target']} / {r['holds']} | {mm(r['worst'])} |")
     table = "\n".join(lines)
-    return f"""`adaptive_cases` (the 8 corners and 3 draws of the Rust test, 5 holds each) over several plant seeds.
+    return f"""The adaptive_cases example (the 8 corners and 3 draws of the Rust test, 5 holds each) over several plant seeds.
 Guarded over the same seeds: `target_over_twelve_plant_seeds` and
 `target_with_reference_preview` (control/tests/adaptive.rs; their bounds are there).
 
@@ -397,7 +397,14 @@ def render_sweep(data: dict) -> str:
 
 def render_ci(data: dict) -> str:
     run = data["runs"][0]
-    return f"""`.ci/run` is the README's test command on a clean clone, what CI runs. Measured only.
+    phases = records(data, "test_phase")
+    lines = ["| phase of `cargo xtask test` | wall | CPU (user + sys) |", "|---|---|---|"]
+    lines += [f"| {p['phase']} | {p['wall']:.0f} s | {p['cpu']:.0f} s |" for p in phases]
+    table = "\n".join(lines)
+    return f"""`.ci/run` is the README's test command on a clean clone of the commit, what CI runs: the setup, a
+cold build and every test. It took {minutes(run['seconds'])} in all. Measured only.
+
+{table}
 """
 
 
@@ -427,7 +434,7 @@ SECTIONS: dict[str, Section] = {
     "pil": Section("ECU firmware", [Run("cargo xtask pil")], render_pil),
     "win64": Section("win64", [Run("cargo xtask win64")], render_win64),
     "sweep": Section("Sweeps", [Run("cargo xtask sweep -- --speedup --runs 16")], render_sweep),
-    "ci": Section("CI", [Run("bash scripts/clean-clone-ci.sh", printed=lambda out: "\n".join(out.splitlines()[-3:]))], render_ci),
+    "ci": Section("CI", [Run("bash scripts/clean-clone-ci.sh")], render_ci),
 }
 
 
@@ -445,5 +452,8 @@ comparison of the presets under a load error is in the [README](../README.md#res
 def render_page(data: dict[str, dict]) -> str:
     parts = [HEADER]
     for name, section in SECTIONS.items():
-        parts.append(f"## {section.title}\n\n{source(data[name])}\n\n{section.render(data[name]).strip()}\n")
+        if name in data:
+            parts.append(f"## {section.title}\n\n{source(data[name])}\n\n{section.render(data[name]).strip()}\n")
+        else:
+            parts.append(f"## {section.title}\n\nNot measured yet: `cargo xtask report {name}`.\n")
     return "\n".join(parts)
