@@ -568,21 +568,25 @@ macro_rules! export_fmi3 {
             pub unsafe extern "C" fn fmi3SetClock(c: I, vr: *const VR, nvr: usize, _v: *const fmi3Clock) -> S {
                 f::absent::<M>(c, "fmi3SetClock", "Clock", SET, vr, nvr)
             }
-            #[no_mangle]
-            pub unsafe extern "C" fn fmi3GetNumberOfVariableDependencies(c: I, _vr: VR, _n: *mut usize) -> S {
-                f::unsupported::<M>(c, "fmi3GetNumberOfVariableDependencies", "the dependencies are in the modelDescription.xml (providesPerElementDependencies = false)")
-            }
-            #[no_mangle]
-            pub unsafe extern "C" fn fmi3GetVariableDependencies(
-                c: I,
-                _dependent: VR,
-                _element_dependent: *mut usize,
-                _independents: *mut VR,
-                _element_independents: *mut usize,
-                _kinds: *mut fmi3DependencyKind,
-                _n: usize,
-            ) -> S {
-                f::unsupported::<M>(c, "fmi3GetVariableDependencies", "the dependencies are in the modelDescription.xml (providesPerElementDependencies = false)")
+            $crate::fmi3_unsupported! { M, I, S;
+                fmi3GetNumberOfVariableDependencies(_vr: VR, _n: *mut usize) => "the dependencies are in the modelDescription.xml (providesPerElementDependencies = false)";
+                fmi3GetVariableDependencies(_dependent: VR, _element_dependent: *mut usize, _independents: *mut VR, _element_independents: *mut usize, _kinds: *mut fmi3DependencyKind, _n: usize) => "the dependencies are in the modelDescription.xml (providesPerElementDependencies = false)";
+                fmi3GetDirectionalDerivative(_unknowns: *const VR, _n_unknowns: usize, _knowns: *const VR, _n_knowns: usize, _seed: *const f64, _n_seed: usize, _sensitivity: *mut f64, _n_sensitivity: usize) => "directional derivatives are not provided (providesDirectionalDerivatives = false)";
+                fmi3GetAdjointDerivative(_unknowns: *const VR, _n_unknowns: usize, _knowns: *const VR, _n_knowns: usize, _seed: *const f64, _n_seed: usize, _sensitivity: *mut f64, _n_sensitivity: usize) => "adjoint derivatives are not provided (providesAdjointDerivatives = false)";
+                fmi3EnterConfigurationMode() => NO_CONFIG;
+                fmi3ExitConfigurationMode() => NO_CONFIG;
+                fmi3GetIntervalDecimal(_vr: *const VR, _n: usize, _i: *mut f64, _q: *mut fmi3IntervalQualifier) => NO_CLOCKS;
+                fmi3GetIntervalFraction(_vr: *const VR, _n: usize, _counter: *mut u64, _r: *mut u64, _q: *mut fmi3IntervalQualifier) => NO_CLOCKS;
+                fmi3GetShiftDecimal(_vr: *const VR, _n: usize, _s: *mut f64) => NO_CLOCKS;
+                fmi3GetShiftFraction(_vr: *const VR, _n: usize, _counter: *mut u64, _r: *mut u64) => NO_CLOCKS;
+                fmi3SetIntervalDecimal(_vr: *const VR, _n: usize, _i: *const f64) => NO_CLOCKS;
+                fmi3SetIntervalFraction(_vr: *const VR, _n: usize, _counter: *const u64, _r: *const u64) => NO_CLOCKS;
+                fmi3SetShiftDecimal(_vr: *const VR, _n: usize, _s: *const f64) => NO_CLOCKS;
+                fmi3SetShiftFraction(_vr: *const VR, _n: usize, _counter: *const u64, _r: *const u64) => NO_CLOCKS;
+                fmi3EvaluateDiscreteStates() => NO_EVENTS;
+                fmi3EnterStepMode() => NO_EVENTS;
+                fmi3GetOutputDerivatives(_vr: *const VR, _n: usize, _order: *const i32, _v: *mut f64, _nv: usize) => "output derivatives are not provided (maxOutputDerivativeOrder = 0)";
+                fmi3ActivateModelPartition(_clock: VR, _t: f64) => "this FMU offers Co-Simulation only (no Scheduled Execution)";
             }
             #[no_mangle]
             pub unsafe extern "C" fn fmi3GetFMUState(c: I, s: *mut fmi3FMUState) -> S {
@@ -607,78 +611,6 @@ macro_rules! export_fmi3 {
             #[no_mangle]
             pub unsafe extern "C" fn fmi3DeserializeFMUState(c: I, bytes: *const fmi3Byte, size: usize, s: *mut fmi3FMUState) -> S {
                 f::deserialize_fmu_state::<M>(c, bytes, size, s)
-            }
-            #[no_mangle]
-            pub unsafe extern "C" fn fmi3GetDirectionalDerivative(
-                c: I,
-                _unknowns: *const VR,
-                _n_unknowns: usize,
-                _knowns: *const VR,
-                _n_knowns: usize,
-                _seed: *const f64,
-                _n_seed: usize,
-                _sensitivity: *mut f64,
-                _n_sensitivity: usize,
-            ) -> S {
-                f::unsupported::<M>(c, "fmi3GetDirectionalDerivative", "directional derivatives are not provided (providesDirectionalDerivatives = false)")
-            }
-            #[no_mangle]
-            pub unsafe extern "C" fn fmi3GetAdjointDerivative(
-                c: I,
-                _unknowns: *const VR,
-                _n_unknowns: usize,
-                _knowns: *const VR,
-                _n_knowns: usize,
-                _seed: *const f64,
-                _n_seed: usize,
-                _sensitivity: *mut f64,
-                _n_sensitivity: usize,
-            ) -> S {
-                f::unsupported::<M>(c, "fmi3GetAdjointDerivative", "adjoint derivatives are not provided (providesAdjointDerivatives = false)")
-            }
-            #[no_mangle]
-            pub unsafe extern "C" fn fmi3EnterConfigurationMode(c: I) -> S {
-                f::unsupported::<M>(c, "fmi3EnterConfigurationMode", NO_CONFIG)
-            }
-            #[no_mangle]
-            pub unsafe extern "C" fn fmi3ExitConfigurationMode(c: I) -> S {
-                f::unsupported::<M>(c, "fmi3ExitConfigurationMode", NO_CONFIG)
-            }
-            #[no_mangle]
-            pub unsafe extern "C" fn fmi3GetIntervalDecimal(c: I, _vr: *const VR, _n: usize, _i: *mut f64, _q: *mut fmi3IntervalQualifier) -> S {
-                f::unsupported::<M>(c, "fmi3GetIntervalDecimal", NO_CLOCKS)
-            }
-            #[no_mangle]
-            pub unsafe extern "C" fn fmi3GetIntervalFraction(c: I, _vr: *const VR, _n: usize, _counter: *mut u64, _r: *mut u64, _q: *mut fmi3IntervalQualifier) -> S {
-                f::unsupported::<M>(c, "fmi3GetIntervalFraction", NO_CLOCKS)
-            }
-            #[no_mangle]
-            pub unsafe extern "C" fn fmi3GetShiftDecimal(c: I, _vr: *const VR, _n: usize, _s: *mut f64) -> S {
-                f::unsupported::<M>(c, "fmi3GetShiftDecimal", NO_CLOCKS)
-            }
-            #[no_mangle]
-            pub unsafe extern "C" fn fmi3GetShiftFraction(c: I, _vr: *const VR, _n: usize, _counter: *mut u64, _r: *mut u64) -> S {
-                f::unsupported::<M>(c, "fmi3GetShiftFraction", NO_CLOCKS)
-            }
-            #[no_mangle]
-            pub unsafe extern "C" fn fmi3SetIntervalDecimal(c: I, _vr: *const VR, _n: usize, _i: *const f64) -> S {
-                f::unsupported::<M>(c, "fmi3SetIntervalDecimal", NO_CLOCKS)
-            }
-            #[no_mangle]
-            pub unsafe extern "C" fn fmi3SetIntervalFraction(c: I, _vr: *const VR, _n: usize, _counter: *const u64, _r: *const u64) -> S {
-                f::unsupported::<M>(c, "fmi3SetIntervalFraction", NO_CLOCKS)
-            }
-            #[no_mangle]
-            pub unsafe extern "C" fn fmi3SetShiftDecimal(c: I, _vr: *const VR, _n: usize, _s: *const f64) -> S {
-                f::unsupported::<M>(c, "fmi3SetShiftDecimal", NO_CLOCKS)
-            }
-            #[no_mangle]
-            pub unsafe extern "C" fn fmi3SetShiftFraction(c: I, _vr: *const VR, _n: usize, _counter: *const u64, _r: *const u64) -> S {
-                f::unsupported::<M>(c, "fmi3SetShiftFraction", NO_CLOCKS)
-            }
-            #[no_mangle]
-            pub unsafe extern "C" fn fmi3EvaluateDiscreteStates(c: I) -> S {
-                f::unsupported::<M>(c, "fmi3EvaluateDiscreteStates", NO_EVENTS)
             }
             #[no_mangle]
             pub unsafe extern "C" fn fmi3UpdateDiscreteStates(
@@ -745,19 +677,22 @@ macro_rules! export_fmi3 {
             ) -> S {
                 f::do_step::<M>(c, t, h, no_set_prior, event_handling_needed, terminate_simulation, early_return, last_successful_time)
             }
-            #[no_mangle]
-            pub unsafe extern "C" fn fmi3EnterStepMode(c: I) -> S {
-                f::unsupported::<M>(c, "fmi3EnterStepMode", NO_EVENTS)
-            }
-            #[no_mangle]
-            pub unsafe extern "C" fn fmi3GetOutputDerivatives(c: I, _vr: *const VR, _n: usize, _order: *const i32, _v: *mut f64, _nv: usize) -> S {
-                f::unsupported::<M>(c, "fmi3GetOutputDerivatives", "output derivatives are not provided (maxOutputDerivativeOrder = 0)")
-            }
-            #[no_mangle]
-            pub unsafe extern "C" fn fmi3ActivateModelPartition(c: I, _clock: VR, _t: f64) -> S {
-                f::unsupported::<M>(c, "fmi3ActivateModelPartition", "this FMU offers Co-Simulation only (no Scheduled Execution)")
-            }
         };
+    };
+}
+
+/// Functions of the parts of the standard these FMUs do not offer, each answering fmi3Error with
+/// the reason (see [`unsupported`]): `name(the arguments after the instance) => why`.
+#[macro_export]
+#[doc(hidden)]
+macro_rules! fmi3_unsupported {
+    ($M:ty, $I:ty, $S:ty; $($name:ident($($arg:ident: $t:ty),*) => $why:expr;)*) => {
+        $(
+            #[no_mangle]
+            pub unsafe extern "C" fn $name(c: $I, $($arg: $t),*) -> $S {
+                $crate::fmi3::unsupported::<$M>(c, stringify!($name), $why)
+            }
+        )*
     };
 }
 
