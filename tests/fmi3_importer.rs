@@ -42,35 +42,90 @@ fn wiring(ci: &Fmi2Import, pi: &Fmi2Import) -> (Wiring, u32) {
 /// (plant position_true, controller flow_cmd) per step, as bits.
 type Trace = Vec<(u64, u64)>;
 
-fn loop_fmi2(ci: &Fmi2Import, pi: &Fmi2Import, (w, c_flow): (Wiring, u32)) -> Trace {
+/// What the loop asks of a Co-Simulation instance, through either importer.
+trait Cs {
+    fn reals(&mut self, vr: &[u32], v: &mut [f64]);
+    fn set_reals(&mut self, vr: &[u32], v: &[f64]);
+    fn valves(&mut self, vr: [u32; 2]) -> [bool; 2];
+    fn set_valves(&mut self, vr: [u32; 2], v: [bool; 2]);
+    fn step(&mut self, t: f64);
+}
+
+impl Cs for fmi::fmi2::instance::InstanceCS {
+    fn reals(&mut self, vr: &[u32], v: &mut [f64]) {
+        self.get_real(vr, v).unwrap();
+    }
+    fn set_reals(&mut self, vr: &[u32], v: &[f64]) {
+        self.set_real(vr, v).unwrap();
+    }
+    fn valves(&mut self, vr: [u32; 2]) -> [bool; 2] {
+        let mut v = [0; 2];
+        self.get_boolean(&vr, &mut v).unwrap();
+        v.map(|b| b != 0)
+    }
+    fn set_valves(&mut self, vr: [u32; 2], v: [bool; 2]) {
+        self.set_boolean(&vr, &v.map(i32::from)).unwrap();
+    }
+    fn step(&mut self, t: f64) {
+        self.do_step(t, H, true).unwrap();
+    }
+}
+
+impl Cs for fmi::fmi3::instance::InstanceCS {
+    fn reals(&mut self, vr: &[u32], v: &mut [f64]) {
+        self.get_float64(vr, v).unwrap();
+    }
+    fn set_reals(&mut self, vr: &[u32], v: &[f64]) {
+        self.set_float64(vr, v).unwrap();
+    }
+    fn valves(&mut self, vr: [u32; 2]) -> [bool; 2] {
+        let mut v = [false; 2];
+        self.get_boolean(&vr, &mut v).unwrap();
+        v
+    }
+    fn set_valves(&mut self, vr: [u32; 2], v: [bool; 2]) {
+        self.set_boolean(&vr, &v).unwrap();
+    }
+    fn step(&mut self, t: f64) {
+        let (mut ev, mut term, mut early, mut last) = (true, true, true, 0.0);
+        self.do_step(t, H, true, &mut ev, &mut term, &mut early, &mut last).unwrap();
+        assert!(!ev && !term && !early && last == t + H);
+    }
+}
+
+/// The closed loop both versions run, from initialised instances.
+fn closed_loop(c: &mut impl Cs, p: &mut impl Cs, (w, c_flow): (Wiring, u32)) -> Trace {
+    let Wiring { c_ref, c_pos, c_pres, c_supply, c_exhaust, p_pos, p_pres, p_true, p_supply, p_exhaust, .. } = w;
+    let mut trace = vec![];
+    for i in 0..N {
+        let t = f64::from(i) * H;
+        let mut y = [0.0; 3];
+        p.reals(&[p_pos, p_pres, p_true], &mut y);
+        c.set_reals(&[c_pos, c_pres, c_ref], &[y[0], y[1], reference(t)]);
+        c.step(t);
+        let v = c.valves([c_supply, c_exhaust]);
+        let mut w = [0.0];
+        c.reals(&[c_flow], &mut w);
+        p.set_valves([p_supply, p_exhaust], v);
+        p.step(t);
+        trace.push((y[2].to_bits(), w[0].to_bits()));
+    }
+    trace
+}
+
+fn loop_fmi2(ci: &Fmi2Import, pi: &Fmi2Import, wiring: (Wiring, u32)) -> Trace {
     let mut c = ci.instantiate_cs("controller", false, true).unwrap();
     let mut p = pi.instantiate_cs("actuator", false, true).unwrap();
-    let Wiring { c_ref, c_pos, c_pres, c_supply: c_sup, c_exhaust: c_exh, p_pos, p_pres, p_true, p_supply: p_sup, p_exhaust: p_exh, .. } = w;
     c.setup_experiment(None, 0.0, None).unwrap();
     p.setup_experiment(None, 0.0, None).unwrap();
     c.enter_initialization_mode().unwrap();
     p.enter_initialization_mode().unwrap();
     c.exit_initialization_mode().unwrap();
     p.exit_initialization_mode().unwrap();
-    let mut trace = vec![];
-    for i in 0..N {
-        let t = f64::from(i) * H;
-        let mut y = [0.0; 3];
-        p.get_real(&[p_pos, p_pres, p_true], &mut y).unwrap();
-        c.set_real(&[c_pos, c_pres, c_ref], &[y[0], y[1], reference(t)]).unwrap();
-        c.do_step(t, H, true).unwrap();
-        let mut v = [0; 2];
-        c.get_boolean(&[c_sup, c_exh], &mut v).unwrap();
-        let mut w = [0.0];
-        c.get_real(&[c_flow], &mut w).unwrap();
-        p.set_boolean(&[p_sup, p_exh], &v).unwrap();
-        p.do_step(t, H, true).unwrap();
-        trace.push((y[2].to_bits(), w[0].to_bits()));
-    }
-    trace
+    closed_loop(&mut c, &mut p, wiring)
 }
 
-fn loop_fmi3((w, c_flow): (Wiring, u32)) -> Trace {
+fn loop_fmi3(wiring: (Wiring, u32)) -> Trace {
     let dir = tempfile::tempdir().unwrap();
     let ci = common::import3(CONTROLLER, dir.path());
     let pi = common::import3(ACTUATOR, dir.path());
@@ -80,28 +135,11 @@ fn loop_fmi3((w, c_flow): (Wiring, u32)) -> Trace {
     assert!(token.starts_with('{') && token.len() == 38, "{token}");
     let mut c = ci.instantiate_cs("controller", false, true, false, false, &[]).unwrap();
     let mut p = pi.instantiate_cs("actuator", false, true, false, false, &[]).unwrap();
-    let Wiring { c_ref, c_pos, c_pres, c_supply: c_sup, c_exhaust: c_exh, p_pos, p_pres, p_true, p_supply: p_sup, p_exhaust: p_exh, .. } = w;
     c.enter_initialization_mode(None, 0.0, None).unwrap();
     p.enter_initialization_mode(None, 0.0, None).unwrap();
     c.exit_initialization_mode().unwrap();
     p.exit_initialization_mode().unwrap();
-    let mut trace = vec![];
-    for i in 0..N {
-        let t = f64::from(i) * H;
-        let mut y = [0.0; 3];
-        p.get_float64(&[p_pos, p_pres, p_true], &mut y).unwrap();
-        c.set_float64(&[c_pos, c_pres, c_ref], &[y[0], y[1], reference(t)]).unwrap();
-        let (mut ev, mut term, mut early, mut last) = (true, true, true, 0.0);
-        c.do_step(t, H, true, &mut ev, &mut term, &mut early, &mut last).unwrap();
-        assert!(!ev && !term && !early && last == t + H);
-        let mut v = [false; 2];
-        c.get_boolean(&[c_sup, c_exh], &mut v).unwrap();
-        let mut w = [0.0];
-        c.get_float64(&[c_flow], &mut w).unwrap();
-        p.set_boolean(&[p_sup, p_exh], &v).unwrap();
-        p.do_step(t, H, true, &mut ev, &mut term, &mut early, &mut last).unwrap();
-        trace.push((y[2].to_bits(), w[0].to_bits()));
-    }
+    let trace = closed_loop(&mut c, &mut p, wiring);
     c.terminate().unwrap();
     p.terminate().unwrap();
     trace
