@@ -325,12 +325,23 @@ impl Log {
             self.emit(fmi2Status::OK, "logEvents", &message());
         }
     }
+    /// An event message said the first time `now` holds, and never again for this `said`.
+    pub fn event_once(&self, said: &mut SaidOnce, now: bool, message: impl FnOnce() -> String) {
+        if now && !said.0 {
+            said.0 = true;
+            self.event(message);
+        }
+    }
     fn trace(&self, func: &str) {
         if self.is_enabled("logAll") {
             self.emit(fmi2Status::OK, "logAll", func);
         }
     }
 }
+
+/// Whether a model has said a once-per-instance message (see [`Log::event_once`]).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct SaidOnce(bool);
 
 /// Everything an FMU state holds: the layer's part of the instance and its model. The instance
 /// keeps its own as `core`, so saving is a clone and restoring an assignment.
@@ -361,6 +372,29 @@ pub struct Instance<M: Model> {
 impl<M: Model> Instance<M> {
     fn owns(&self, p: fmi2FMUstate) -> bool {
         !p.is_null() && self.saved.contains(&(p as *mut Snapshot<M>))
+    }
+
+    /// The FMU state `p` points to, if it is one this instance handed out.
+    unsafe fn saved_state(&self, p: fmi2FMUstate) -> Result<&Snapshot<M>, String> {
+        if !self.owns(p) {
+            return Err("FMUstate is NULL or not a state of this instance".into());
+        }
+        Ok(&*(p as *const Snapshot<M>))
+    }
+
+    /// Hands `snap` to the host through `*state`: a new FMU state if `*state` is NULL, else
+    /// written over the one of this instance it names.
+    unsafe fn store(&mut self, state: *mut fmi2FMUstate, snap: Snapshot<M>) -> Result<fmi2Status, String> {
+        if (*state).is_null() {
+            let p = Box::into_raw(Box::new(snap));
+            self.saved.push(p);
+            *state = p as fmi2FMUstate;
+        } else if self.owns(*state) {
+            *(*state as *mut Snapshot<M>) = snap;
+        } else {
+            return Err("*FMUstate is neither NULL nor a state of this instance".into());
+        }
+        Ok(fmi2Status::OK)
     }
 }
 
@@ -650,6 +684,12 @@ pub(crate) fn setup<M: Model>(inst: &mut Instance<M>, start_time: f64, stop_time
     Ok(fmi2Status::OK)
 }
 
+/// A call whose whole work is the change of state.
+fn enter<M: Model>(inst: &mut Instance<M>, state: State) -> Result<fmi2Status, String> {
+    inst.core.state = state;
+    Ok(fmi2Status::OK)
+}
+
 pub unsafe fn enter_initialization_mode<M: Model>(c: fmi2Component) -> fmi2Status {
     call::<M>(c, "fmi2EnterInitializationMode", allowed::INSTANTIATED, |inst| enter_initialization(inst))
 }
@@ -673,10 +713,7 @@ pub unsafe fn exit_initialization_mode<M: Model>(c: fmi2Component) -> fmi2Status
 }
 
 pub unsafe fn terminate<M: Model>(c: fmi2Component) -> fmi2Status {
-    call::<M>(c, "fmi2Terminate", allowed::TERMINATE, |inst| {
-        inst.core.state = State::Terminated;
-        Ok(fmi2Status::OK)
-    })
+    call::<M>(c, "fmi2Terminate", allowed::TERMINATE, |inst| enter(inst, State::Terminated))
 }
 
 pub unsafe fn reset<M: Model>(c: fmi2Component) -> fmi2Status {
@@ -1003,25 +1040,13 @@ pub unsafe fn get_fmu_state<M: Model>(c: fmi2Component, state: *mut fmi2FMUstate
     call::<M>(c, "fmi2GetFMUstate", allowed::ALL_BUT_FATAL, |inst| {
         let state = out_ptr(state, "FMUstate")?;
         let snap = inst.core.clone();
-        if (*state).is_null() {
-            let p = Box::into_raw(Box::new(snap));
-            inst.saved.push(p);
-            *state = p as fmi2FMUstate;
-        } else if inst.owns(*state) {
-            *(*state as *mut Snapshot<M>) = snap;
-        } else {
-            return Err("*FMUstate is neither NULL nor a state of this instance".into());
-        }
-        Ok(fmi2Status::OK)
+        inst.store(state, snap)
     })
 }
 
 pub unsafe fn set_fmu_state<M: Model>(c: fmi2Component, state: fmi2FMUstate) -> fmi2Status {
     call::<M>(c, "fmi2SetFMUstate", allowed::ALL_BUT_FATAL, |inst| {
-        if !inst.owns(state) {
-            return Err("FMUstate is NULL or not a state of this instance".into());
-        }
-        inst.core = (*(state as *const Snapshot<M>)).clone();
+        inst.core = inst.saved_state(state)?.clone();
         Ok(fmi2Status::OK)
     })
 }
@@ -1104,10 +1129,7 @@ fn deserialize_snapshot<M: Model>(bytes: &[u8]) -> Result<Snapshot<M>, StateErro
 pub unsafe fn serialized_fmu_state_size<M: Model>(c: fmi2Component, state: fmi2FMUstate, size: *mut usize) -> fmi2Status {
     call::<M>(c, "fmi2SerializedFMUstateSize", allowed::ALL_BUT_FATAL, |inst| {
         let size = out_ptr(size, "size")?;
-        if !inst.owns(state) {
-            return Err("FMUstate is NULL or not a state of this instance".into());
-        }
-        *size = serialize_snapshot(&*(state as *mut Snapshot<M>)).len();
+        *size = serialize_snapshot(inst.saved_state(state)?).len();
         Ok(fmi2Status::OK)
     })
 }
@@ -1115,10 +1137,7 @@ pub unsafe fn serialized_fmu_state_size<M: Model>(c: fmi2Component, state: fmi2F
 pub unsafe fn serialize_fmu_state<M: Model>(c: fmi2Component, state: fmi2FMUstate, bytes: *mut fmi2Byte, size: usize) -> fmi2Status {
     call::<M>(c, "fmi2SerializeFMUstate", allowed::ALL_BUT_FATAL, |inst| {
         let bytes = out_ptr(bytes, "serializedState")?;
-        if !inst.owns(state) {
-            return Err("FMUstate is NULL or not a state of this instance".into());
-        }
-        let data = serialize_snapshot(&*(state as *mut Snapshot<M>));
+        let data = serialize_snapshot(inst.saved_state(state)?);
         if size < data.len() {
             return Err(format!("buffer of {size} bytes is too small, {} needed", data.len()));
         }
@@ -1143,16 +1162,7 @@ pub unsafe fn deserialize_fmu_state<M: Model>(
         if !inst.interface.has(snap.state) {
             return Err(format!("the serialized state is in state {:?}, which a {:?} instance cannot be in", snap.state, inst.interface));
         }
-        if (*state).is_null() {
-            let p = Box::into_raw(Box::new(snap));
-            inst.saved.push(p);
-            *state = p as fmi2FMUstate;
-        } else if inst.owns(*state) {
-            *(*state as *mut Snapshot<M>) = snap;
-        } else {
-            return Err("*FMUstate is neither NULL nor a state of this instance".into());
-        }
-        Ok(fmi2Status::OK)
+        inst.store(state, snap)
     })
 }
 
@@ -1244,17 +1254,11 @@ pub unsafe fn set_time<M: Model>(c: fmi2Component, t: f64) -> fmi2Status {
 }
 
 pub unsafe fn enter_event_mode<M: Model>(c: fmi2Component) -> fmi2Status {
-    me_call::<M>(c, "fmi2EnterEventMode", allowed::CONTINUOUS_TIME_MODE, |inst| {
-        inst.core.state = State::EventMode;
-        Ok(fmi2Status::OK)
-    })
+    me_call::<M>(c, "fmi2EnterEventMode", allowed::CONTINUOUS_TIME_MODE, |inst| enter(inst, State::EventMode))
 }
 
 pub unsafe fn enter_continuous_time_mode<M: Model>(c: fmi2Component) -> fmi2Status {
-    me_call::<M>(c, "fmi2EnterContinuousTimeMode", allowed::EVENT_MODE, |inst| {
-        inst.core.state = State::ContinuousTimeMode;
-        Ok(fmi2Status::OK)
-    })
+    me_call::<M>(c, "fmi2EnterContinuousTimeMode", allowed::EVENT_MODE, |inst| enter(inst, State::ContinuousTimeMode))
 }
 
 /// fmi2NewDiscreteStates / fmi3UpdateDiscreteStates: `outputs_ok` checks the face's result

@@ -8,12 +8,9 @@
 //! facade: the same right-hand side, contact and dead-time code); the valve inputs are handed to
 //! the plant in Event Mode, as commands given at the event's time.
 
-use crate::generated::actuator::{
-    Boolean, BooleanIn, BooleanOut, Integer, IntegerIn, IntegerOut, Real, RealIn, RealOut, GUID, LOG_CATEGORIES,
-    MODEL_IDENTIFIER,
-};
-use crate::generated::actuator::{CONTINUOUS_STATES, EVENT_INDICATORS, MODEL_EXCHANGE};
-use crate::layer::{EventUpdate, Log, Model};
+use crate::generated::actuator::{BooleanIn, BooleanOut, IntegerIn, IntegerOut, RealIn, RealOut};
+use crate::generated::actuator::{CONTINUOUS_STATES, EVENT_INDICATORS};
+use crate::layer::{EventUpdate, Log, Model, SaidOnce};
 use crate::persist_struct;
 use crate::state_bytes::{Persist, Reader, StateError, Writer};
 use clutch_plant as cp;
@@ -39,8 +36,8 @@ pub struct Actuator {
     valve_exhaust: bool,
     plant: Option<cp::Plant>,
     /// The host has been told that it commanded both valves open (said once per instance; not
-    /// part of the FMU state).
-    told_both_open: bool,
+    /// part of the serialized FMU state).
+    both_open_said: SaidOnce,
 }
 
 impl Actuator {
@@ -54,15 +51,7 @@ impl Actuator {
 }
 
 impl Model for Actuator {
-    type Real = Real;
-    type Integer = Integer;
-    type Boolean = Boolean;
-    const MODEL_IDENTIFIER: &'static str = MODEL_IDENTIFIER;
-    const GUID: &'static str = GUID;
-    const LOG_CATEGORIES: &'static [&'static str] = LOG_CATEGORIES;
-    const MODEL_EXCHANGE: bool = MODEL_EXCHANGE;
-    const CONTINUOUS_STATES: usize = CONTINUOUS_STATES.len();
-    const EVENT_INDICATORS: usize = EVENT_INDICATORS.len();
+    generated_model_items!(actuator);
 
     fn new() -> Self {
         crate::layer::with_start_values(Actuator {
@@ -73,7 +62,7 @@ impl Model for Actuator {
             valve_supply: false,
             valve_exhaust: false,
             plant: None,
-            told_both_open: false,
+            both_open_said: SaidOnce::default(),
         })
     }
 
@@ -230,16 +219,13 @@ impl Actuator {
     /// exhaust flowing together, and says so once.
     fn apply_valves(&mut self, log: &Log) -> Result<(), String> {
         let (supply, exhaust) = (self.valve_supply, self.valve_exhaust);
-        if supply && exhaust && !self.told_both_open {
-            self.told_both_open = true;
-            let t = self.plant()?.time();
-            log.event(|| {
-                format!(
-                    "t = {t} s: valve_supply and valve_exhaust are both commanded open; the plant takes both flows \
-                     at once (a controller opens at most one; said once)"
-                )
-            });
-        }
+        let t = self.plant()?.time();
+        log.event_once(&mut self.both_open_said, supply && exhaust, || {
+            format!(
+                "t = {t} s: valve_supply and valve_exhaust are both commanded open; the plant takes both flows \
+                 at once (a controller opens at most one; said once)"
+            )
+        });
         self.plant_mut()?.set_valves(supply, exhaust);
         Ok(())
     }
@@ -258,6 +244,7 @@ const _: () = assert!(CONTINUOUS_STATES.len() == cp::CONTINUOUS_STATES && EVENT_
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::generated::actuator::Real;
 
     /// The XML orders the state vector x1, x2, x3 as the plant does, with x1' = x2, and the
     /// indicators as the plant's event_indicators.

@@ -7,11 +7,8 @@
 //! the outputs preview the first sample (computed on a copy, so the first step still takes it
 //! with the inputs the master sets at the start time).
 
-use crate::generated::controller::{
-    Boolean, BooleanIn, BooleanOut, Integer, IntegerIn, IntegerOut, Real, RealIn, RealOut, GUID, LOG_CATEGORIES,
-    MODEL_IDENTIFIER,
-};
-use crate::layer::{Log, Model};
+use crate::generated::controller::{Boolean, BooleanIn, BooleanOut, IntegerIn, IntegerOut, Real, RealIn, RealOut};
+use crate::layer::{Log, Model, SaidOnce};
 use crate::vars::Var;
 use crate::persist_struct;
 use crate::state_bytes::{Persist, Reader, StateError, Writer};
@@ -169,8 +166,8 @@ pub struct Controller {
     /// Index k of the next sample t_k = k*Ts.
     next_sample: i64,
     /// The host has been told that its communication step holds the inputs over several samples
-    /// (said once per instance; not part of the FMU state).
-    told_held_inputs: bool,
+    /// (said once per instance; not part of the serialized FMU state).
+    held_inputs_said: SaidOnce,
 }
 
 impl Controller {
@@ -217,15 +214,7 @@ impl Controller {
 }
 
 impl Model for Controller {
-    type Real = Real;
-    type Integer = Integer;
-    type Boolean = Boolean;
-    const MODEL_IDENTIFIER: &'static str = MODEL_IDENTIFIER;
-    const GUID: &'static str = GUID;
-    const LOG_CATEGORIES: &'static [&'static str] = LOG_CATEGORIES;
-    const MODEL_EXCHANGE: bool = crate::generated::controller::MODEL_EXCHANGE;
-    const CONTINUOUS_STATES: usize = crate::generated::controller::CONTINUOUS_STATES.len();
-    const EVENT_INDICATORS: usize = crate::generated::controller::EVENT_INDICATORS.len();
+    generated_model_items!(controller);
 
     fn new() -> Self {
         crate::layer::with_start_values(Controller {
@@ -244,7 +233,7 @@ impl Model for Controller {
             pristine: None,
             out: None,
             next_sample: 0,
-            told_held_inputs: false,
+            held_inputs_said: SaidOnce::default(),
         })
     }
 
@@ -376,17 +365,14 @@ impl Model for Controller {
         // The master sets the measurements once per communication step, so a step over several
         // samples feeds every sample but the first stale values, and the control gets coarser
         // (docs/results.md, communication step). Legal FMI, so OK, but said once.
-        if due > 1.0 && !self.told_held_inputs {
-            self.told_held_inputs = true;
-            log.event(|| {
-                format!(
-                    "the communication step of {h} s spans {due} samples of Ts = {ts} s: the controller holds its \
-                     inputs (position, pressure, position_ref) for {due} samples, so all but the first see \
-                     measurements up to {:.3} s old; a step of at most Ts gives every sample fresh ones",
-                    (due - 1.0) * ts
-                )
-            });
-        }
+        log.event_once(&mut self.held_inputs_said, due > 1.0, || {
+            format!(
+                "the communication step of {h} s spans {due} samples of Ts = {ts} s: the controller holds its \
+                 inputs (position, pressure, position_ref) for {due} samples, so all but the first see \
+                 measurements up to {:.3} s old; a step of at most Ts gives every sample fresh ones",
+                (due - 1.0) * ts
+            )
+        });
         while (self.next_sample as f64) * ts < end {
             let before = self.out.map(|o| (o.mode, o.fault));
             let o = ctrl.step(position, pressure, x1_ref, ahead);
