@@ -11,6 +11,7 @@
 #[path = "build/fmi3_xml.rs"]
 mod fmi3_xml;
 
+use model_description::{ModelDescription, Type, Unknown, Variable};
 use std::collections::BTreeSet;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -19,132 +20,53 @@ use std::path::{Path, PathBuf};
 const GUID_NAMESPACE: uuid::Uuid = uuid::Uuid::from_u128(0x6c1f_2b9e_8f3a_4c57_9d0e_5a4b_3c2d_1e0f);
 const MODELS: &[(&str, &str)] = &[("controller", "ClutchController"), ("actuator", "ClutchActuator")];
 
-#[derive(Debug, Clone)]
-struct Var {
-    name: String,
-    vr: u32,
-    description: String,
-    causality: String,
-    variability: String,
-    initial: Option<String>,
-    ty: String,
-    start: Option<String>,
-    min: Option<String>,
-    max: Option<String>,
-    unit: Option<String>,
-    /// The 1-based index of the state this variable is the derivative of.
-    derivative: Option<usize>,
-}
-
-struct Description {
-    model_identifier: String,
-    categories: Vec<String>,
-    units: BTreeSet<String>,
-    vars: Vec<Var>,
-    outputs: Vec<(usize, Option<String>)>,
-    initial_unknowns: Vec<usize>,
-    has_default_experiment: bool,
-    /// The ModelExchange element's modelIdentifier, if the FMU offers Model Exchange.
-    model_exchange: Option<String>,
-    /// ModelStructure/Derivatives: the derivatives' indices, in the order of the state vector.
-    derivatives: Vec<(usize, Option<String>)>,
-    number_of_event_indicators: usize,
-    /// The event indicators' variable names, in the order of the indicator vector (listed under
-    /// VendorAnnotations, as FMI 2.0 has no element for them).
-    event_indicators: Vec<String>,
-}
-
-/// The build's view of the one reader's description (tools/model-description).
-fn parse(path: &Path, text: &str) -> Description {
-    let md = model_description::ModelDescription::parse(text).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
-    let root = &md.root;
-    // FMI 2.0 has no element for event indicators: the source lists them, in the order of the
-    // indicator vector, as EventIndicator elements under its VendorAnnotations.
-    fn event_indicators(e: &model_description::Element, out: &mut Vec<String>) {
-        for c in &e.children {
-            if c.name == "EventIndicator" {
-                out.push(c.attr("name").expect("EventIndicator without name").to_string());
-            }
-            event_indicators(c, out);
-        }
-    }
-    let mut indicators = vec![];
-    event_indicators(root, &mut indicators);
-    let unknowns = |l: &[model_description::Unknown]| l.iter().map(|u| (u.index, u.dependencies.clone())).collect();
-    Description {
-        model_identifier: md.co_simulation.as_ref().map(|i| i.model_identifier.clone()).unwrap_or_default(),
-        categories: md.log_categories.clone(),
-        units: md.units.iter().cloned().collect(),
-        vars: md
-            .variables
-            .iter()
-            .map(|v| {
-                let t = |k: &str| v.type_attr(k).map(str::to_string);
-                Var {
-                    name: v.name.clone(),
-                    vr: v.value_reference,
-                    description: v.description.clone(),
-                    causality: v.causality.clone(),
-                    variability: v.variability.clone(),
-                    initial: v.initial.clone(),
-                    ty: v.ty.name().to_string(),
-                    start: t("start"),
-                    min: t("min"),
-                    max: t("max"),
-                    unit: t("unit"),
-                    derivative: t("derivative").map(|i| i.parse().expect("derivative must be a variable index")),
-                }
-            })
-            .collect(),
-        outputs: unknowns(&md.outputs),
-        initial_unknowns: md.initial_unknowns.iter().map(|u| u.index).collect(),
-        has_default_experiment: md.default_experiment.is_some(),
-        model_exchange: md.model_exchange.as_ref().map(|i| i.model_identifier.clone()),
-        derivatives: unknowns(&md.derivatives),
-        number_of_event_indicators: root
-            .attr("numberOfEventIndicators")
-            .map_or(0, |n| n.parse().expect("numberOfEventIndicators must be an unsigned integer")),
-        event_indicators: indicators,
-    }
+/// The build reads the one reader's typed view (tools/model-description) directly; the event
+/// indicators, which FMI 2.0 has no element for, come from the source's own annotation (read as
+/// the FMI 3.0 derivation reads it).
+fn event_indicators(path: &Path, md: &ModelDescription) -> Vec<String> {
+    fmi3_xml::event_indicators(&md.root).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
 }
 
 /// The checks that keep the description honest (fmpy's validator runs on the archive as well).
-fn check(path: &Path, d: &Description, identifier: &str) {
+fn check(path: &Path, d: &ModelDescription, event_indicators: &[String], identifier: &str) {
     let fail = |msg: String| -> ! { panic!("{}: {msg}", path.display()) };
-    if d.model_identifier != identifier {
-        fail(format!("modelIdentifier {} != {identifier}", d.model_identifier));
+    let cs_identifier = d.co_simulation.as_ref().map_or("", |i| i.model_identifier.as_str());
+    if cs_identifier != identifier {
+        fail(format!("modelIdentifier {cs_identifier} != {identifier}"));
     }
-    if !d.has_default_experiment {
+    if d.default_experiment.is_none() {
         fail("DefaultExperiment missing".into());
     }
     let mut names = BTreeSet::new();
     let mut vrs = BTreeSet::new();
-    for v in &d.vars {
+    for v in &d.variables {
         if !names.insert(v.name.clone()) {
             fail(format!("duplicate variable name {}", v.name));
         }
-        if !vrs.insert((v.ty.clone(), v.vr)) {
-            fail(format!("duplicate {} value reference {} ({})", v.ty, v.vr, v.name));
+        if !vrs.insert((v.ty.name(), v.value_reference)) {
+            fail(format!("duplicate {} value reference {} ({})", v.ty.name(), v.value_reference, v.name));
         }
-        if !["Real", "Integer", "Boolean"].contains(&v.ty.as_str()) {
-            fail(format!("{}: type {} is not supported by the FMI layer", v.name, v.ty));
+        if !matches!(v.ty, Type::Real | Type::Integer | Type::Boolean) {
+            fail(format!("{}: type {} is not supported by the FMI layer", v.name, v.ty.name()));
         }
         if v.description.trim().is_empty() {
             fail(format!("{} has no description", v.name));
         }
-        if v.ty == "Real" {
-            match &v.unit {
+        if v.ty == Type::Real {
+            match v.unit() {
                 None => fail(format!("Real variable {} has no unit", v.name)),
-                Some(u) if !d.units.contains(u) => fail(format!("{}: unit {u} is not in UnitDefinitions", v.name)),
+                Some(u) if !d.units.iter().any(|known| known == u) => {
+                    fail(format!("{}: unit {u} is not in UnitDefinitions", v.name))
+                }
                 _ => {}
             }
         }
-        if v.ty != "Real" && v.variability == "continuous" {
+        if v.ty != Type::Real && v.variability == "continuous" {
             fail(format!("{}: only Real variables may be continuous", v.name));
         }
         match v.causality.as_str() {
             "input" | "parameter" => {
-                if v.start.is_none() {
+                if v.start().is_none() {
                     fail(format!("{} ({}) needs a start value", v.name, v.causality));
                 }
                 if v.causality == "parameter" && v.initial.as_deref().unwrap_or("exact") != "exact" {
@@ -152,7 +74,7 @@ fn check(path: &Path, d: &Description, identifier: &str) {
                 }
             }
             "output" | "local" => {
-                if v.start.is_some() && v.initial.as_deref() == Some("calculated") {
+                if v.start().is_some() && v.initial.as_deref() == Some("calculated") {
                     fail(format!("calculated {} {} must not have a start value", v.causality, v.name));
                 }
             }
@@ -163,67 +85,66 @@ fn check(path: &Path, d: &Description, identifier: &str) {
     // attribute, each the derivative of a continuous Real; the event indicators are local
     // continuous Reals, as many as numberOfEventIndicators says.
     if let Some(me) = &d.model_exchange {
-        if me != identifier {
-            fail(format!("ModelExchange modelIdentifier {me} != {identifier}"));
+        if me.model_identifier != identifier {
+            fail(format!("ModelExchange modelIdentifier {} != {identifier}", me.model_identifier));
         }
     } else if !d.derivatives.is_empty() || d.number_of_event_indicators > 0 {
         fail("Derivatives or event indicators without a ModelExchange element".into());
     }
-    let with_derivative: Vec<usize> =
-        d.vars.iter().enumerate().filter(|(_, v)| v.derivative.is_some()).map(|(i, _)| i + 1).collect();
-    let mut listed: Vec<usize> = d.derivatives.iter().map(|(i, _)| *i).collect();
+    let with_derivative: Vec<usize> = d.variables.iter().filter(|v| v.derivative.is_some()).map(|v| v.index).collect();
+    let mut listed: Vec<usize> = d.derivatives.iter().map(|u| u.index).collect();
     listed.sort_unstable();
     if listed != with_derivative {
-        fail(format!("ModelStructure/Derivatives {:?} must list the variables with a derivative attribute {with_derivative:?}", d.derivatives));
+        fail(format!("ModelStructure/Derivatives {listed:?} must list the variables with a derivative attribute {with_derivative:?}"));
     }
-    let states: BTreeSet<usize> = d.vars.iter().filter_map(|v| v.derivative).collect();
+    let states: BTreeSet<usize> = d.variables.iter().filter_map(|v| v.derivative).collect();
     for &s in &states {
-        match d.vars.get(s.wrapping_sub(1)) {
-            Some(v) if v.ty == "Real" && v.variability == "continuous" => {}
+        match d.variables.get(s.wrapping_sub(1)) {
+            Some(v) if v.ty == Type::Real && v.variability == "continuous" => {}
             _ => fail(format!("derivative of variable {s}, which is no continuous Real")),
         }
     }
-    if d.event_indicators.len() != d.number_of_event_indicators {
+    if event_indicators.len() != d.number_of_event_indicators {
         fail(format!(
             "numberOfEventIndicators = {} but {} EventIndicator names are listed",
             d.number_of_event_indicators,
-            d.event_indicators.len()
+            event_indicators.len()
         ));
     }
-    for name in &d.event_indicators {
-        match d.vars.iter().find(|v| &v.name == name) {
-            Some(v) if v.ty == "Real" && v.causality == "local" && v.variability == "continuous" => {}
+    for name in event_indicators {
+        match d.variable(name) {
+            Some(v) if v.ty == Type::Real && v.causality == "local" && v.variability == "continuous" => {}
             _ => fail(format!("event indicator {name} must be a local continuous Real variable")),
         }
     }
     // ModelStructure: Outputs lists exactly the outputs, in index order; InitialUnknowns the outputs
     // whose initial is approx or calculated, and the states and derivatives that are calculated
     // (FMI 2.0, section 2.2.8; no calculated parameters here).
-    let output_indices: Vec<usize> =
-        d.vars.iter().enumerate().filter(|(_, v)| v.causality == "output").map(|(i, _)| i + 1).collect();
-    let listed: Vec<usize> = d.outputs.iter().map(|(i, _)| *i).collect();
+    let indices = |l: &[Unknown]| l.iter().map(|u| u.index).collect::<Vec<usize>>();
+    let output_indices: Vec<usize> = d.variables.iter().filter(|v| v.causality == "output").map(|v| v.index).collect();
+    let listed = indices(&d.outputs);
     if listed != output_indices {
         fail(format!("ModelStructure/Outputs {listed:?} must list the outputs {output_indices:?} in order"));
     }
     let initial_expected: Vec<usize> = d
-        .vars
+        .variables
         .iter()
-        .enumerate()
-        .filter(|(i, v)| {
+        .filter(|v| {
             let calculated = v.initial.as_deref().unwrap_or("calculated") != "exact";
-            let state_or_derivative = v.derivative.is_some() || states.contains(&(i + 1));
+            let state_or_derivative = v.derivative.is_some() || states.contains(&v.index);
             calculated && (v.causality == "output" || state_or_derivative)
         })
-        .map(|(i, _)| i + 1)
+        .map(|v| v.index)
         .collect();
-    if d.initial_unknowns != initial_expected {
-        fail(format!("ModelStructure/InitialUnknowns {:?} must be {initial_expected:?}", d.initial_unknowns));
+    let initial_unknowns = indices(&d.initial_unknowns);
+    if initial_unknowns != initial_expected {
+        fail(format!("ModelStructure/InitialUnknowns {initial_unknowns:?} must be {initial_expected:?}"));
     }
-    let inputs: BTreeSet<usize> =
-        d.vars.iter().enumerate().filter(|(_, v)| v.causality == "input").map(|(i, _)| i + 1).collect();
+    let inputs: BTreeSet<usize> = d.variables.iter().filter(|v| v.causality == "input").map(|v| v.index).collect();
     // The knowns an output or a derivative may depend on: inputs, and in Model Exchange states.
-    for (index, deps) in d.outputs.iter().chain(&d.derivatives) {
-        for dep in deps.as_deref().unwrap_or("").split_whitespace() {
+    for u in d.outputs.iter().chain(&d.derivatives) {
+        for dep in u.dependencies.as_deref().unwrap_or("").split_whitespace() {
+            let index = u.index;
             let dep: usize = dep.parse().unwrap_or_else(|_| fail(format!("unknown {index}: bad dependency {dep}")));
             if !inputs.contains(&dep) && !states.contains(&dep) {
                 fail(format!("unknown {index} depends on {dep}, which is neither an input nor a state"));
@@ -231,26 +152,25 @@ fn check(path: &Path, d: &Description, identifier: &str) {
         }
     }
     for required in ["logStatusError", "logStatusFatal"] {
-        if !d.categories.iter().any(|c| c == required) {
+        if !d.log_categories.iter().any(|c| c == required) {
             fail(format!("LogCategories must declare {required}"));
         }
     }
 }
 
-fn rust_f64(s: &str) -> String {
-    let v: f64 = s.parse().unwrap_or_else(|_| panic!("not a number: {s}"));
+fn rust_f64(v: f64) -> String {
     format!("{v:?}_f64")
 }
 
-fn opt_f64(s: &Option<String>) -> String {
-    match s {
-        Some(s) => format!("Some({})", rust_f64(s)),
+fn opt_f64(v: Option<f64>) -> String {
+    match v {
+        Some(v) => format!("Some({})", rust_f64(v)),
         None => "None".into(),
     }
 }
 
-fn generate(module: &str, guid: &str, token: &str, d: &Description, out: &mut String) {
-    let ident = &d.model_identifier;
+fn generate(module: &str, guid: &str, token: &str, d: &ModelDescription, event_indicators: &[String], out: &mut String) {
+    let ident = d.model_identifier();
     writeln!(out, "/// Generated from modelDescription/{ident}.xml by build.rs.").unwrap();
     writeln!(out, "pub mod {module} {{").unwrap();
     writeln!(out, "    #![allow(non_camel_case_types, clippy::all)]").unwrap();
@@ -268,18 +188,16 @@ fn generate(module: &str, guid: &str, token: &str, d: &Description, out: &mut St
         "    pub const MODEL_DESCRIPTION_FMI3: &str = include_str!(concat!(env!(\"OUT_DIR\"), \"/{ident}.fmi3.xml\"));"
     )
     .unwrap();
-    writeln!(out, "    pub const LOG_CATEGORIES: &[&str] = &{:?};", d.categories).unwrap();
-    for (ty, enum_name, in_name, rust_ty) in [
-        ("Real", "Real", "RealIn", "f64"),
-        ("Integer", "Integer", "IntegerIn", "i32"),
-        ("Boolean", "Boolean", "BooleanIn", "bool"),
-    ] {
-        let vars: Vec<&Var> = d.vars.iter().filter(|v| v.ty == ty).collect();
-        let settable: Vec<&Var> =
+    writeln!(out, "    pub const LOG_CATEGORIES: &[&str] = &{:?};", d.log_categories).unwrap();
+    for (t, rust_ty) in [(Type::Real, "f64"), (Type::Integer, "i32"), (Type::Boolean, "bool")] {
+        let ty = t.name();
+        let in_name = format!("{ty}In");
+        let vars: Vec<&Variable> = d.variables.iter().filter(|v| v.ty == t).collect();
+        let settable: Vec<&Variable> =
             vars.iter().copied().filter(|v| v.causality == "input" || v.causality == "parameter").collect();
         writeln!(out, "    /// Every {ty} variable of {ident}, named as in the XML.").unwrap();
         writeln!(out, "    #[derive(Clone, Copy, Debug, PartialEq, Eq)]").unwrap();
-        writeln!(out, "    pub enum {enum_name} {{").unwrap();
+        writeln!(out, "    pub enum {ty} {{").unwrap();
         for v in &vars {
             writeln!(out, "        /// {}", v.description).unwrap();
             writeln!(out, "        {},", v.name).unwrap();
@@ -292,7 +210,7 @@ fn generate(module: &str, guid: &str, token: &str, d: &Description, out: &mut St
             writeln!(out, "        {},", v.name).unwrap();
         }
         writeln!(out, "    }}").unwrap();
-        let out_name = format!("{enum_name}Out");
+        let out_name = format!("{ty}Out");
         writeln!(out, "    /// The {ty} outputs and local variables (computed, not settable).").unwrap();
         writeln!(out, "    #[derive(Clone, Copy, Debug, PartialEq, Eq)]").unwrap();
         writeln!(out, "    pub enum {out_name} {{").unwrap();
@@ -314,27 +232,27 @@ fn generate(module: &str, guid: &str, token: &str, d: &Description, out: &mut St
                 "discrete" => "Discrete",
                 _ => "Continuous",
             };
-            let (min, max) = if ty == "Boolean" { (None, None) } else { (v.min.clone(), v.max.clone()) };
+            let (min, max) = if t == Type::Boolean { (None, None) } else { (v.min, v.max) };
             writeln!(
                 out,
                 "        VarMeta {{ name: {:?}, vr: {}, causality: Causality::{causality}, variability: Variability::{variability}, min: {}, max: {}, unit: {:?} }},",
                 v.name,
-                v.vr,
-                opt_f64(&min),
-                opt_f64(&max),
-                v.unit.clone().unwrap_or_default()
+                v.value_reference,
+                opt_f64(min),
+                opt_f64(max),
+                v.unit().unwrap_or_default()
             )
             .unwrap();
         }
         writeln!(out, "    ];").unwrap();
-        writeln!(out, "    impl Var for {enum_name} {{").unwrap();
+        writeln!(out, "    impl Var for {ty} {{").unwrap();
         writeln!(out, "        type In = {in_name};").unwrap();
-        writeln!(out, "        type Out = {enum_name}Out;").unwrap();
-        writeln!(out, "        fn split(self) -> crate::vars::Split<{in_name}, {enum_name}Out> {{").unwrap();
+        writeln!(out, "        type Out = {ty}Out;").unwrap();
+        writeln!(out, "        fn split(self) -> crate::vars::Split<{in_name}, {ty}Out> {{").unwrap();
         writeln!(out, "            match self {{").unwrap();
         for v in &vars {
             if v.causality == "output" || v.causality == "local" {
-                writeln!(out, "                Self::{0} => crate::vars::Split::Output({enum_name}Out::{0}),", v.name).unwrap();
+                writeln!(out, "                Self::{0} => crate::vars::Split::Output({ty}Out::{0}),", v.name).unwrap();
             } else {
                 writeln!(out, "                Self::{0} => crate::vars::Split::Settable({in_name}::{0}),", v.name).unwrap();
             }
@@ -366,7 +284,7 @@ fn generate(module: &str, guid: &str, token: &str, d: &Description, out: &mut St
         writeln!(out, "        fn from_vr(vr: u32) -> Option<Self> {{").unwrap();
         writeln!(out, "            match vr {{").unwrap();
         for v in &vars {
-            writeln!(out, "                {} => Some(Self::{}),", v.vr, v.name).unwrap();
+            writeln!(out, "                {} => Some(Self::{}),", v.value_reference, v.name).unwrap();
         }
         writeln!(out, "                _ => None,").unwrap();
         writeln!(out, "            }}").unwrap();
@@ -384,10 +302,10 @@ fn generate(module: &str, guid: &str, token: &str, d: &Description, out: &mut St
         writeln!(out, "        pub fn start(self) -> {rust_ty} {{").unwrap();
         writeln!(out, "            match self {{").unwrap();
         for v in &settable {
-            let s = v.start.as_deref().unwrap_or_default();
-            let lit = match ty {
-                "Real" => rust_f64(s),
-                "Integer" => format!("{}_i32", s.parse::<i32>().expect("Integer start")),
+            let s = v.start().unwrap_or_default();
+            let lit = match t {
+                Type::Real => rust_f64(s.parse().unwrap_or_else(|_| panic!("{}: start {s} is not a number", v.name))),
+                Type::Integer => format!("{}_i32", s.parse::<i32>().expect("Integer start")),
                 _ => match s {
                     "true" | "1" => "true".into(),
                     "false" | "0" => "false".into(),
@@ -402,11 +320,10 @@ fn generate(module: &str, guid: &str, token: &str, d: &Description, out: &mut St
     }
     // Model Exchange: the state vector's variables (ordered as ModelStructure/Derivatives), their
     // derivatives, and the event indicators (ordered as listed).
-    let real_name = |index: usize| d.vars[index - 1].name.clone();
+    let real_name = |index: usize| d.at(index).name.clone();
     let list = |names: Vec<String>| names.iter().map(|n| format!("Real::{n}")).collect::<Vec<_>>().join(", ");
-    let derivatives: Vec<String> = d.derivatives.iter().map(|(i, _)| real_name(*i)).collect();
-    let states: Vec<String> =
-        d.derivatives.iter().map(|(i, _)| real_name(d.vars[i - 1].derivative.expect("checked"))).collect();
+    let derivatives: Vec<String> = d.derivatives.iter().map(|u| real_name(u.index)).collect();
+    let states: Vec<String> = d.derivatives.iter().map(|u| real_name(d.at(u.index).derivative.expect("checked"))).collect();
     writeln!(out, "    /// The FMU offers Model Exchange (the XML has a ModelExchange element).").unwrap();
     writeln!(out, "    pub const MODEL_EXCHANGE: bool = {};", d.model_exchange.is_some()).unwrap();
     writeln!(out, "    /// The continuous states, in the order of the state vector.").unwrap();
@@ -414,7 +331,7 @@ fn generate(module: &str, guid: &str, token: &str, d: &Description, out: &mut St
     writeln!(out, "    /// Their derivatives, in the same order.").unwrap();
     writeln!(out, "    pub const STATE_DERIVATIVES: &[Real] = &[{}];", list(derivatives)).unwrap();
     writeln!(out, "    /// The event indicators, in the order of the indicator vector.").unwrap();
-    writeln!(out, "    pub const EVENT_INDICATORS: &[Real] = &[{}];", list(d.event_indicators.clone())).unwrap();
+    writeln!(out, "    pub const EVENT_INDICATORS: &[Real] = &[{}];", list(event_indicators.to_vec())).unwrap();
     writeln!(out, "}}").unwrap();
 }
 
@@ -431,8 +348,9 @@ fn main() {
         let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
         assert!(text.contains("guid=\"@GUID@\""), "{}: guid must be the placeholder @GUID@", path.display());
         let text = text.replace("@VERSION@", &version);
-        let d = parse(&path, &text);
-        check(&path, &d, identifier);
+        let d = ModelDescription::parse(&text).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+        let indicators = event_indicators(&path, &d);
+        check(&path, &d, &indicators, identifier);
         // The GUID is a function of the whole interface text, so any change gives a new GUID.
         let guid = format!("{{{}}}", uuid::Uuid::new_v5(&GUID_NAMESPACE, text.as_bytes()));
         let shipped = text.replace("@GUID@", &guid);
@@ -441,7 +359,7 @@ fn main() {
         let text3 = fmi3_xml::derive_fmi3(&text).unwrap_or_else(|e| panic!("{}: FMI 3.0 derivation: {e}", path.display()));
         let token = format!("{{{}}}", uuid::Uuid::new_v5(&GUID_NAMESPACE, text3.as_bytes()));
         std::fs::write(out_dir.join(format!("{identifier}.fmi3.xml")), text3.replace("@GUID@", &token)).unwrap();
-        generate(module, &guid, &token, &d, &mut code);
+        generate(module, &guid, &token, &d, &indicators, &mut code);
     }
     std::fs::write(out_dir.join("variables.rs"), code).unwrap();
 }

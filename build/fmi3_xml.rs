@@ -152,7 +152,7 @@ pub fn derive_fmi3(fmi2: &str) -> Result<String, String> {
 /// Our own annotation, the event indicators by name (FMI 2.0 has no element for them), as FMI 3.0
 /// lists them: ModelStructure/EventIndicator elements by value reference, in order. Any other
 /// tool's annotation has no mapping.
-fn event_indicators(root: &Element) -> Result<Vec<String>, String> {
+pub fn event_indicators(root: &Element) -> Result<Vec<String>, String> {
     let mut names = vec![];
     for va in root.children_named("VendorAnnotations") {
         for tool in &va.children {

@@ -75,7 +75,7 @@ impl<'a> Harness<'a> {
         };
         // After an error the instance must still answer a getter and be freed (Drop).
         if got == ERROR {
-            let vr = self.l.md().vars.iter().find(|v| v.ty == Ty::Real).unwrap().vr;
+            let vr = self.l.md().variables.iter().find(|v| v.ty == Ty::Real).unwrap().value_reference;
             let (s, _) = i.get_real(&[vr]);
             assert!(s == OK || s == ERROR, "getter after an error returned {}", status_name(s));
         }
@@ -201,9 +201,9 @@ fn bad_inputs_harness() {
         }
 
         // ---- NULL arrays with nvr > 0, and nvr = 0 with NULL arrays (legal).
-        let any_real = md.vars.iter().find(|v| v.ty == Ty::Real).unwrap().vr;
-        let any_int = md.vars.iter().find(|v| v.ty == Ty::Integer).unwrap().vr;
-        let any_bool = md.vars.iter().find(|v| v.ty == Ty::Boolean).unwrap().vr;
+        let any_real = md.variables.iter().find(|v| v.ty == Ty::Real).unwrap().value_reference;
+        let any_int = md.variables.iter().find(|v| v.ty == Ty::Integer).unwrap().value_reference;
+        let any_bool = md.variables.iter().find(|v| v.ty == Ty::Boolean).unwrap().value_reference;
         let nul = std::ptr::null_mut::<c_void>();
         macro_rules! null_case {
             ($func:ident, $vr:expr, $ty:ty) => {{
@@ -248,8 +248,8 @@ fn bad_inputs_harness() {
         });
         // A vr of one type used with another type's function (if that vr is free in the other type).
         for (from, to) in [(Ty::Real, Ty::Integer), (Ty::Real, Ty::Boolean), (Ty::Integer, Ty::Real), (Ty::Integer, Ty::Boolean), (Ty::Boolean, Ty::Real), (Ty::Boolean, Ty::Integer)] {
-            let Some(v) = md.vars.iter().find(|v| v.ty == from && !md.vars.iter().any(|w| w.ty == to && w.vr == v.vr)) else { continue };
-            let (vr, name) = (v.vr, v.name.clone());
+            let Some(v) = md.variables.iter().find(|v| v.ty == from && !md.variables.iter().any(|w| w.ty == to && w.value_reference == v.value_reference)) else { continue };
+            let (vr, name) = (v.value_reference, v.name.clone());
             h.case(&format!("get{to:?}(vr {vr} = {from:?} {name})"), Stage::Stepping, ERROR, Some(&name), |i| match to {
                 Ty::Real => i.get_real(&[vr]).0,
                 Ty::Integer => i.get_integer(&[vr]).0,
@@ -262,16 +262,16 @@ fn bad_inputs_harness() {
             assert!(v.iter().all(|x| x.to_bits() == 0x7ff8_dead_beef_0000), "a refused get wrote values: {v:?}");
             s
         });
-        let param = md.vars.iter().find(|v| v.ty == Ty::Real && v.causality == "parameter").unwrap().clone();
+        let param = md.variables.iter().find(|v| v.ty == Ty::Real && v.causality == "parameter").unwrap().clone();
         h.case(&format!("fmi2SetReal([{}, unknown]): nothing applied", param.name), Stage::Init, ERROR, Some("unknown Real"), |i| {
-            let before = i.real(param.vr);
-            let s = i.set_real(&[param.vr, UNKNOWN_VR], &[before * 2.0 + 1.0, 1.0]);
-            assert_eq!(i.real(param.vr), before, "a refused set changed {}", param.name);
+            let before = i.real(param.value_reference);
+            let s = i.set_real(&[param.value_reference, UNKNOWN_VR], &[before * 2.0 + 1.0, 1.0]);
+            assert_eq!(i.real(param.value_reference), before, "a refused set changed {}", param.name);
             s
         });
         // Setting an output.
-        let out = md.vars.iter().find(|v| v.ty == Ty::Real && v.causality == "output").unwrap().clone();
-        h.case(&format!("fmi2SetReal(output {})", out.name), Stage::Stepping, ERROR, Some("is an output"), |i| i.set_real(&[out.vr], &[0.0]));
+        let out = md.variables.iter().find(|v| v.ty == Ty::Real && v.causality == "output").unwrap().clone();
+        h.case(&format!("fmi2SetReal(output {})", out.name), Stage::Stepping, ERROR, Some("is an output"), |i| i.set_real(&[out.value_reference], &[0.0]));
 
         // ---- NULL strings.
         h.case("fmi2SetString: value [NULL]", Stage::Stepping, ERROR, Some("NULL"), |i| unsafe {
@@ -285,13 +285,13 @@ fn bad_inputs_harness() {
         });
 
         // ---- NaN and Inf, inputs and parameters; bad experiment times.
-        let real_param = md.vars.iter().find(|v| v.ty == Ty::Real && v.causality == "parameter").unwrap().clone();
+        let real_param = md.variables.iter().find(|v| v.ty == Ty::Real && v.causality == "parameter").unwrap().clone();
         for x in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
             h.case(&format!("fmi2SetReal(parameter {} = {x})", real_param.name), Stage::Instantiated, ERROR, Some("NaN and Inf are refused"), |i| {
-                i.set_real(&[real_param.vr], &[x])
+                i.set_real(&[real_param.value_reference], &[x])
             });
-            if let Some(inp) = md.vars.iter().find(|v| v.ty == Ty::Real && v.causality == "input") {
-                let (vr, name) = (inp.vr, inp.name.clone());
+            if let Some(inp) = md.variables.iter().find(|v| v.ty == Ty::Real && v.causality == "input") {
+                let (vr, name) = (inp.value_reference, inp.name.clone());
                 h.case(&format!("fmi2SetReal(input {name} = {x}) while stepping"), Stage::Stepping, ERROR, Some("NaN and Inf are refused"), |i| {
                     let before = i.real(vr);
                     let s = i.set_real(&[vr], &[x]);
@@ -318,17 +318,17 @@ fn bad_inputs_harness() {
         });
 
         // ---- Parameters: fixed after initialisation, out of range, model-invalid.
-        let fixed = md.vars.iter().find(|v| v.ty == Ty::Real && v.causality == "parameter" && v.variability == "fixed").unwrap().clone();
+        let fixed = md.variables.iter().find(|v| v.ty == Ty::Real && v.causality == "parameter" && v.variability == "fixed").unwrap().clone();
         h.case(&format!("fmi2SetReal(fixed {}) in Initialization Mode (legal)", fixed.name), Stage::Init, OK, None, |i| {
-            let x = i.real(fixed.vr);
-            i.set_real(&[fixed.vr], &[x])
+            let x = i.real(fixed.value_reference);
+            i.set_real(&[fixed.value_reference], &[x])
         });
         h.case(&format!("fmi2SetReal(fixed {}) after initialisation", fixed.name), Stage::Stepping, ERROR, Some("fixed parameter"), |i| {
-            i.set_real(&[fixed.vr], &[1.0])
+            i.set_real(&[fixed.value_reference], &[1.0])
         });
-        let fixed_int = md.vars.iter().find(|v| v.ty == Ty::Integer && v.causality == "parameter").unwrap().clone();
+        let fixed_int = md.variables.iter().find(|v| v.ty == Ty::Integer && v.causality == "parameter").unwrap().clone();
         h.case(&format!("fmi2SetInteger(fixed {}) after initialisation", fixed_int.name), Stage::Stepping, ERROR, Some("fixed parameter"), |i| {
-            i.set_integer(&[fixed_int.vr], &[0])
+            i.set_integer(&[fixed_int.value_reference], &[0])
         });
         let range_cases: Vec<(&str, f64)> = if id == CONTROLLER {
             vec![("law", 5.0), ("law", -1.0), ("deactivation", 4.0), ("recovery_samples", 0.0), ("precision", 2.0), ("Ts", 0.0), ("Ts", 2.0), ("k", -1.0)]
@@ -336,11 +336,11 @@ fn bad_inputs_harness() {
             vec![("flow_model", 2.0), ("flow_model", -1.0), ("noise_seed", -1.0), ("A", -0.01), ("tolerance", 0.1), ("tolerance", 1e-13)]
         };
         for (name, x) in range_cases {
-            let v = md.var(name).clone();
+            let v = md.variable(name).unwrap().clone();
             h.case(&format!("set {name} = {x} (XML range [{:?}, {:?}])", v.min, v.max), Stage::Instantiated, ERROR, Some("outside its range"), |i| {
                 match v.ty {
-                    Ty::Integer => i.set_integer(&[v.vr], &[x as i32]),
-                    _ => i.set_real(&[v.vr], &[x]),
+                    Ty::Integer => i.set_integer(&[v.value_reference], &[x as i32]),
+                    _ => i.set_real(&[v.value_reference], &[x]),
                 }
             });
         }

@@ -11,7 +11,7 @@
 
 mod common;
 
-use common::{ModelDescription, Wiring, ACTUATOR, CONTROLLER};
+use common::{Wiring, ACTUATOR, CONTROLLER};
 use fmi::fmi2::import::Fmi2Import;
 use fmi::fmi2::instance::{CoSimulation as _, Common as _};
 use fmi::fmi3::{CoSimulation as _, Common as _, Fmi3Model, GetSet as _};
@@ -28,15 +28,12 @@ fn reference(t: f64) -> f64 {
     }
 }
 
-fn md2(imp: &Fmi2Import) -> ModelDescription {
-    ModelDescription::parse(&std::fs::read_to_string(imp.archive_path().join("modelDescription.xml")).unwrap())
-}
 
 /// The loop's value references, from the 2.0 descriptions (the same in both versions:
 /// test_fmi3.py): the host's wiring and the controller's flow_cmd.
 fn wiring(ci: &Fmi2Import, pi: &Fmi2Import) -> (Wiring, u32) {
-    let (cmd, pmd) = (md2(ci), md2(pi));
-    (Wiring::new(&cmd.shared, &pmd.shared), cmd.vr("flow_cmd"))
+    let (cmd, pmd) = (common::read_description(ci.archive_path()), common::read_description(pi.archive_path()));
+    (Wiring::new(&cmd, &pmd), cmd.vr("flow_cmd"))
 }
 
 /// (plant position_true, controller flow_cmd) per step, as bits.

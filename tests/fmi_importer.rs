@@ -17,8 +17,8 @@ use fmi::traits::{FmiImport, FmiStatus};
 fn import(id: &str) -> (Fmi2Import, ModelDescription) {
     let path = common::fmu_path(id);
     let imp = fmi::import::from_path::<Fmi2Import>(&path).unwrap_or_else(|e| panic!("fmi crate cannot import {}: {e}", path.display()));
-    let xml = std::fs::read_to_string(imp.archive_path().join("modelDescription.xml")).expect("modelDescription.xml");
-    (imp, ModelDescription::parse(&xml))
+    let md = common::read_description(imp.archive_path());
+    (imp, md)
 }
 
 struct StepResult {
@@ -38,7 +38,7 @@ fn closed_loop_step(target: f64) -> StepResult {
     let (pi, pmd) = import(ACTUATOR);
     let mut c = ci.instantiate_cs("controller", false, true).expect("instantiate controller");
     let mut p = pi.instantiate_cs("actuator", false, true).expect("instantiate actuator");
-    let w = common::Wiring::new(&cmd.shared, &pmd.shared);
+    let w = common::Wiring::new(&cmd, &pmd);
     let h = 1e-3;
     let n = 1000u32;
     let t_step = 0.1;
@@ -152,44 +152,47 @@ fn every_variable_of_the_shipped_xml_is_gettable() {
     for id in [CONTROLLER, ACTUATOR] {
         let (imp, md) = import(id);
         assert_eq!(md.fmi_version, "2.0");
+        let cs = md.co_simulation.as_ref().expect("a CoSimulation element");
         for flag in ["canGetAndSetFMUstate", "canSerializeFMUstate", "canHandleVariableCommunicationStepSize"] {
-            assert!(md.cs_flag(flag), "{id}: {flag} should be true");
+            assert!(cs.flag(flag), "{id}: {flag} should be true");
         }
-        assert!(!md.cs_flag("canBeInstantiatedOnlyOncePerProcess"));
+        assert!(!cs.flag("canBeInstantiatedOnlyOncePerProcess"));
         for cat in ["logEvents", "logStatusWarning", "logStatusError", "logStatusFatal", "logAll"] {
             assert!(md.log_categories.iter().any(|c| c == cat), "{id}: log category {cat} missing");
         }
 
         // Unique value references per type; ModelStructure indices valid and complete.
         let mut seen = std::collections::HashSet::new();
-        for v in &md.vars {
-            assert!(seen.insert((v.ty, v.vr)), "{id}: value reference {} used twice for {:?}", v.vr, v.ty);
+        for v in &md.variables {
+            assert!(seen.insert((v.ty, v.value_reference)), "{id}: value reference {} used twice for {:?}", v.value_reference, v.ty);
             assert!(matches!(v.ty, Ty::Real | Ty::Integer | Ty::Boolean), "{id}: unexpected type {:?}", v.ty);
         }
-        let outputs: Vec<usize> = md.vars.iter().filter(|v| v.causality == "output").map(|v| v.index).collect();
-        let listed: Vec<usize> = md.outputs.iter().map(|(i, _)| *i).collect();
+        let outputs: Vec<usize> = md.variables.iter().filter(|v| v.causality == "output").map(|v| v.index).collect();
+        let listed: Vec<usize> = md.outputs.iter().map(|u| u.index).collect();
         assert_eq!(listed, outputs, "{id}: ModelStructure/Outputs must list every output, in order");
         // No direct feedthrough: no output depends on an input (in Model Exchange they depend
         // on states, which are outputs or locals).
-        for (i, deps) in &md.outputs {
-            let deps = deps.as_deref().unwrap_or_else(|| panic!("{id}: output {i} declares its dependencies"));
+        for u in &md.outputs {
+            let i = u.index;
+            let deps = u.dependencies.as_deref().unwrap_or_else(|| panic!("{id}: output {i} declares its dependencies"));
             for d in deps.split_whitespace() {
                 let d: usize = d.parse().unwrap();
-                assert_ne!(md.vars[d - 1].causality, "input", "{id}: output {i} depends on the input {d}");
+                assert_ne!(md.variables[d - 1].causality, "input", "{id}: output {i} depends on the input {d}");
             }
         }
         // InitialUnknowns = outputs with initial="calculated"/"approx" and (Model Exchange) the
         // calculated state derivatives, which are locals here (no calculated parameters).
         let expected_iu: Vec<usize> = md
-            .vars
+            .variables
             .iter()
             .filter(|v| (v.causality == "output" || v.derivative.is_some()) && v.initial.as_deref() != Some("exact"))
             .map(|v| v.index)
             .collect();
-        let iu: Vec<usize> = md.initial_unknowns.iter().map(|(i, _)| *i).collect();
+        let iu: Vec<usize> = md.initial_unknowns.iter().map(|u| u.index).collect();
         assert_eq!(iu, expected_iu, "{id}: InitialUnknowns");
-        let (states, me) = if id == ACTUATOR { (3, Some(ACTUATOR.to_string())) } else { (0, None) };
-        assert_eq!((md.derivatives, &md.model_exchange), (states, &me), "{id}: Model Exchange");
+        let (states, me) = if id == ACTUATOR { (3, Some(ACTUATOR)) } else { (0, None) };
+        let offered = md.model_exchange.as_ref().map(|i| i.model_identifier.as_str());
+        assert_eq!((md.derivatives.len(), offered), (states, me), "{id}: Model Exchange");
 
         let mut inst = imp.instantiate_cs("sanity", false, true).expect("instantiate");
         inst.setup_experiment(None, 0.0, None).unwrap();
@@ -199,8 +202,8 @@ fn every_variable_of_the_shipped_xml_is_gettable() {
         inst.exit_initialization_mode().unwrap();
         let values = get_all(&mut inst, &md, "after initialisation");
         let mut checked = 0;
-        for (v, value) in md.vars.iter().zip(&values) {
-            if let Some(start) = &v.start {
+        for (v, value) in md.variables.iter().zip(&values) {
+            if let Some(start) = v.start() {
                 let want: f64 = match v.ty {
                     Ty::Boolean => f64::from(u8::from(start == "true" || start == "1")),
                     _ => start.parse().unwrap_or_else(|_| panic!("{id}: start of {} is {start:?}", v.name)),
@@ -214,30 +217,30 @@ fn every_variable_of_the_shipped_xml_is_gettable() {
         get_all(&mut inst, &md, "after one step");
         inst.terminate().unwrap();
         get_all(&mut inst, &md, "after terminate");
-        println!("{id}: {} variables get-able with their types in 4 states, {checked} start values read back", md.vars.len());
+        println!("{id}: {} variables get-able with their types in 4 states, {checked} start values read back", md.variables.len());
     }
 }
 
 /// Gets every variable, one call per variable and one call per type with all of them.
 fn get_all(inst: &mut fmi::fmi2::instance::InstanceCS, md: &ModelDescription, when: &str) -> Vec<f64> {
-    let id = &md.model_identifier;
+    let id = md.model_identifier();
     let mut out = Vec::new();
-    for v in &md.vars {
+    for v in &md.variables {
         let x = match v.ty {
             Ty::Real => {
                 let mut x = [0.0];
-                inst.get_real(&[v.vr], &mut x).unwrap_or_else(|e| panic!("{id} {when}: fmi2GetReal({}) = {e:?}", v.name));
+                inst.get_real(&[v.value_reference], &mut x).unwrap_or_else(|e| panic!("{id} {when}: fmi2GetReal({}) = {e:?}", v.name));
                 assert!(x[0].is_finite(), "{id} {when}: {} = {}", v.name, x[0]);
                 x[0]
             }
             Ty::Integer => {
                 let mut x = [0];
-                inst.get_integer(&[v.vr], &mut x).unwrap_or_else(|e| panic!("{id} {when}: fmi2GetInteger({}) = {e:?}", v.name));
+                inst.get_integer(&[v.value_reference], &mut x).unwrap_or_else(|e| panic!("{id} {when}: fmi2GetInteger({}) = {e:?}", v.name));
                 f64::from(x[0])
             }
             Ty::Boolean => {
                 let mut x = [7];
-                inst.get_boolean(&[v.vr], &mut x).unwrap_or_else(|e| panic!("{id} {when}: fmi2GetBoolean({}) = {e:?}", v.name));
+                inst.get_boolean(&[v.value_reference], &mut x).unwrap_or_else(|e| panic!("{id} {when}: fmi2GetBoolean({}) = {e:?}", v.name));
                 assert!(x[0] == 0 || x[0] == 1, "{id} {when}: {} = {} is not fmi2True/fmi2False", v.name, x[0]);
                 f64::from(x[0])
             }
@@ -248,7 +251,7 @@ fn get_all(inst: &mut fmi::fmi2::instance::InstanceCS, md: &ModelDescription, wh
     // All of one type in a single call must give the same values as one by one.
     for ty in [Ty::Real, Ty::Integer, Ty::Boolean] {
         let (vrs, single): (Vec<u32>, Vec<f64>) =
-            md.vars.iter().zip(&out).filter(|(v, _)| v.ty == ty).map(|(v, x)| (v.vr, *x)).unzip();
+            md.variables.iter().zip(&out).filter(|(v, _)| v.ty == ty).map(|(v, x)| (v.value_reference, *x)).unzip();
         let all: Vec<f64> = match ty {
             Ty::Real => {
                 let mut x = vec![0.0; vrs.len()];

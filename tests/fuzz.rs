@@ -532,10 +532,10 @@ impl<'a, 'o> Seq<'a, 'o> {
         }
     }
 
-    fn real_value(&mut self, v: Option<&VarInfo>) -> f64 {
+    fn real_value(&mut self, v: Option<&Variable>) -> f64 {
         let x = match (self.r.weighted(&[45, 15, 40]), v) {
             (0, Some(v)) => {
-                let start: f64 = v.start.as_deref().and_then(|s| s.parse().ok()).unwrap_or(0.0);
+                let start: f64 = v.start().and_then(|s| s.parse().ok()).unwrap_or(0.0);
                 let lo = v.min.unwrap_or(start - start.abs() - 1.0);
                 let hi = v.max.unwrap_or(start + start.abs() + 1.0);
                 if self.r.chance(0.5) {
@@ -544,7 +544,7 @@ impl<'a, 'o> Seq<'a, 'o> {
                     self.r.uniform(lo, hi)
                 }
             }
-            (1, Some(v)) => v.start.as_deref().and_then(|s| s.parse().ok()).unwrap_or(0.0),
+            (1, Some(v)) => v.start().and_then(|s| s.parse().ok()).unwrap_or(0.0),
             (2, _) if self.r.chance(0.15) => f64::from_bits(self.r.u64()),
             _ => *self.r.pick(INTERESTING_REALS),
         };
@@ -555,9 +555,9 @@ impl<'a, 'o> Seq<'a, 'o> {
         x
     }
 
-    fn int_value(&mut self, v: Option<&VarInfo>) -> i32 {
+    fn int_value(&mut self, v: Option<&Variable>) -> i32 {
         match self.r.weighted(&[40, 50, 10]) {
-            0 => v.and_then(|v| v.start.as_deref()).and_then(|s| s.parse().ok()).unwrap_or(0) + self.r.below(3) as i32 - 1,
+            0 => v.and_then(|v| v.start()).and_then(|s| s.parse().ok()).unwrap_or(0) + self.r.below(3) as i32 - 1,
             1 => *self.r.pick(INTERESTING_INTS),
             _ => self.r.u64() as i32,
         }
@@ -565,7 +565,7 @@ impl<'a, 'o> Seq<'a, 'o> {
 
     /// Value references for a call of type `ty`: mostly of that type, some of another type, some
     /// unknown.
-    fn vrs(&mut self, ty: Ty) -> Vec<(u32, Option<VarInfo>)> {
+    fn vrs(&mut self, ty: Ty) -> Vec<(u32, Option<Variable>)> {
         let l = self.l;
         let md = l.md();
         let n = match self.r.weighted(&[5, 60, 35]) {
@@ -576,13 +576,13 @@ impl<'a, 'o> Seq<'a, 'o> {
         (0..n)
             .map(|_| match self.r.weighted(&[75, 12, 13]) {
                 0 => {
-                    let of: Vec<&VarInfo> = md.vars.iter().filter(|v| v.ty == ty).collect();
+                    let of: Vec<&Variable> = md.variables.iter().filter(|v| v.ty == ty).collect();
                     let v = (*self.r.pick(&of)).clone();
-                    (v.vr, Some(v))
+                    (v.value_reference, Some(v))
                 }
                 1 => {
-                    let v = self.r.pick(&md.vars).clone();
-                    (v.vr, Some(v))
+                    let v = self.r.pick(&md.variables).clone();
+                    (v.value_reference, Some(v))
                 }
                 _ => {
                     let x = self.r.u64() as u32 & 0xffff;
@@ -993,7 +993,7 @@ fn api_sequence(l: &Loaded, seed: u64, pool: &mut Vec<Vec<u8>>, stats: &mut Stat
     let name = if name_ok { format!("fuzz{}{}", r.below(100), if r.chance(0.1) { " %s%n\u{e9}" } else { "" }) } else { String::new() };
     let ty_ok = r.chance(0.97);
     let guid_ok = r.chance(0.95);
-    let guid = if guid_ok { l.md().guid.clone() } else { r.pick(&["{00000000-0000-0000-0000-000000000000}", "", "x"]).to_string() };
+    let guid = if guid_ok { l.guid().to_string() } else { r.pick(&["{00000000-0000-0000-0000-000000000000}", "", "x"]).to_string() };
     let resources = r.pick(&["file:///tmp/", "file:///tmp/a%20b/", "http://example.com/", "file://host/x", "file:///bad%zz", ""]).to_string();
     let null_res = r.chance(0.1);
     let logging_on = r.chance(0.7);

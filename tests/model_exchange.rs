@@ -37,7 +37,7 @@ fn valves_at(t: f64) -> (bool, bool) {
 
 fn md() -> ModelDescription {
     let imp = fmi::import::from_path::<Fmi2Import>(&common::fmu_path(ACTUATOR)).unwrap();
-    ModelDescription::parse(&std::fs::read_to_string(imp.archive_path().join("modelDescription.xml")).unwrap())
+    common::read_description(imp.archive_path())
 }
 
 /// The CS plant: (x1, x3) at every communication point.

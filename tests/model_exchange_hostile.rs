@@ -13,7 +13,7 @@ use std::ffi::CString;
 
 fn me_instance(l: &Loaded) -> Inst<'_> {
     let name = CString::new("me").unwrap();
-    let guid = CString::new(l.md().guid.as_str()).unwrap();
+    let guid = CString::new(l.guid()).unwrap();
     let r = unsafe { instantiate_raw(&l.api, name.as_ptr(), MODEL_EXCHANGE, guid.as_ptr(), std::ptr::null(), true, true) };
     Inst::from_raw(&l.api, r, "me")
 }
@@ -140,7 +140,7 @@ fn model_exchange_and_co_simulation_do_not_mix() {
     // The controller offers Co-Simulation only.
     let c = Loaded::new(CONTROLLER);
     let name = CString::new("me").unwrap();
-    let guid = CString::new(c.md().guid.as_str()).unwrap();
+    let guid = CString::new(c.guid()).unwrap();
     let r = unsafe { instantiate_raw(&c.api, name.as_ptr(), MODEL_EXCHANGE, guid.as_ptr(), std::ptr::null(), true, true) };
     assert!(r.c.is_null());
     assert!(r.sink.all().iter().any(|m| m.status == ERROR && m.text.contains("Co-Simulation only")), "{}", r.sink.texts());

@@ -85,7 +85,7 @@ fn calls_in_the_wrong_state_are_illegal_call_sequences() {
         i.must("step", i.do_step(0.0, 1e-3));
         i.must("terminate", i.terminate());
         // Getters are allowed in Terminated (final values).
-        let any_out = l.md().vars.iter().find(|v| v.causality == "output" && v.ty == Ty::Real).unwrap().vr;
+        let any_out = l.md().variables.iter().find(|v| v.causality == "output" && v.ty == Ty::Real).unwrap().value_reference;
         i.real(any_out);
         let n = i.sink.len();
         assert_illegal(&i, n, i.do_step(1e-3, 1e-3), "fmi2DoStep");
@@ -117,8 +117,8 @@ fn after_an_error_only_getters_state_functions_reset_and_free_work() {
     for l in &both() {
         let md = l.md();
         let id = &l.fmu.id;
-        let real_in = md.vars.iter().find(|v| v.causality == "input" && v.ty == Ty::Real);
-        let out = md.vars.iter().find(|v| v.causality == "output" && v.ty == Ty::Real).unwrap().vr;
+        let real_in = md.variables.iter().find(|v| v.causality == "input" && v.ty == Ty::Real);
+        let out = md.variables.iter().find(|v| v.causality == "output" && v.ty == Ty::Real).unwrap().value_reference;
         let i = initialised(l, "error-state");
         i.must("step", i.do_step(0.0, 1e-3));
         let before = i.real(out);
@@ -144,7 +144,7 @@ fn after_an_error_only_getters_state_functions_reset_and_free_work() {
         }
         if let Some(v) = real_in {
             let n = i.sink.len();
-            let st = i.set_real(&[v.vr], &[0.01]);
+            let st = i.set_real(&[v.value_reference], &[0.01]);
             assert_illegal(&i, n, st, "fmi2SetReal");
         }
         // fmi2SetFMUstate with a state taken before the error: allowed in Error (the standard: a
@@ -217,12 +217,12 @@ fn reset_restores_start_values_and_the_rerun_is_bit_identical() {
         inst.must("setup", inst.setup(0.0, None));
         inst.must("enter", inst.enter_init());
         let mut n = 0;
-        for v in l.md().vars.iter().filter(|v| v.start.is_some()) {
-            let start = v.start.as_deref().unwrap();
+        for v in l.md().variables.iter().filter(|v| v.start().is_some()) {
+            let start = v.start().unwrap();
             let got = match v.ty {
-                Ty::Real => inst.real(v.vr),
-                Ty::Integer => f64::from(inst.integers(&[v.vr])[0]),
-                _ => f64::from(u8::from(inst.booleans(&[v.vr])[0])),
+                Ty::Real => inst.real(v.value_reference),
+                Ty::Integer => f64::from(inst.integers(&[v.value_reference])[0]),
+                _ => f64::from(u8::from(inst.booleans(&[v.value_reference])[0])),
             };
             let want = if v.ty == Ty::Boolean { f64::from(u8::from(start == "true")) } else { start.parse().unwrap() };
             assert_eq!(got, want, "{}: {} after fmi2Reset", l.fmu.id, v.name);
@@ -241,7 +241,7 @@ fn reset_restores_start_values_and_the_rerun_is_bit_identical() {
 
 fn inst_first_real(c: &Loaded, p: &Loaded, inst: &Inst) -> u32 {
     let md = if inst.name.ends_with("controller") { c.md() } else { p.md() };
-    md.vars.iter().find(|v| v.ty == Ty::Real).unwrap().vr
+    md.variables.iter().find(|v| v.ty == Ty::Real).unwrap().value_reference
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -255,7 +255,7 @@ fn cs(s: &str) -> CString {
 fn instantiate_checks_guid_logger_name_and_type() {
     for l in &both() {
         let id = &l.fmu.id;
-        let guid = cs(&l.md().guid);
+        let guid = cs(l.guid());
         let name = cs("inst");
         let res = cs("file:///tmp/");
         let null = std::ptr::null::<c_char>();
@@ -266,13 +266,13 @@ fn instantiate_checks_guid_logger_name_and_type() {
             assert!(r.c.is_null(), "{id}: a wrong GUID must give NULL");
             let log = r.sink.all();
             assert!(
-                log.iter().any(|m| m.status == ERROR && m.text.contains("GUID") && m.text.contains(&l.md().guid)),
+                log.iter().any(|m| m.status == ERROR && m.text.contains("GUID") && m.text.contains(l.guid())),
                 "{id}: a wrong GUID must be logged with both GUIDs; got {log:?}"
             );
             println!("{id}: wrong GUID -> NULL, logged: {}", log[0].text);
             // The other FMU's GUID.
             let other = if id == CONTROLLER { Loaded::new(ACTUATOR) } else { Loaded::new(CONTROLLER) };
-            let og = cs(&other.md().guid);
+            let og = cs(other.guid());
             let r = instantiate_raw(&l.api, name.as_ptr(), CO_SIMULATION, og.as_ptr(), res.as_ptr(), true, true);
             assert!(r.c.is_null(), "{id}: the other FMU's GUID must give NULL");
             // NULL GUID.

@@ -109,9 +109,8 @@ pub fn unpack(id: &str) -> Unpacked {
     let file = std::fs::File::open(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
     let mut zip = zip::ZipArchive::new(file).unwrap_or_else(|e| panic!("{} is not a zip archive: {e}", path.display()));
     zip.extract(dir.path()).unwrap_or_else(|e| panic!("cannot unzip {}: {e}", path.display()));
-    let xml = std::fs::read_to_string(dir.path().join("modelDescription.xml")).expect("modelDescription.xml in the FMU");
-    let md = ModelDescription::parse(&xml);
-    assert_eq!(md.model_identifier, id, "modelIdentifier of {}", path.display());
+    let md = read_description(dir.path());
+    assert_eq!(md.model_identifier(), id, "modelIdentifier of {}", path.display());
     let u = Unpacked { id: id.to_string(), dir, md };
     assert!(u.so_path().is_file(), "{} has no binaries/linux64/{id}.so", path.display());
     u
@@ -120,95 +119,15 @@ pub fn unpack(id: &str) -> Unpacked {
 // ---------------------------------------------------------------------------------------------
 // modelDescription.xml
 
-pub use model_description::Type as Ty;
+// The one reader's typed view, as the tests use it (each test file uses part of it).
+#[allow(unused_imports)]
+pub use model_description::{ModelDescription, Type as Ty, Variable};
 
-#[derive(Clone, Debug)]
-pub struct VarInfo {
-    /// 1-based index in ModelVariables (what ModelStructure refers to).
-    pub index: usize,
-    pub name: String,
-    pub vr: u32,
-    pub ty: Ty,
-    pub causality: String,
-    pub variability: String,
-    pub initial: Option<String>,
-    pub start: Option<String>,
-    pub min: Option<f64>,
-    pub max: Option<f64>,
-    /// The index of the state this variable is the derivative of.
-    pub derivative: Option<usize>,
-}
-
-#[derive(Clone, Debug)]
-pub struct ModelDescription {
-    /// The shared reader's description this view was made from.
-    pub shared: model_description::ModelDescription,
-    pub guid: String,
-    pub model_identifier: String,
-    pub fmi_version: String,
-    pub cs_attrs: Vec<(String, String)>,
-    pub log_categories: Vec<String>,
-    pub vars: Vec<VarInfo>,
-    /// ModelStructure/Outputs and InitialUnknowns: (index, dependencies attribute if present)
-    pub outputs: Vec<(usize, Option<String>)>,
-    pub initial_unknowns: Vec<(usize, Option<String>)>,
-    pub derivatives: usize,
-    /// The ModelExchange element's modelIdentifier (the actuator offers Model Exchange).
-    pub model_exchange: Option<String>,
-}
-
-impl ModelDescription {
-    /// The tests' view of the shared reader's [`model_description::ModelDescription`].
-    pub fn parse(xml: &str) -> ModelDescription {
-        let md = model_description::ModelDescription::parse(xml).expect("a readable modelDescription.xml");
-        let cs = md.co_simulation.as_ref().expect("a CoSimulation element");
-        let unknowns = |l: &[model_description::Unknown]| l.iter().map(|u| (u.index, u.dependencies.clone())).collect();
-        let number = |v: &model_description::Variable, k: &str| {
-            v.type_attr(k).map(|x| x.parse().unwrap_or_else(|_| panic!("{}: {k} {x:?} is not a number", v.name)))
-        };
-        ModelDescription {
-            guid: md.guid.clone().expect("guid"),
-            model_identifier: cs.model_identifier.clone(),
-            fmi_version: md.fmi_version.clone(),
-            cs_attrs: cs.element.attrs.clone(),
-            log_categories: md.log_categories.clone(),
-            vars: md
-                .variables
-                .iter()
-                .map(|v| VarInfo {
-                    index: v.index,
-                    name: v.name.clone(),
-                    vr: v.value_reference,
-                    ty: v.ty,
-                    causality: v.causality.clone(),
-                    variability: v.variability.clone(),
-                    initial: v.initial.clone(),
-                    start: v.start().map(str::to_string),
-                    min: number(v, "min"),
-                    max: number(v, "max"),
-                    derivative: v.type_attr("derivative").map(|x| x.parse().expect("derivative is a variable index")),
-                })
-                .collect(),
-            outputs: unknowns(&md.outputs),
-            initial_unknowns: unknowns(&md.initial_unknowns),
-            derivatives: md.derivatives.len(),
-            model_exchange: md.model_exchange.as_ref().map(|i| i.model_identifier.clone()),
-            shared: md,
-        }
-    }
-
-    pub fn var(&self, name: &str) -> &VarInfo {
-        self.vars.iter().find(|v| v.name == name).unwrap_or_else(|| panic!("{} has no variable {name}", self.model_identifier))
-    }
-    pub fn vr(&self, name: &str) -> u32 {
-        self.var(name).vr
-    }
-    pub fn outputs_of(&self, ty: Ty) -> Vec<u32> {
-        self.vars.iter().filter(|v| v.ty == ty && v.causality == "output").map(|v| v.vr).collect()
-    }
-    pub fn cs_flag(&self, k: &str) -> bool {
-        self.cs_attrs.iter().any(|(a, v)| a == k && v == "true")
-    }
+/// The modelDescription.xml of the FMU unpacked in `dir`, through the one reader.
+pub fn read_description(dir: &Path) -> ModelDescription {
+    let path = dir.join("modelDescription.xml");
+    let xml = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    ModelDescription::parse(&xml).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
 }
 
 // ---------------------------------------------------------------------------------------------

@@ -52,18 +52,13 @@ impl Fmu {
 
     /// The value reference of `name` (panics naming the FMU if it has no such variable).
     pub fn vr(&self, name: &str) -> u32 {
-        self.md.variable(name).unwrap_or_else(|| panic!("{} has no variable {name}", self.md.model_identifier())).value_reference
+        self.md.vr(name)
     }
 
     /// A new Co-Simulation instance with the right GUID, logging on (all categories).
     pub fn inst(&self, name: &str) -> Inst<'_> {
         Inst::new(&self.api, self.guid(), name)
     }
-}
-
-/// The value references of the outputs of type `ty`, in description order.
-pub fn outputs_of(md: &ModelDescription, ty: Type) -> Vec<u32> {
-    md.variables.iter().filter(|v| v.ty == ty && v.causality == "output").map(|v| v.value_reference).collect()
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -463,23 +458,19 @@ pub struct Wiring {
 
 impl Wiring {
     pub fn new(c: &ModelDescription, p: &ModelDescription) -> Wiring {
-        let vr = |md: &ModelDescription, name: &str| {
-            md.variable(name).unwrap_or_else(|| panic!("{} has no variable {name}", md.model_identifier())).value_reference
-        };
-        let (c, p) = (&|n: &str| vr(c, n), &|n: &str| vr(p, n));
         Wiring {
-            c_ref: c("position_ref"),
-            c_pos: c("position"),
-            c_pres: c("pressure"),
-            c_supply: c("valve_supply"),
-            c_exhaust: c("valve_exhaust"),
-            c_fault: c("fault"),
-            p_supply: p("valve_supply"),
-            p_exhaust: p("valve_exhaust"),
-            p_pos: p("position"),
-            p_pres: p("pressure"),
-            p_true: p("position_true"),
-            p_start: p("position_start"),
+            c_ref: c.vr("position_ref"),
+            c_pos: c.vr("position"),
+            c_pres: c.vr("pressure"),
+            c_supply: c.vr("valve_supply"),
+            c_exhaust: c.vr("valve_exhaust"),
+            c_fault: c.vr("fault"),
+            p_supply: p.vr("valve_supply"),
+            p_exhaust: p.vr("valve_exhaust"),
+            p_pos: p.vr("position"),
+            p_pres: p.vr("pressure"),
+            p_true: p.vr("position_true"),
+            p_start: p.vr("position_start"),
         }
     }
 }
@@ -516,7 +507,7 @@ impl<'a> Pair<'a> {
     /// Instantiated only (state Instantiated).
     pub fn instantiate(c: &'a Fmu, p: &'a Fmu, name: &str) -> Pair<'a> {
         let w = Wiring::new(&c.md, &p.md);
-        let outs = |md: &ModelDescription| (outputs_of(md, Type::Real), outputs_of(md, Type::Integer), outputs_of(md, Type::Boolean));
+        let outs = |md: &ModelDescription| (md.outputs_of(Type::Real), md.outputs_of(Type::Integer), md.outputs_of(Type::Boolean));
         Pair {
             ctrl: c.inst(&format!("{name}.controller")),
             plant: p.inst(&format!("{name}.actuator")),

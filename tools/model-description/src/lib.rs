@@ -136,6 +136,12 @@ pub struct Variable {
     pub variability: String,
     pub initial: Option<String>,
     pub ty: Type,
+    /// The type element's `min` and `max`, as numbers.
+    pub min: Option<f64>,
+    pub max: Option<f64>,
+    /// The type element's `derivative`: the 1-based index of the state this variable is the
+    /// derivative of.
+    pub derivative: Option<usize>,
     /// The ScalarVariable element itself (every attribute as written, and its type element).
     pub element: Element,
 }
@@ -152,8 +158,13 @@ impl Variable {
         self.type_element().attr(key)
     }
 
+    /// The start value as written.
     pub fn start(&self) -> Option<&str> {
         self.type_attr("start")
+    }
+
+    pub fn unit(&self) -> Option<&str> {
+        self.type_attr("unit")
     }
 }
 
@@ -196,6 +207,8 @@ pub struct ModelDescription {
     pub units: Vec<String>,
     /// LogCategories/Category names.
     pub log_categories: Vec<String>,
+    /// The root's numberOfEventIndicators (0 when absent).
+    pub number_of_event_indicators: usize,
     pub variables: Vec<Variable>,
     pub outputs: Vec<Unknown>,
     pub derivatives: Vec<Unknown>,
@@ -237,10 +250,18 @@ impl ModelDescription {
                 .attr("valueReference")
                 .and_then(|v| v.parse().ok())
                 .ok_or(format!("{name}: valueReference must be an unsigned integer"))?;
-            let ty = match e.children.as_slice() {
-                [t] => Type::of(&t.name).ok_or(format!("{name}: unknown type element <{}>", t.name))?,
+            let (ty, t) = match e.children.as_slice() {
+                [t] => (Type::of(&t.name).ok_or(format!("{name}: unknown type element <{}>", t.name))?, t),
                 _ => return Err(format!("{name}: a ScalarVariable needs exactly one type element")),
             };
+            let number = |key: &str| -> Result<Option<f64>, Error> {
+                t.attr(key).map(|x| x.parse().map_err(|_| format!("{name}: {key} {x:?} is not a number"))).transpose()
+            };
+            let (min, max) = (number("min")?, number("max")?);
+            let derivative = t
+                .attr("derivative")
+                .map(|x| x.parse().map_err(|_| format!("{name}: derivative {x:?} is not a variable index")))
+                .transpose()?;
             variables.push(Variable {
                 index: i + 1,
                 value_reference,
@@ -249,6 +270,9 @@ impl ModelDescription {
                 variability: e.attr("variability").unwrap_or("continuous").to_string(),
                 initial: e.attr("initial").map(str::to_string),
                 ty,
+                min,
+                max,
+                derivative,
                 element: e.clone(),
                 name,
             });
@@ -277,6 +301,10 @@ impl ModelDescription {
             model_exchange: interface("ModelExchange")?,
             units: names("UnitDefinitions", "Unit")?,
             log_categories: names("LogCategories", "Category")?,
+            number_of_event_indicators: root
+                .attr("numberOfEventIndicators")
+                .map_or(Ok(0), |n| n.parse())
+                .map_err(|_| "numberOfEventIndicators must be an unsigned integer".to_string())?,
             outputs: unknowns("Outputs")?,
             derivatives: unknowns("Derivatives")?,
             initial_unknowns: unknowns("InitialUnknowns")?,
@@ -296,6 +324,18 @@ impl ModelDescription {
         self.variables.iter().find(|v| v.name == name)
     }
 
+    /// The value reference of the variable called `name`, for a caller whose names are fixed in
+    /// its own code (a host wiring a loop, a test): there a missing name is a bug, so this panics,
+    /// naming the model.
+    pub fn vr(&self, name: &str) -> u32 {
+        self.variable(name).unwrap_or_else(|| panic!("{} has no variable {name}", self.model_identifier())).value_reference
+    }
+
+    /// The value references of the outputs of type `ty`, in description order.
+    pub fn outputs_of(&self, ty: Type) -> Vec<u32> {
+        self.variables.iter().filter(|v| v.ty == ty && v.causality == "output").map(|v| v.value_reference).collect()
+    }
+
     /// The variable at a 1-based ModelStructure index.
     pub fn at(&self, index: usize) -> &Variable {
         &self.variables[index - 1]
@@ -313,7 +353,7 @@ mod tests {
   <LogCategories><Category name="logAll"/></LogCategories>
   <DefaultExperiment stopTime="3"/>
   <ModelVariables>
-    <ScalarVariable name="x" valueReference="1" causality="output" description="a &lt; b"><Real unit="m"/></ScalarVariable>
+    <ScalarVariable name="x" valueReference="1" causality="output" description="a &lt; b"><Real unit="m" max="0.5" derivative="2"/></ScalarVariable>
     <ScalarVariable name="k" valueReference="2" causality="parameter" variability="fixed"><Integer start="3"/></ScalarVariable>
   </ModelVariables>
   <ModelStructure><Outputs><Unknown index="1" dependencies=""/></Outputs></ModelStructure>
@@ -331,7 +371,11 @@ mod tests {
         let x = md.variable("x").unwrap();
         assert_eq!((x.index, x.value_reference, x.ty, x.variability.as_str()), (1, 1, Type::Real, "continuous"));
         assert_eq!(x.description, "a < b");
-        assert_eq!(x.type_attr("unit"), Some("m"));
+        assert_eq!(x.unit(), Some("m"));
+        assert_eq!((x.min, x.max, x.derivative), (None, Some(0.5), Some(2)));
+        assert_eq!(md.vr("k"), 2);
+        assert_eq!(md.outputs_of(Type::Real), [1]);
+        assert_eq!(md.number_of_event_indicators, 0);
         let k = md.variable("k").unwrap();
         assert_eq!((k.causality.as_str(), k.start()), ("parameter", Some("3")));
         assert_eq!(md.outputs[0].index, 1);
@@ -345,6 +389,9 @@ mod tests {
             (XML.replace("valueReference=\"2\"", "valueReference=\"-2\""), "valueReference"),
             (XML.replace("<Integer start=\"3\"/>", ""), "type element"),
             (XML.replace("index=\"1\"", "index=\"7\""), "index"),
+            (XML.replace("max=\"0.5\"", "max=\"half\""), "max \"half\" is not a number"),
+            (XML.replace("derivative=\"2\"", "derivative=\"x\""), "not a variable index"),
+            (XML.replace("guid=", "numberOfEventIndicators=\"-1\" guid="), "numberOfEventIndicators"),
             (XML.replace("</ModelVariables>", ""), "expected `</ModelVariables>`"),
             (XML.replace("fmiModelDescription", "fmiModel"), "fmiModelDescription"),
         ] {
