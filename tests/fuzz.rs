@@ -629,16 +629,19 @@ impl<'a, 'o> Seq<'a, 'o> {
         }
     }
 
-    fn enter(&mut self) {
-        if self.call("fmi2EnterInitializationMode".into(), A_INSTANTIATED, false, |s| s.inst.enter_init()) <= WARNING {
-            self.sh.state = INIT;
+    /// A call whose only effect in the model is the state it enters when it succeeds.
+    fn transition(&mut self, func: &str, allowed: u16, to: u8, f: impl FnOnce(&Self) -> Status) {
+        if self.call(func.into(), allowed, false, f) <= WARNING {
+            self.sh.state = to;
         }
     }
 
+    fn enter(&mut self) {
+        self.transition("fmi2EnterInitializationMode", A_INSTANTIATED, INIT, |s| s.inst.enter_init());
+    }
+
     fn exit(&mut self) {
-        if self.call("fmi2ExitInitializationMode".into(), A_INIT, false, |s| s.inst.exit_init()) <= WARNING {
-            self.sh.state = STEP_COMPLETE;
-        }
+        self.transition("fmi2ExitInitializationMode", A_INIT, STEP_COMPLETE, |s| s.inst.exit_init());
     }
 
     fn do_step(&mut self) {
@@ -684,9 +687,7 @@ impl<'a, 'o> Seq<'a, 'o> {
     }
 
     fn terminate(&mut self) {
-        if self.call("fmi2Terminate".into(), A_TERMINATE, false, |s| s.inst.terminate()) <= WARNING {
-            self.sh.state = TERMINATED;
-        }
+        self.transition("fmi2Terminate", A_TERMINATE, TERMINATED, |s| s.inst.terminate());
     }
 
     fn reset(&mut self) {
