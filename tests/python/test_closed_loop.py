@@ -45,6 +45,19 @@ def _assert_physical(res):
     assert metrics.invariant_violations(res) == []
 
 
+# The set point of every step test steps at this time [s].
+STEP_TIME = 0.05
+
+
+def _step(x0, x1, t_end, law, deact, flow_model):
+    """The closed loop through a set-point step from x0 to x1 [m] at STEP_TIME, run to t_end [s],
+    its invariants checked."""
+    res = master.cosimulate(reference=scenarios.step_reference(x0, x1, STEP_TIME), t_end=t_end,
+                            controller={"law": law, "deactivation": deact}, plant={"flow_model": flow_model})
+    _assert_physical(res)
+    return res
+
+
 # ------------------------------------------------------------------------------------------------
 # Steps across the stroke in both directions
 
@@ -61,10 +74,8 @@ def test_3mm_step_ideal(x_from, x_to, law, deact, figures):
     # that is physically possible only where the plant itself, valve held open, gets there in
     # 0.1 s / 1.2 (the 2 <-> 5 mm steps need ~111-118 ms): there the 1.2x bound applies instead.
     x0, x1 = x_from * 1e-3, x_to * 1e-3
-    res = master.cosimulate(reference=scenarios.step_reference(x0, x1, 0.05), t_end=0.45,
-                           controller={"law": law, "deactivation": deact}, plant={"flow_model": 0})
-    _assert_physical(res)
-    settle = metrics.settling_time(res, 0.05, res.t[-1], x1)
+    res = _step(x0, x1, 0.45, law, deact, flow_model=0)
+    settle = metrics.settling_time(res, STEP_TIME, res.t[-1], x1)
     plant_time = actuator.plant_valve_open_time(x0, x1, 0)
     limit = 0.1 if plant_time <= 0.1 / SPEED_MARGIN else SPEED_MARGIN * max(plant_time, metrics.ideal_bound(x0, x1))
     figures(f"settle {'never' if settle is None else f'{settle * 1e3:.0f} ms'} (limit {limit * 1e3:.0f} ms; "
@@ -84,10 +95,8 @@ def test_full_stroke(x_from, x_to, law, deact, flow_model, figures):
     # Ideal law: against |x3*(end) - x3*(start)|/(R*T0*Umax). Orifice law: against the time the plant
     # needs with the right valve held open (retracting takes ~2.4x longer than extending).
     x0, x1 = x_from * 1e-3, x_to * 1e-3
-    res = master.cosimulate(reference=scenarios.step_reference(x0, x1, 0.05), t_end=1.0 if flow_model == 0 else 1.8,
-                           controller={"law": law, "deactivation": deact}, plant={"flow_model": flow_model})
-    _assert_physical(res)
-    settle = metrics.settling_time(res, 0.05, res.t[-1], x1)
+    res = _step(x0, x1, 1.0 if flow_model == 0 else 1.8, law, deact, flow_model)
+    settle = metrics.settling_time(res, STEP_TIME, res.t[-1], x1)
     bound = _bound(x0, x1, flow_model)
     figures(f"settle {'never' if settle is None else f'{settle * 1e3:.0f} ms ({settle / bound:.2f}x)'}, "
             f"bound {bound * 1e3:.0f} ms")
@@ -114,12 +123,10 @@ QUIET_DEACTIVATION = 3
 @pytest.mark.parametrize("x_from, x_to", HOLDS, ids=lambda v: f"{v:g}mm")
 def test_hold_is_quiet_and_accurate(x_from, x_to, law, deact, flow_model, figures):
     x0, x1 = x_from * 1e-3, x_to * 1e-3
-    t_end = 0.05 + 2.0 * _plant_bound(x0, x1, flow_model) + 0.6  # the move, then a hold of at least 0.6 s
-    res = master.cosimulate(reference=scenarios.step_reference(x0, x1, 0.05), t_end=t_end,
-                           controller={"law": law, "deactivation": deact}, plant={"flow_model": flow_model})
-    _assert_physical(res)
+    t_end = STEP_TIME + 2.0 * _plant_bound(x0, x1, flow_model) + 0.6  # the move, then a hold of at least 0.6 s
+    res = _step(x0, x1, t_end, law, deact, flow_model)
     t1 = res.t[-1]
-    err = metrics.steady_error(res, 0.05, t1, x1, window=0.2)
+    err = metrics.steady_error(res, STEP_TIME, t1, x1, window=0.2)
     rate = metrics.valve_transitions_per_second(res, t1 - 0.2, t1)
     figures(f"last 0.2 s: max |error| {err * 1e3:.3f} mm, {rate:.0f} valve switches/s")
     if law in FAST_LAWS:
