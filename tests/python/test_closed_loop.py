@@ -22,6 +22,17 @@ SPEED_MARGIN = 1.2
 # Full strokes and the clutch sequence's moves, by flow law: measured at most 1.04x the bound with
 # the ideal valves and 1.02x with the orifice valves (docs/results.md); asserted with 2 % over that.
 MOVE_MARGIN = {0: 1.06, 1: 1.04}
+# The parameter grids the tests share.
+EVERY_LAW = pytest.mark.parametrize("law", [0, 1, 2], ids=LAW_IDS.get)
+# The position band of the paper (2) and the product's band with hysteresis (3).
+BAND_DEACTIVATIONS = pytest.mark.parametrize("deact", [2, 3], ids=DEACT_IDS.get)
+BOTH_FLOW_LAWS = pytest.mark.parametrize("flow_model", [0, 1], ids=FLOW_IDS.get)
+
+
+def steps(cases):
+    """Parametrizes over set-point steps from x0 to x1 [m], given (and named) in mm."""
+    return pytest.mark.parametrize("x0, x1", [(a * 1e-3, b * 1e-3) for a, b in cases],
+                                   ids=[f"{a:g}mm-{b:g}mm" for a, b in cases])
 
 
 def _bound(x_from, x_to, flow_model, load=scenarios.NOMINAL_LOAD):
@@ -66,14 +77,13 @@ STEP_3MM = [(a, a + 3.0) for a in (2.0, 5.0, 8.0, 11.0, 14.0, 17.0, 21.0)]
 STEP_3MM = STEP_3MM + [(b, a) for a, b in STEP_3MM]
 
 
-@pytest.mark.parametrize("law", [0, 1, 2], ids=LAW_IDS.get)
-@pytest.mark.parametrize("deact", [2, 3], ids=DEACT_IDS.get)
-@pytest.mark.parametrize("x_from, x_to", STEP_3MM, ids=lambda v: f"{v:g}mm")
-def test_3mm_step_ideal(x_from, x_to, law, deact, figures):
+@EVERY_LAW
+@BAND_DEACTIVATIONS
+@steps(STEP_3MM)
+def test_3mm_step_ideal(x0, x1, law, deact, figures):
     # The paper's requirement: within 0.2 mm of the set point within 0.1 s. With the ideal law
     # that is physically possible only where the plant itself, valve held open, gets there in
     # 0.1 s / 1.2 (the 2 <-> 5 mm steps need ~111-118 ms): there the 1.2x bound applies instead.
-    x0, x1 = x_from * 1e-3, x_to * 1e-3
     res = _step(x0, x1, 0.45, law, deact, flow_model=0)
     settle = metrics.settling_time(res, STEP_TIME, res.t[-1], x1)
     plant_time = actuator.plant_valve_open_time(x0, x1, 0)
@@ -87,14 +97,13 @@ def test_3mm_step_ideal(x_from, x_to, law, deact, figures):
 FULL_STROKE = [(1.0, 24.0), (24.0, 1.0), (0.5, 24.5), (24.5, 0.5)]
 
 
-@pytest.mark.parametrize("flow_model", [0, 1], ids=FLOW_IDS.get)
-@pytest.mark.parametrize("law", [0, 1, 2], ids=LAW_IDS.get)
-@pytest.mark.parametrize("deact", [2, 3], ids=DEACT_IDS.get)
-@pytest.mark.parametrize("x_from, x_to", FULL_STROKE, ids=lambda v: f"{v:g}mm")
-def test_full_stroke(x_from, x_to, law, deact, flow_model, figures):
+@BOTH_FLOW_LAWS
+@EVERY_LAW
+@BAND_DEACTIVATIONS
+@steps(FULL_STROKE)
+def test_full_stroke(x0, x1, law, deact, flow_model, figures):
     # Ideal law: against |x3*(end) - x3*(start)|/(R*T0*Umax). Orifice law: against the time the plant
     # needs with the right valve held open (retracting takes ~2.4x longer than extending).
-    x0, x1 = x_from * 1e-3, x_to * 1e-3
     res = _step(x0, x1, 1.0 if flow_model == 0 else 1.8, law, deact, flow_model)
     settle = metrics.settling_time(res, STEP_TIME, res.t[-1], x1)
     bound = _bound(x0, x1, flow_model)
@@ -117,12 +126,11 @@ HOLDS = [(20.0, 4.0), (22.0, 10.0), (4.0, 16.0), (1.0, 24.0)]
 QUIET_DEACTIVATION = 3
 
 
-@pytest.mark.parametrize("flow_model", [0, 1], ids=FLOW_IDS.get)
-@pytest.mark.parametrize("law", [0, 1, 2], ids=LAW_IDS.get)
-@pytest.mark.parametrize("deact", [2, 3], ids=DEACT_IDS.get)
-@pytest.mark.parametrize("x_from, x_to", HOLDS, ids=lambda v: f"{v:g}mm")
-def test_hold_is_quiet_and_accurate(x_from, x_to, law, deact, flow_model, figures):
-    x0, x1 = x_from * 1e-3, x_to * 1e-3
+@BOTH_FLOW_LAWS
+@EVERY_LAW
+@BAND_DEACTIVATIONS
+@steps(HOLDS)
+def test_hold_is_quiet_and_accurate(x0, x1, law, deact, flow_model, figures):
     t_end = STEP_TIME + 2.0 * _plant_bound(x0, x1, flow_model) + 0.6  # the move, then a hold of at least 0.6 s
     res = _step(x0, x1, t_end, law, deact, flow_model)
     t1 = res.t[-1]
@@ -139,7 +147,7 @@ def test_hold_is_quiet_and_accurate(x_from, x_to, law, deact, flow_model, figure
 # Start states spread over the operating region (the plant starts at rest at x_from)
 
 
-@pytest.mark.parametrize("flow_model", [0, 1], ids=FLOW_IDS.get)
+@BOTH_FLOW_LAWS
 @pytest.mark.parametrize("x_from", [0.5, 4.0, 9.0, 14.0, 19.0, 24.5], ids=lambda v: f"from{v:g}mm")
 @pytest.mark.parametrize("x_to", [6.0, 16.0, 23.0], ids=lambda v: f"to{v:g}mm")
 def test_start_states(x_from, x_to, flow_model, figures):
@@ -160,8 +168,8 @@ def test_start_states(x_from, x_to, flow_model, figures):
 # The clutch sequence: every law with every deactivation, both flow laws
 
 
-@pytest.mark.parametrize("flow_model", [0, 1], ids=FLOW_IDS.get)
-@pytest.mark.parametrize("law", [0, 1, 2], ids=LAW_IDS.get)
+@BOTH_FLOW_LAWS
+@EVERY_LAW
 @pytest.mark.parametrize("deact", [0, 1, 2, 3], ids=DEACT_IDS.get)
 def test_clutch_sequence(law, deact, flow_model, figures):
     res = master.cosimulate(controller={"law": law, "deactivation": deact}, plant={"flow_model": flow_model})
@@ -223,7 +231,7 @@ def test_switch_counter_matches_applied_commands():
 # Communication step: 0.5 ms and 5 ms against 1 ms (the controller samples at its Ts = 1 ms)
 
 
-@pytest.mark.parametrize("flow_model", [0, 1], ids=FLOW_IDS.get)
+@BOTH_FLOW_LAWS
 def test_communication_steps(flow_model, figures):
     plant = {"flow_model": flow_model}
     runs = {h: master.cosimulate(h=h, plant=plant) for h in (0.5e-3, 1e-3, 5e-3)}
@@ -285,8 +293,8 @@ def test_half_step_bit_identical(name, figures):
 
 
 @pytest.mark.parametrize("load_error", [-0.3, -0.2, 0.2, 0.3], ids=lambda v: f"load{v:+.0%}")
-@pytest.mark.parametrize("law", [0, 1, 2], ids=LAW_IDS.get)
-@pytest.mark.parametrize("deact", [2, 3], ids=DEACT_IDS.get)
+@EVERY_LAW
+@BAND_DEACTIVATIONS
 def test_load_model_error(load_error, law, deact, figures):
     res = master.cosimulate(controller={"law": law, "deactivation": deact}, plant=scenarios.scaled_load(load_error))
     _assert_physical(res)  # includes: valves never both open, no fault, inside the stroke, P0..PS
