@@ -304,34 +304,92 @@ fn demo(args: &[String]) -> Res {
     run(Command::new(py).current_dir(root()).args(["-m", "clutchsim.demo"]).args(args))
 }
 
+/// Wall and CPU time of each phase of `cargo xtask test`. The machine may be shared with other
+/// builds, so CPU seconds (what this process and the children it waited for used, user + sys) tell
+/// the cost of a phase better than its wall time alone.
+#[derive(Default)]
+struct Phases {
+    /// (phase, wall s, CPU s, passed)
+    rows: Vec<(&'static str, f64, f64, bool)>,
+}
+
+/// User + sys CPU seconds of this process and of its waited-for children (getrusage).
+fn cpu_seconds() -> f64 {
+    let used = |who| {
+        // SAFETY: getrusage only writes the rusage struct it is given.
+        let mut u: libc::rusage = unsafe { std::mem::zeroed() };
+        if unsafe { libc::getrusage(who, &mut u) } != 0 {
+            return 0.0;
+        }
+        let s = |t: libc::timeval| t.tv_sec as f64 + t.tv_usec as f64 * 1e-6;
+        s(u.ru_utime) + s(u.ru_stime)
+    };
+    used(libc::RUSAGE_SELF) + used(libc::RUSAGE_CHILDREN)
+}
+
+impl Phases {
+    fn run(&mut self, name: &'static str, phase: impl FnOnce() -> Res) -> Res {
+        let (t0, cpu0) = (std::time::Instant::now(), cpu_seconds());
+        eprintln!("== phase: {name}");
+        let result = phase();
+        self.rows.push((name, t0.elapsed().as_secs_f64(), cpu_seconds() - cpu0, result.is_ok()));
+        result
+    }
+
+    fn table(&self) -> String {
+        let width = self.rows.iter().map(|r| r.0.len()).max().unwrap_or(0).max("total".len());
+        let mut t = format!("{:width$}  {:>7}  {:>7}\n", "phase", "wall s", "CPU s");
+        for (name, wall, cpu, ok) in &self.rows {
+            t += &format!("{name:width$}  {wall:7.1}  {cpu:7.1}{}\n", if *ok { "" } else { "  FAILED" });
+        }
+        let (wall, cpu) = self.rows.iter().fold((0.0, 0.0), |(w, c), r| (w + r.1, c + r.2));
+        t + &format!("{:width$}  {wall:7.1}  {cpu:7.1}", "total")
+    }
+}
+
 fn test() -> Res {
+    let mut phases = Phases::default();
+    let result = test_phases(&mut phases);
+    println!("cargo xtask test, time per phase:\n{}", phases.table());
+    result
+}
+
+fn test_phases(phases: &mut Phases) -> Res {
     // Every tool the tests need is required: a missing one fails the run instead of skipping a check.
     win64::available()
         .and_then(|()| win64::wine().map(drop))
         .map_err(|e| format!("cargo xtask test needs the win64 toolchain and wine (scripts/setup.sh installs them): {e}"))?;
+    phases.run("python venv", || python().map(drop))?;
     // Unit and integration tests of every crate; the integration tests in tests/ load the packaged
     // FMUs, so package first.
-    package(true, true)?;
-    run(cargo().args(["test", "--workspace", "--release"]))?;
+    phases.run("package (linux64 + win64, fmpy validation)", || package(true, true))?;
+    phases.run("cargo test: build", || run(cargo().args(["test", "--workspace", "--release", "--no-run"])))?;
+    phases.run("cargo test: run", || run(cargo().args(["test", "--workspace", "--release"])))?;
     // No memory errors or leaks of ours: the bad-input harness and an fmpy run under valgrind.
-    memcheck::memcheck(&root())?;
+    phases.run("valgrind memcheck", || memcheck::memcheck(&root()))?;
     // The win64 DLLs under wine against the linux64 .so files, to the last bit.
-    println!("{}", win64::compare_under_wine(&root(), &target_dir())?);
-    // The controller crate as it is built for the ECU: no_std on a Cortex-M4F, no panic path.
-    run(cargo().args(["build", "-p", "clutch-control", "--target", "thumbv7em-none-eabihf", "--release"]))?;
-    run(Command::new("bash").current_dir(root()).arg("control/check-panic-free.sh"))?;
-    // ... and the checker catches a panic injected into the step.
-    run(Command::new("bash").current_dir(root()).args(["control/check-panic-free.sh", "--self-test"]))?;
+    phases.run("win64 under wine", || win64::compare_under_wine(&root(), &target_dir()).map(|s| println!("{s}")))?;
+    phases.run("thumbv7em build, panic-freedom check", || {
+        // The controller crate as it is built for the ECU: no_std on a Cortex-M4F, no panic path.
+        run(cargo().args(["build", "-p", "clutch-control", "--target", "thumbv7em-none-eabihf", "--release"]))?;
+        run(Command::new("bash").current_dir(root()).arg("control/check-panic-free.sh"))?;
+        // ... and the checker catches a panic injected into the step.
+        run(Command::new("bash").current_dir(root()).args(["control/check-panic-free.sh", "--self-test"]))
+    })?;
     // The firmware's hardware-independent part (task, presets, calibration, trace format) on the host.
-    run(pil::ecu_cargo(&root(), &root().join("ecu/target/host")).args(["test", "--lib", "--target", "x86_64-unknown-linux-gnu"]))?;
+    phases.run("ecu host tests", || {
+        run(pil::ecu_cargo(&root(), &root().join("ecu/target/host")).args(["test", "--lib", "--target", "x86_64-unknown-linux-gnu"]))
+    })?;
     // The ECU demo image under QEMU (its runner): 200 periods with a stub ADC, a shorted pressure
     // channel in between; it exits non-zero unless the safe hold and the recovery took the
     // expected periods.
-    run(pil::ecu_cargo(&root(), &root().join("ecu/target")).args(["run", "--release", "--bin", "ecu"]))?;
+    phases.run("ecu demo under QEMU", || run(pil::ecu_cargo(&root(), &root().join("ecu/target")).args(["run", "--release", "--bin", "ecu"])))?;
     // The firmware on the same controller crate, under QEMU, against the packaged controller FMU.
-    pil::pil(&root(), false)?;
-    let py = python()?;
-    run(Command::new(py).current_dir(root()).args(["-m", "pytest", "-q", "tests/python"]))
+    phases.run("PIL (QEMU against the FMU)", || pil::pil(&root(), false))?;
+    phases.run("fmpy suite (pytest)", || {
+        let py = python()?;
+        run(Command::new(py).current_dir(root()).args(["-m", "pytest", "-q", "tests/python"]))
+    })
 }
 
 fn bench() -> Res {
