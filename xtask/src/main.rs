@@ -304,6 +304,10 @@ fn demo(args: &[String]) -> Res {
     run(Command::new(py).current_dir(root()).args(["-m", "clutchsim.demo"]).args(args))
 }
 
+/// `cargo test` of every crate but xtask (whose tests `cargo xtask test` runs in the dev profile),
+/// in release; memcheck builds its test binaries with the same arguments, so they are reused.
+const WORKSPACE_TESTS: &[&str] = &["test", "--workspace", "--exclude", "xtask", "--release"];
+
 /// Wall and CPU time of each phase of `cargo xtask test`. The machine may be shared with other
 /// builds, so CPU seconds (what this process and the children it waited for used, user + sys) tell
 /// the cost of a phase better than its wall time alone.
@@ -363,8 +367,11 @@ fn test_phases(phases: &mut Phases) -> Res {
     // Unit and integration tests of every crate; the integration tests in tests/ load the packaged
     // FMUs, so package first.
     phases.run("package (linux64 + win64, fmpy validation)", || package(true, true))?;
-    phases.run("cargo test: build", || run(cargo().args(["test", "--workspace", "--release", "--no-run"])))?;
-    phases.run("cargo test: run", || run(cargo().args(["test", "--workspace", "--release"])))?;
+    phases.run("cargo test: build", || run(cargo().args(WORKSPACE_TESTS).arg("--no-run")))?;
+    phases.run("cargo test: run", || run(cargo().args(WORKSPACE_TESTS)))?;
+    // xtask's own tests in the dev profile `cargo xtask` was built in: its dependencies are
+    // there already (in release they would be compiled once more, clap and zip among them).
+    phases.run("xtask tests", || run(cargo().args(["test", "-p", "xtask"])))?;
     // No memory errors or leaks of ours: the bad-input harness and an fmpy run under valgrind.
     phases.run("valgrind memcheck", || memcheck::memcheck(&root()))?;
     // The win64 DLLs under wine against the linux64 .so files, to the last bit.
@@ -372,7 +379,9 @@ fn test_phases(phases: &mut Phases) -> Res {
     phases.run("thumbv7em build, panic-freedom check", || {
         // The controller crate as it is built for the ECU: no_std on a Cortex-M4F, no panic path.
         run(cargo().args(["build", "-p", "clutch-control", "--target", "thumbv7em-none-eabihf", "--release"]))?;
-        run(Command::new("bash").current_dir(root()).arg("control/check-panic-free.sh"))?;
+        // The checker disassembles the rlib just built (its own cargo build finds it fresh)
+        // instead of compiling the crate and nalgebra again in its default target/h-control.
+        run(Command::new("bash").current_dir(root()).env("CARGO_TARGET_DIR", target_dir()).arg("control/check-panic-free.sh"))?;
         // ... and the checker catches a panic injected into the step.
         run(Command::new("bash").current_dir(root()).args(["control/check-panic-free.sh", "--self-test"]))
     })?;

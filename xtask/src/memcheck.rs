@@ -2,7 +2,7 @@
 //!
 //! Three runs against the packaged FMUs (target/fmu, or $CARGO_TARGET_DIR/fmu):
 //! 1. the bad-input harness (tests/bad_inputs.rs, its table test `bad_inputs_harness`: every misuse
-//!    of the C API through the raw symbols), built with `cargo test --release --no-run`;
+//!    of the C API through the raw symbols), built by `cargo test --release --no-run`;
 //! 2. the FMI 3.0 hostile-host tests (tests/fmi3_hostile.rs: the fmi3 entry points misused, and
 //!    corrupted states) against the 3.0 archives, built the same way;
 //! 3. the Model Exchange entry points misused (tests/model_exchange_hostile.rs, FMI 2.0; the 3.0
@@ -169,10 +169,14 @@ fn valgrind(dir: &Path, prefix: &str, cmd: Command, done: &str) -> Result<(), St
 }
 
 /// Builds the test binary of tests/`name`.rs and returns its path (from cargo's JSON messages).
+/// The workspace's test arguments, as in `cargo xtask test`: the same feature set, so the binary
+/// that run built is reused instead of clutch-fmu and its dependents being compiled a second
+/// time for the root package's features alone.
 fn test_executable(root: &Path, name: &str) -> Result<PathBuf, String> {
     let out = super::cargo()
         .current_dir(root)
-        .args(["test", "--release", "--no-run", "--test", name, "--message-format=json"])
+        .args(super::WORKSPACE_TESTS)
+        .args(["--no-run", "--test", name, "--message-format=json"])
         .output()
         .map_err(|e| format!("cannot run cargo: {e}"))?;
     if !out.status.success() {

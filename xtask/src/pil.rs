@@ -170,20 +170,22 @@ fn num(m: &BTreeMap<String, String>, k: &str) -> Result<f64, String> {
     m.get(k).and_then(|v| v.parse::<f64>().ok()).ok_or_else(|| format!("firmware output lacks {k}"))
 }
 
-/// The firmware builds the PIL runs: name, extra cargo arguments, target dir below `ecu/`, and
-/// the ClutchController FMU's `precision` parameter that computes the same arithmetic.
+/// The firmware builds the PIL runs: name, extra cargo arguments, and the ClutchController FMU's
+/// `precision` parameter that computes the same arithmetic. Both build in `ecu/target`: the `f64`
+/// feature is the firmware crate's own, so its dependencies (clutch-control, nalgebra, cortex-m,
+/// for the target and for the build script) are shared, and each build's images are used
+/// (measured, run) before the next build replaces them.
 struct Build {
     name: &'static str,
     features: &'static [&'static str],
-    target: &'static str,
     precision: u8,
 }
 
 const BUILDS: [Build; 2] = [
     // The product: the M4F's single-precision FPU.
-    Build { name: "f32", features: &[], target: "target", precision: 1 },
+    Build { name: "f32", features: &[], precision: 1 },
     // For comparison (and a double-precision FPU): f64 in software on the M4F.
-    Build { name: "f64", features: &["--features", "f64"], target: "target/f64", precision: 0 },
+    Build { name: "f64", features: &["--features", "f64"], precision: 0 },
 ];
 
 /// Step-cost budget [instructions] of the f32 product build: 10 % of a 1 ms period at 100 MHz,
@@ -294,7 +296,7 @@ fn pil_build(root: &Path, b: &Build, failures: &mut Vec<String>) -> Result<Figur
 
     // 3. Firmware.
     println!("{} build: building the firmware image", b.name);
-    let ecu_target = root.join("ecu").join(b.target);
+    let ecu_target = root.join("ecu/target");
     run(ecu_cargo(root, &ecu_target).args(["build", "--release", "--bins"]).args(b.features))?;
     let release = ecu_target.join("thumbv7em-none-eabihf/release");
     let size = image_size(&release.join("ecu"));
