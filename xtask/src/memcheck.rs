@@ -1,6 +1,6 @@
 //! `cargo xtask memcheck`: the FMU libraries under valgrind's memcheck.
 //!
-//! Three runs against the packaged FMUs (target/fmu, or $CARGO_TARGET_DIR/fmu):
+//! Four runs against the packaged FMUs (target/fmu, or $CARGO_TARGET_DIR/fmu), side by side:
 //! 1. the bad-input harness (tests/bad_inputs.rs, its table test `bad_inputs_harness`: every misuse
 //!    of the C API through the raw symbols), built by `cargo test --release --no-run`;
 //! 2. the FMI 3.0 hostile-host tests (tests/fmi3_hostile.rs: the fmi3 entry points misused, and
@@ -11,7 +11,7 @@
 //!    CVode (`python -m clutchsim.master --t-end 0.3 --model-exchange 0.1`) with the venv's Python,
 //!    PYTHONMALLOC=malloc so that valgrind sees Python's allocations.
 //!
-//! Both under `valgrind --tool=memcheck --leak-check=full --errors-for-leak-kinds=definite`. The
+//! All under `valgrind --tool=memcheck --leak-check=full --errors-for-leak-kinds=definite`. The
 //! log is parsed rather than trusting the exit code: Python, numpy and the dynamic loader have
 //! their own definite leaks and a few errors that are not ours. A record is attributed to us when
 //! its stack mentions one of our libraries or crates (ClutchController, ClutchActuator, clutch_*,
@@ -136,7 +136,7 @@ fn logs(dir: &Path, prefix: &str) -> Result<String, String> {
 
 /// Runs `cmd` under valgrind; `done` must appear in its stdout (the program itself succeeded:
 /// valgrind's --error-exitcode=1 hides the program's own exit code).
-fn valgrind(dir: &Path, prefix: &str, cmd: Command, done: &str) -> Result<(), String> {
+fn valgrind(dir: &Path, prefix: &str, cmd: &Command, done: &str) -> Result<(), String> {
     let program = cmd.get_program().to_owned();
     let args: Vec<_> = cmd.get_args().map(|a| a.to_owned()).collect();
     let mut vg = Command::new("valgrind");
@@ -226,63 +226,90 @@ fn judge(name: &str, r: &Report, secs: f64, failures: &mut Vec<String>) -> Strin
     line
 }
 
-/// Runs both checks and prints a summary; Err if valgrind found errors or definite leaks of ours.
+/// Runs the checks side by side and prints a summary; Err if valgrind found errors or definite leaks of ours.
 pub fn memcheck(root: &Path) -> Result<(), String> {
     let dir = std::env::temp_dir().join(format!("clutch-memcheck-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+    let test = |name: &str, args: &[&str]| -> Result<Command, String> {
+        let mut cmd = Command::new(test_executable(root, name)?);
+        cmd.current_dir(root).args(args);
+        Ok(cmd)
+    };
+    // One run under valgrind: key (log file prefix), command, what its stdout must print, what it
+    // checks, `count_all` (see `parse`), and the summary label.
+    struct Run {
+        key: &'static str,
+        cmd: Command,
+        expect: &'static str,
+        what: &'static str,
+        count_all: bool,
+        label: &'static str,
+    }
+    let mut python = Command::new(super::python()?);
+    python.current_dir(root).args(["-m", "clutchsim.master", "--t-end", "0.3", "--model-exchange", "0.1"]).env("PYTHONMALLOC", "malloc");
+    let runs = [
+        // 1. The bad-input harness (the table test only).
+        Run {
+            key: "bad_inputs",
+            cmd: test("bad_inputs", &["--exact", "bad_inputs_harness", "--test-threads=1"])?,
+            expect: "test result: ok. 1 passed",
+            what: "the bad-input harness",
+            count_all: true,
+            label: "bad-input harness (tests/bad_inputs.rs, bad_inputs_harness)",
+        },
+        // 2. The FMI 3.0 face misused (the file's tests but its fuzzer, which the plain run covers).
+        Run {
+            key: "fmi3_hostile",
+            cmd: test("fmi3_hostile", &["--test-threads=1", "--skip", "fuzz"])?,
+            expect: "test result: ok. 4 passed",
+            what: "the FMI 3.0 hostile-host tests",
+            count_all: true,
+            label: "FMI 3.0 hostile host (tests/fmi3_hostile.rs)",
+        },
+        // 3. The Model Exchange entry points misused (FMI 2.0 face).
+        Run {
+            key: "model_exchange_hostile",
+            cmd: test("model_exchange_hostile", &["--test-threads=1"])?,
+            expect: "test result: ok. 3 passed",
+            what: "the Model Exchange hostile-host tests",
+            count_all: true,
+            label: "Model Exchange hostile host (tests/model_exchange_hostile.rs)",
+        },
+        // 4. An fmpy co-simulation of the closed loop, and the plant as Model Exchange under CVode.
+        Run {
+            key: "python",
+            cmd: python,
+            expect: "model exchange ok: 101 samples",
+            what: "the fmpy co-simulation",
+            count_all: false,
+            label: "fmpy co-simulation (clutchsim.master, 0.3 s) and Model Exchange (0.1 s)",
+        },
+    ];
+
+    // Valgrind runs one thread at a time: the runs (independent processes, each with its own
+    // log files) go side by side, so that every core has one; judged in order afterwards.
+    let dir = &dir;
+    let results: Vec<(&Run, Result<f64, String>)> = std::thread::scope(|scope| {
+        let handles: Vec<_> = runs
+            .iter()
+            .map(|r| {
+                scope.spawn(move || {
+                    let t0 = Instant::now();
+                    valgrind(dir, r.key, &r.cmd, r.expect).map(|()| t0.elapsed().as_secs_f64())
+                })
+            })
+            .collect();
+        runs.iter().zip(handles).map(|(r, h)| (r, h.join().unwrap_or_else(|_| Err(format!("{}: the thread panicked", r.key))))).collect()
+    });
     let mut failures = Vec::new();
     let mut lines = Vec::new();
-
-    // The runs borrow `lines` and `failures` until the summary below.
-    {
-        // One run under valgrind: `cmd` must print `expect`, and both FMU libraries must have been
-        // loaded (else the run checked nothing of ours); `count_all`: see `parse`.
-        let mut check = |key: &str, cmd: Command, expect: &str, what: &str, count_all: bool, label: &str| -> Result<(), String> {
-            let t0 = Instant::now();
-            valgrind(&dir, key, cmd, expect)?;
-            let log = logs(&dir, key)?;
-            loaded_both(&log, what)?;
-            let r = parse(&log, count_all);
-            lines.push(judge(label, &r, t0.elapsed().as_secs_f64(), &mut failures));
-            Ok(())
-        };
-        let test = |name: &str, args: &[&str]| -> Result<Command, String> {
-            let mut cmd = Command::new(test_executable(root, name)?);
-            cmd.current_dir(root).args(args);
-            Ok(cmd)
-        };
-
-        // 1. The bad-input harness (the table test only: about a minute under valgrind).
-        let cmd = test("bad_inputs", &["--exact", "bad_inputs_harness", "--test-threads=1"])?;
-        check("bad_inputs", cmd, "test result: ok. 1 passed", "the bad-input harness", true, "bad-input harness (tests/bad_inputs.rs, bad_inputs_harness)")?;
-
-        // 2. The FMI 3.0 face misused (the file's tests but its fuzzer, which the plain run covers).
-        let cmd = test("fmi3_hostile", &["--test-threads=1", "--skip", "fuzz"])?;
-        check("fmi3_hostile", cmd, "test result: ok. 4 passed", "the FMI 3.0 hostile-host tests", true, "FMI 3.0 hostile host (tests/fmi3_hostile.rs)")?;
-
-        // 3. The Model Exchange entry points misused (FMI 2.0 face).
-        let cmd = test("model_exchange_hostile", &["--test-threads=1"])?;
-        check(
-            "model_exchange_hostile",
-            cmd,
-            "test result: ok. 3 passed",
-            "the Model Exchange hostile-host tests",
-            true,
-            "Model Exchange hostile host (tests/model_exchange_hostile.rs)",
-        )?;
-
-        // 4. An fmpy co-simulation of the closed loop, and the plant as Model Exchange under CVode.
-        let mut cmd = Command::new(super::python()?);
-        cmd.current_dir(root).args(["-m", "clutchsim.master", "--t-end", "0.3", "--model-exchange", "0.1"]).env("PYTHONMALLOC", "malloc");
-        check(
-            "python",
-            cmd,
-            "model exchange ok: 101 samples",
-            "the fmpy co-simulation",
-            false,
-            "fmpy co-simulation (clutchsim.master, 0.3 s) and Model Exchange (0.1 s)",
-        )?;
+    for (r, secs) in results {
+        let secs = secs?;
+        let log = logs(dir, r.key)?;
+        // Both FMU libraries must have been loaded, else the run checked nothing of ours.
+        loaded_both(&log, r.what)?;
+        lines.push(judge(r.label, &parse(&log, r.count_all), secs, &mut failures));
     }
 
     println!("memcheck summary:\n  {}", lines.join("\n  "));
