@@ -23,9 +23,17 @@ def figures(request):
     """figures(text): record a measured figure under the current test's name."""
 
     def add(text: str):
-        _FIGURES.append((request.node.name, text))
+        # Carried by the test's report, so the figures of tests run in pytest-xdist's worker
+        # processes reach the process that prints the summary.
+        request.node.user_properties.append(("figure", text))
 
     return add
+
+
+def pytest_runtest_logreport(report):
+    if report.when == "teardown":
+        name = report.nodeid.rsplit("::", 1)[-1]
+        _FIGURES.extend((name, text) for key, text in report.user_properties if key == "figure")
 
 
 def pytest_terminal_summary(terminalreporter, config):

@@ -397,7 +397,9 @@ fn test_phases(phases: &mut Phases) -> Res {
     phases.run("PIL (QEMU against the FMU)", || pil::pil(&root(), false))?;
     phases.run("fmpy suite (pytest)", || {
         let py = python()?;
-        run(Command::new(py).current_dir(root()).args(["-m", "pytest", "-q", "tests/python"]))
+        // On every core (pytest-xdist), a file per worker at a time: the module-scoped fixtures
+        // (one Dask cluster, the adaptive spread's co-simulations) are made once, as in one process.
+        run(Command::new(py).current_dir(root()).args(["-m", "pytest", "-q", "-n", "auto", "--dist", "loadfile", "tests/python"]))
     })
 }
 

@@ -314,7 +314,7 @@ pub fn memcheck(root: &Path) -> Result<(), String> {
 
     println!("memcheck summary:\n  {}", lines.join("\n  "));
     if failures.is_empty() {
-        let _ = std::fs::remove_dir_all(&dir);
+        let _ = std::fs::remove_dir_all(dir);
         println!("memcheck: no memory errors and no definite leaks in the FMU libraries");
         Ok(())
     } else {
