@@ -25,10 +25,18 @@ def figures(request):
     the values (and the text) also go to the report's records (clutchsim.figures)."""
 
     def add(text: str, **values):
-        _FIGURES.append((request.node.name, text))
+        # Carried by the test's report, so the figures of tests run in pytest-xdist's worker
+        # processes reach the process that prints the summary; each worker appends its own records.
+        request.node.user_properties.append(("figure", text))
         figure_records.record("pytest", test=request.node.name, text=text, **values)
 
     return add
+
+
+def pytest_runtest_logreport(report):
+    if report.when == "teardown":
+        name = report.nodeid.rsplit("::", 1)[-1]
+        _FIGURES.extend((name, text) for key, text in report.user_properties if key == "figure")
 
 
 def pytest_terminal_summary(terminalreporter, config):
