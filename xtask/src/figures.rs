@@ -9,7 +9,21 @@ pub const ENV: &str = "CLUTCH_FIGURES";
 
 /// Appends `{"name": name, ..values}`; `values` must be a JSON object.
 pub fn record(name: &str, values: Value) -> Result<(), String> {
-    let Ok(path) = std::env::var(ENV) else { return Ok(()) };
+    match std::env::var(ENV) {
+        Ok(path) => record_to(&path, name, values),
+        Err(_) => Ok(()),
+    }
+}
+
+/// The records' file, taken out of the environment: the commands started from now on record
+/// nothing, and only what the caller records with [`record_to`] goes there.
+pub fn take_sink() -> Option<String> {
+    let path = std::env::var(ENV).ok();
+    std::env::remove_var(ENV);
+    path
+}
+
+pub fn record_to(path: &str, name: &str, values: Value) -> Result<(), String> {
     let mut line = Map::new();
     line.insert("name".into(), name.into());
     match values {
@@ -20,7 +34,7 @@ pub fn record(name: &str, values: Value) -> Result<(), String> {
     std::fs::OpenOptions::new()
         .create(true)
         .append(true)
-        .open(&path)
+        .open(path)
         .and_then(|mut f| f.write_all(text.as_bytes()))
         .map_err(|e| format!("{ENV}={path}: {e}"))
 }

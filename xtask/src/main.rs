@@ -339,6 +339,8 @@ const WORKSPACE_TESTS: &[&str] = &["test", "--workspace", "--exclude", "xtask", 
 struct Phases {
     /// (phase, wall s, CPU s, passed)
     rows: Vec<(&'static str, f64, f64, bool)>,
+    /// Where the phases are recorded for `cargo xtask report ci` (figures::take_sink).
+    sink: Option<String>,
 }
 
 /// User + sys CPU seconds of this process and of its waited-for children (getrusage).
@@ -360,7 +362,12 @@ impl Phases {
         let (t0, cpu0) = (std::time::Instant::now(), cpu_seconds());
         eprintln!("== phase: {name}");
         let result = phase();
-        self.rows.push((name, t0.elapsed().as_secs_f64(), cpu_seconds() - cpu0, result.is_ok()));
+        let (wall, cpu) = (t0.elapsed().as_secs_f64(), cpu_seconds() - cpu0);
+        self.rows.push((name, wall, cpu, result.is_ok()));
+        if let Some(path) = &self.sink {
+            let row = serde_json::json!({"phase": name, "wall": wall, "cpu": cpu, "passed": result.is_ok()});
+            figures::record_to(path, "test_phase", row)?;
+        }
         result
     }
 
@@ -376,7 +383,8 @@ impl Phases {
 }
 
 fn test() -> Res {
-    let mut phases = Phases::default();
+    // The phases are the figures of a test run; what the tests themselves measure is not recorded.
+    let mut phases = Phases { sink: figures::take_sink(), ..Phases::default() };
     let result = test_phases(&mut phases);
     println!("cargo xtask test, time per phase:\n{}", phases.table());
     result
