@@ -73,7 +73,9 @@ def measure(name: str) -> dict:
         runs.append({"command": run.env_prefix() + run.command, "seconds": round(seconds, 1), "records": records,
                      **({"printed": run.printed("".join(out))} if run.printed else {})})
     return {"section": name, "commit": _git("rev-parse", "--short=10", "HEAD"),
-            "uncommitted_changes": bool(_git("status", "--porcelain", "--untracked-files=no")),
+            # in what the run measures: the docs (this page, its data, the README) do not count
+            "uncommitted_changes": bool(_git("status", "--porcelain", "--untracked-files=no", "--", ".",
+                                             ":!docs", ":!*.md")),
             "date": datetime.date.today().isoformat(), "cores": os.cpu_count(), "runs": runs}
 
 
