@@ -314,17 +314,18 @@ def render_bench(data: dict) -> str:
     return f"""Release builds, both float types side by side in one run. Measured only (the
 machine is shared: the ratios are the figures to read).
 
-{code(data['runs'][0]['printed'])}
+{code(program_lines(data['runs'][0]['printed']))}
 """
 
 
-def plant_lines(out: str) -> str:
-    """What the tests print, without the test harness's own lines (`test name ... ok`)."""
+def program_lines(out: str) -> str:
+    """What the programs print, without the test harness's own lines (`test name ... ok`, and the
+    unit tests cargo bench lists as ignored)."""
     lines = []
     for line in out.splitlines():
         if line.startswith("test ") and " ... " in line:
             line = line.split(" ... ", 1)[1]
-        if line.strip() and line.strip() != "ok" and not line.startswith(("running ", "test result:")):
+        if line.strip() and line.strip() not in ("ok", "ignored") and not line.startswith(("running ", "test result:")):
             lines.append(line)
     return "\n".join(lines)
 
@@ -425,11 +426,11 @@ SECTIONS: dict[str, Section] = {
         Run(f"{PY} -m clutchsim.experiments.spread " + " ".join(map(str, range(11, 23)))),
         Run(f"{PY} -m clutchsim.experiments.spread " + " ".join(map(str, range(11, 23))), env={"SET": "ref_preview=0.03"}),
     ], render_rust_spread),
-    "bench": Section("Speed", [Run("cargo xtask bench", printed=lambda out: out)], render_bench),
+    "bench": Section("Speed", [Run("cargo xtask bench", printed=program_lines)], render_bench),
     "plant": Section("Plant accuracy", [
         Run("cargo test -p clutch-plant --release --test plant -- --nocapture --test-threads 1 "
             "convergence_against_tight_references bit_identical_for_any_communication_step "
-            "mass_balance_against_separately_integrated_flow", printed=plant_lines),
+            "mass_balance_against_separately_integrated_flow", printed=program_lines),
     ], render_plant),
     "pil": Section("ECU firmware", [Run("cargo xtask pil")], render_pil),
     "win64": Section("win64", [Run("cargo xtask win64")], render_win64),
