@@ -44,9 +44,8 @@ const BASIS_RATES: [f64; 2] = [1.0 - BASIS_SPREAD, 1.0 + BASIS_SPREAD];
 /// Ridge of the parametric fit [samples]: the prior weight toward θ = 0 (the nominal
 /// curve) in every direction. Keeps the 3x3 system solvable from data at a single position
 /// (the minimum-norm fit then). Small, because above 6 mm the two exponentials differ
-/// little and a larger ridge biases the fit even at the data (1.0: 15 N at the rest points
-/// of the unit test; the Rust spread over 12 plant seeds x 11 cases: 0.03 gives 560/660 holds,
-/// 0.1 551, 1.0 516).
+/// little and a larger ridge biases the fit even at the data, and the spread over plant seeds
+/// held fewer holds with a larger one (docs/experiments/adaptive-mechanisms.md).
 const RIDGE: f64 = 0.03;
 
 /// Piecewise-linear load correction c_i [N] at the knots x_i = stroke·i/(KNOTS−1).
