@@ -56,7 +56,7 @@ def span(values, fmt) -> str:
 
 
 def count(v: float) -> str:
-    """An integer count with a thin space every three digits, as the docs write them (28 564)."""
+    """An integer count with a space every three digits, as the docs write them (28 564)."""
     return f"{v:,.0f}".replace(",", " ")
 
 
@@ -79,6 +79,12 @@ def one(data: dict, name: str, run: int | None = None) -> dict:
 def tests(data: dict, prefix: str) -> list[dict]:
     """The fmpy suite's records of the tests whose name starts with prefix."""
     return [r for r in records(data, "pytest") if r["test"].startswith(prefix)]
+
+
+def adaptive_summaries(fmpy: dict) -> tuple[dict, dict, dict]:
+    """The fmpy run's summaries of the adaptive preset, the paper's law and the preview preset."""
+    by = {r["controller"]: r for r in tests(fmpy, "test_") if "controller" in r}
+    return by["adaptive"], by["paper"], by["adaptive_preview"]
 
 
 def is_move(r) -> bool:
@@ -133,6 +139,7 @@ def render_sequence(data: dict) -> str:
     moves = [r for r in segs if is_move(r)]
     worst = max(r["settle"] / r["valve_open_time"] for r in moves)
     coarse_holds = [r for r in coarse["segments"] if is_hold(r)]
+    # the set-point changes: the hold after the ramp starts a fraction of a mm off, which is no move
     coarse_moves = [r for r in coarse["segments"] if r["to"] is not None and abs(r["to"] - r["from"]) > 1e-3]
     held = ", ".join(f"{r['to'] * 1e3:.0f} mm: {mm(r['steady_error'], 2)} and {r['switch_rate']:.0f} switches/s"
                      for r in coarse_holds)
@@ -202,8 +209,7 @@ def render_fmpy(data: dict) -> str:
 
 
 def render_adaptive_fmpy(data: dict) -> str:
-    by = {r["controller"]: r for r in tests(data, "test_") if "controller" in r}
-    a, p, pv = by["adaptive"], by["paper"], by["adaptive_preview"]
+    a, p, pv = adaptive_summaries(data)
     # the moves (the hold after the ramp starts inside the band: no settling there)
     nominal = [r for r in tests(data, "test_nominal_load_no_loss") if r["combined"] > 0]
     settle = lambda key: " / ".join(f"{r[key] * 1e3:.0f}" for r in nominal)  # noqa: E731
@@ -235,8 +241,7 @@ Guarded within 5 % + 2 ms: `test_nominal_load_no_loss`.
 def readme_table(data: dict[str, dict]) -> str:
     """The README's results table: the presets under a load error, from the fmpy section's run."""
     fmpy = data["fmpy"]
-    by = {r["controller"]: r for r in tests(fmpy, "test_") if "controller" in r}
-    a, p, pv = by["adaptive"], by["paper"], by["adaptive_preview"]
+    a, p, pv = adaptive_summaries(fmpy)
     missed = [f"{r['hold'] * 1e3:.0f} mm" for r in tests(fmpy, "test_adaptive_beats") if "hold" in r and r["hits"] < r["cases"]]
     misses = f" (misses in the {', '.join(missed)} hold{'s' if len(missed) > 1 else ''})" if missed else ""
 
@@ -314,7 +319,7 @@ def render_bench(data: dict) -> str:
     return f"""Release builds, both float types side by side in one run. Measured only (the
 machine is shared: the ratios are the figures to read).
 
-{code(program_lines(data['runs'][0]['printed']))}
+{code(data['runs'][0]['printed'])}
 """
 
 
